@@ -1,0 +1,358 @@
+"""The object's pose trajectory: times and ``object2world`` poses, shared by every stage.
+
+File format (INTERFACES section 1): UTF-8 CSV, header row, required columns ``t,x,y,z,qx,qy,qz,qw``
+(others ignored); ``t`` strictly increasing; rows with empty or NaN pose fields are gaps.
+
+Preprocessing, in the order ``preprocess`` applies it:
+
+1. hemisphere continuity of the quaternions (q and -q are the same rotation);
+2. glitch rejection: a sample whose position is further than ``max(jump_min, 6 sigma)`` from the
+   running median of its 7 neighbours, or whose orientation is further than ``max(flip_min,
+   6 sigma_rot)`` from their component-wise median orientation, becomes a gap (isolated tracker
+   jumps and planar-pose flips);
+3. resampling to a uniform rate: positions linearly, orientations by ``Slerp``; gaps up to
+   ``max_gap`` are interpolated, samples inside longer gaps are kept (interpolated) but marked
+   ``valid = False`` so that detectors can split there.
+
+Derivatives (``kinematics``) use a Savitzky-Golay filter (polynomial order 2, window ``window`` s,
+at least 5 samples) on the uniform samples: linear velocity and acceleration in the world frame,
+speed, and the world-frame angular velocity from central differences of the rotations, smoothed
+by the same filter.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from scipy.ndimage import median_filter
+from scipy.signal import savgol_filter
+from scipy.spatial.transform import Rotation, Slerp
+
+from perception.errors import InputError
+from perception.fileio import atomic_open
+from perception.pose import DualQuaternion, make_continuous, rotation_angle_between
+
+COLUMNS = ("t", "x", "y", "z", "qx", "qy", "qz", "qw")
+POSE_COLUMNS = COLUMNS[1:]
+QUAT_NORM_RANGE = (0.5, 2.0)
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Object poses over time.
+
+    t: (N,) [s] strictly increasing. position: (N, 3) [m] object origin in the world (or camera)
+    frame. quat: (N, 4) object2world rotation, unit, scalar last. valid: (N,) bool, False where a
+    sample lies inside a long tracking gap and was filled in by resampling. source: the file or
+    generator it came from, for messages.
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    quat: np.ndarray
+    valid: np.ndarray = field(default=None)  # type: ignore[assignment]
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, dtype=float).reshape(-1)
+        position = np.asarray(self.position, dtype=float).reshape(-1, 3)
+        quat = np.asarray(self.quat, dtype=float).reshape(-1, 4)
+        if not (len(t) == len(position) == len(quat)):
+            raise ValueError(f"t {t.shape}, position {position.shape}, quat {quat.shape} differ")
+        valid = np.ones(len(t), bool) if self.valid is None else np.asarray(self.valid, bool)
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "position", position)
+        object.__setattr__(self, "quat", quat)
+        object.__setattr__(self, "valid", valid)
+
+    # ----- basics -------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) if len(self) else 0.0
+
+    @property
+    def rate(self) -> float:
+        """Median sampling rate [Hz]."""
+        return float(1.0 / np.median(np.diff(self.t))) if len(self) > 1 else 0.0
+
+    @property
+    def poses(self) -> DualQuaternion:
+        """object2world poses as dual quaternions (N)."""
+        return DualQuaternion.from_pq(self.position, self.quat)
+
+    @property
+    def rotation(self) -> Rotation:
+        return Rotation.from_quat(self.quat)
+
+    def select(self, mask_or_index) -> Trajectory:
+        return replace(
+            self,
+            t=self.t[mask_or_index],
+            position=self.position[mask_or_index],
+            quat=self.quat[mask_or_index],
+            valid=self.valid[mask_or_index],
+        )
+
+    def between(self, t_start: float, t_end: float) -> Trajectory:
+        return self.select((self.t >= t_start) & (self.t <= t_end))
+
+    def with_tool_offset(self, offset_object: np.ndarray) -> Trajectory:
+        """Move the reference point by ``offset_object`` (3,) [m] given in the object frame."""
+        offset = np.asarray(offset_object, dtype=float).reshape(3)
+        return replace(self, position=self.position + self.rotation.apply(offset))
+
+    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (M, 3) and quaternions (M, 4) at ``times`` (M,), clamped to the ends."""
+        times = np.clip(np.asarray(times, dtype=float), self.t[0], self.t[-1])
+        position = np.stack([np.interp(times, self.t, c) for c in self.position.T], axis=-1)
+        quat = Slerp(self.t, self.rotation)(times).as_quat()
+        return position, quat
+
+    # ----- I/O ----------------------------------------------------------------------------
+    @classmethod
+    def read(cls, path: str | os.PathLike) -> Trajectory:
+        """Read ``.csv`` (INTERFACES section 1) or ``.npz``; bad input raises ``InputError``."""
+        path = Path(path)
+        if path.suffix.lower() == ".npz":
+            return _read_npz(path)
+        return read_csv(path)
+
+    def write(self, path: str | os.PathLike) -> None:
+        path = Path(path)
+        if path.suffix.lower() == ".npz":
+            with atomic_open(path, "wb") as handle:
+                np.savez(handle, t=self.t, position=self.position, quat=self.quat, valid=self.valid)
+        else:
+            write_csv(self, path)
+
+    # ----- preprocessing ------------------------------------------------------------------
+    def continuous(self) -> Trajectory:
+        return replace(self, quat=make_continuous(self.quat))
+
+    def reject_glitches(
+        self, jump_min: float = 0.02, flip_min: float = math.radians(15)
+    ) -> Trajectory:
+        """Drop isolated position jumps and orientation flips (see the module docstring)."""
+        if len(self) < 7:
+            return self
+        traj = self.continuous()
+        med = median_filter(traj.position, size=(7, 1), mode="nearest")
+        res = np.linalg.norm(traj.position - med, axis=-1)
+        sigma = 1.4826 * np.median(res) + 1e-6
+        bad_pos = res > max(jump_min, 6.0 * sigma)
+        qmed = median_filter(traj.quat, size=(7, 1), mode="nearest")
+        qmed /= np.linalg.norm(qmed, axis=-1, keepdims=True)
+        ang = rotation_angle_between(traj.quat, qmed)
+        sigma_rot = 1.4826 * np.median(ang) + 1e-6
+        bad_rot = ang > max(flip_min, 6.0 * sigma_rot)
+        keep = ~(bad_pos | bad_rot)
+        return traj.select(keep)
+
+    def resample(self, rate: float | None = None, max_gap: float = 0.25) -> Trajectory:
+        """Uniform samples at ``rate`` [Hz] (default: the median rate); see the module docstring."""
+        if len(self) < 2:
+            raise InputError("fewer than 2 valid frames", self.source)
+        rate = self.rate if rate is None else float(rate)
+        n = int(math.floor(self.duration * rate + 1e-9)) + 1
+        times = self.t[0] + np.arange(n) / rate
+        position, quat = self.sample(times)
+        # a uniform sample is valid when the raw samples around it are at most max_gap apart
+        idx = np.clip(np.searchsorted(self.t, times, side="right"), 1, len(self) - 1)
+        gap = self.t[idx] - self.t[idx - 1]
+        valid = gap <= max_gap + 1e-9
+        return Trajectory(times, position, make_continuous(quat), valid, self.source)
+
+    def preprocess(self, rate: float | None = None, max_gap: float = 0.25) -> Trajectory:
+        """Continuity, glitch rejection and uniform resampling, in that order."""
+        return self.reject_glitches().resample(rate, max_gap)
+
+    def kinematics(self, window: float = 0.3) -> Kinematics:
+        """Smoothed world-frame derivatives; call on a uniformly sampled trajectory."""
+        return Kinematics.of(self, window)
+
+    def noise(self) -> float:
+        """Robust estimate of the per-axis position noise sigma [m] from second differences.
+
+        For white noise of sigma s, the second difference has sigma s sqrt(6); smooth motion
+        contributes little to it at tracker rates. MAD makes it robust to the motion's peaks.
+        """
+        if len(self) < 4:
+            return 0.0
+        d2 = self.position[2:] - 2.0 * self.position[1:-1] + self.position[:-2]
+        return float(1.4826 * np.median(np.abs(d2 - np.median(d2, axis=0))) / math.sqrt(6.0))
+
+
+@dataclass(frozen=True, eq=False)
+class Kinematics:
+    """Smoothed derivatives of a uniformly sampled trajectory, all (N, ...) in the world frame.
+
+    position (N, 3) [m], velocity (N, 3) [m/s], acceleration (N, 3) [m/s^2], speed (N,) [m/s],
+    angular_velocity (N, 3) [rad/s], angular_speed (N,) [rad/s]; dt [s] the sample period.
+    """
+
+    t: np.ndarray
+    dt: float
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    speed: np.ndarray
+    angular_velocity: np.ndarray
+    angular_speed: np.ndarray
+    valid: np.ndarray
+
+    @classmethod
+    def of(cls, traj: Trajectory, window: float = 0.3) -> Kinematics:
+        if len(traj) < 5:
+            raise InputError("fewer than 5 samples: cannot estimate velocities", traj.source)
+        dt = float(np.median(np.diff(traj.t)))
+        n_win = max(5, int(round(window / dt)) | 1)
+        n_win = min(n_win, len(traj) if len(traj) % 2 else len(traj) - 1)
+        order = min(2, n_win - 1)
+        sg = dict(window_length=n_win, polyorder=order, axis=0, mode="interp")
+        position = savgol_filter(traj.position, deriv=0, **sg)
+        velocity = savgol_filter(traj.position, deriv=1, delta=dt, **sg)
+        acceleration = savgol_filter(traj.position, deriv=2, delta=dt, **sg)
+        rot = traj.rotation
+        # world-frame angular velocity: R_{i+1} R_{i-1}^T as a rotation vector over 2 dt
+        omega = np.zeros((len(traj), 3))
+        omega[1:-1] = (rot[2:] * rot[:-2].inv()).as_rotvec() / (2.0 * dt)
+        omega[0], omega[-1] = omega[1], omega[-2]
+        omega = savgol_filter(omega, deriv=0, **sg)
+        return cls(
+            t=traj.t,
+            dt=dt,
+            position=position,
+            velocity=velocity,
+            acceleration=acceleration,
+            speed=np.linalg.norm(velocity, axis=-1),
+            angular_velocity=omega,
+            angular_speed=np.linalg.norm(omega, axis=-1),
+            valid=traj.valid,
+        )
+
+
+# ----- CSV ---------------------------------------------------------------------------------
+def _parse_column(values: list[str], lines: list[int], name: str, path: Path) -> np.ndarray:
+    """Floats from strings; empty -> NaN; the first non-numeric cell raises with file:line."""
+    cleaned = [v.strip() or "nan" for v in values]
+    try:
+        return np.asarray(cleaned, dtype=float)
+    except ValueError:
+        for value, line in zip(cleaned, lines, strict=True):
+            try:
+                float(value)
+            except ValueError:
+                raise InputError(
+                    f"column '{name}': expected a number, got {value!r}", f"{path}:{line}"
+                ) from None
+        raise
+
+
+def read_csv(path: str | os.PathLike) -> Trajectory:
+    """Read a demonstration CSV; every bad input raises ``InputError`` naming file and line."""
+    path = Path(path)
+    try:
+        handle = open(path, newline="", encoding="utf-8")
+    except FileNotFoundError as err:
+        raise InputError("file not found", str(path)) from err
+    except OSError as err:
+        raise InputError(f"cannot open ({err.strerror})", str(path)) from err
+    with handle:
+        reader = csv.reader(handle)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise InputError(
+                "empty file: expected a header row t,x,y,z,qx,qy,qz,qw", f"{path}:1"
+            ) from None
+        except (UnicodeDecodeError, csv.Error) as err:
+            raise InputError(f"not a UTF-8 CSV file ({err})", f"{path}:1") from err
+        names = [h.strip() for h in header]
+        missing = [c for c in COLUMNS if c not in names]
+        if missing:
+            raise InputError(
+                f"missing column(s) {','.join(missing)}: header must contain t,x,y,z,qx,qy,qz,qw",
+                f"{path}:1",
+            )
+        index = [names.index(c) for c in COLUMNS]
+        width = max(index) + 1
+        rows, lines = [], []
+        try:
+            for row in reader:
+                if not row or all(not cell.strip() for cell in row):
+                    continue
+                if len(row) < width:
+                    row = row + [""] * (width - len(row))
+                rows.append(row)
+                lines.append(reader.line_num)
+        except (UnicodeDecodeError, csv.Error) as err:
+            raise InputError(
+                f"not a UTF-8 CSV file ({err})", f"{path}:{reader.line_num + 1}"
+            ) from err
+    if not rows:
+        raise InputError("fewer than 2 valid frames (no data rows)", str(path))
+    cols = {
+        name: _parse_column([r[i] for r in rows], lines, name, path)
+        for name, i in zip(COLUMNS, index, strict=True)
+    }
+    t = cols["t"]
+    bad_t = np.flatnonzero(~np.isfinite(t))
+    if len(bad_t):
+        raise InputError(
+            "column 't': expected a time in seconds, got an empty/NaN value",
+            f"{path}:{lines[bad_t[0]]}",
+        )
+    not_increasing = np.flatnonzero(np.diff(t) <= 0.0)
+    if len(not_increasing):
+        k = not_increasing[0] + 1
+        raise InputError(
+            f"column 't': expected strictly increasing times, got {t[k]:g} after {t[k - 1]:g}",
+            f"{path}:{lines[k]}",
+        )
+    pose = np.stack([cols[c] for c in POSE_COLUMNS], axis=-1)
+    ok = np.all(np.isfinite(pose), axis=-1)
+    norm = np.linalg.norm(pose[:, 3:], axis=-1)
+    bad_norm = np.flatnonzero(ok & ((norm < QUAT_NORM_RANGE[0]) | (norm > QUAT_NORM_RANGE[1])))
+    if len(bad_norm):
+        k = bad_norm[0]
+        raise InputError(
+            f"columns 'qx,qy,qz,qw': expected a quaternion of norm in [0.5, 2], got {norm[k]:.3g}",
+            f"{path}:{lines[k]}",
+        )
+    if ok.sum() < 2:
+        raise InputError(f"fewer than 2 valid frames ({int(ok.sum())} with a full pose)", str(path))
+    quat = pose[ok, 3:] / norm[ok, None]
+    return Trajectory(t[ok], pose[ok, :3], make_continuous(quat), source=str(path))
+
+
+def write_csv(traj: Trajectory, path: str | os.PathLike) -> None:
+    """Write ``t,x,y,z,qx,qy,qz,qw`` (invalid samples become gap rows), atomically."""
+    data = np.column_stack([traj.t, traj.position, traj.quat])
+    with atomic_open(path, "w", encoding="utf-8", newline="") as handle:
+        handle.write(",".join(COLUMNS) + "\n")
+        lines = [",".join(f"{v:.9g}" for v in row) for row in data]
+        for k in np.flatnonzero(~traj.valid):
+            lines[k] = f"{traj.t[k]:.9g}" + ",,,,,,,"
+        handle.write("\n".join(lines) + "\n")
+
+
+def _read_npz(path: Path) -> Trajectory:
+    try:
+        data = np.load(path)
+        t, position, quat = data["t"], data["position"], data["quat"]
+        valid = data["valid"] if "valid" in data else None
+    except FileNotFoundError as err:
+        raise InputError("file not found", str(path)) from err
+    except KeyError as err:
+        raise InputError(f"missing array {err}: expected t, position, quat", str(path)) from err
+    except (OSError, ValueError) as err:
+        raise InputError(f"not a readable .npz file ({err})", str(path)) from err
+    return Trajectory(t, position, make_continuous(quat), valid, str(path))

@@ -1,0 +1,83 @@
+"""The ``tacit`` console script: one verb per module in ``tacit.commands``.
+
+Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 1 internal failure.
+Set ``TACIT_DEBUG=1`` to see the traceback of an internal failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+import traceback
+
+from perception.errors import InputError, TacitError
+
+# verb -> module; a verb's module registers its own parser and imports heavy libraries lazily
+VERBS = (
+    "demo",
+    "simulate",
+    "track",
+    "calibrate",
+    "surfaces",
+    "detect",
+    "approve",
+    "compile",
+    "reconstruct",
+    "evaluate",
+    "view",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="tacit",
+        description="Learn what matters in a task from one demonstration and replay it on a robot arm.",
+    )
+    sub = parser.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
+    sub.required = True
+    for verb in VERBS:
+        name = f"tacit.commands.{verb.replace('-', '_')}"
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name == name:
+                continue  # verb not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        result = args.run(args)
+    except InputError as err:
+        sys.stderr.write(f"tacit {args.verb}: error: {err}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"tacit {args.verb}: interrupted\n")
+        return 130
+    except TacitError as err:
+        sys.stderr.write(f"tacit {args.verb}: internal error: {err}\n")
+        return 1
+    except Exception as err:  # noqa: BLE001 - the last line of defence of a console script
+        if os.environ.get("TACIT_DEBUG"):
+            traceback.print_exc()
+        sys.stderr.write(f"tacit {args.verb}: internal error: {type(err).__name__}: {err}\n")
+        return 1
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

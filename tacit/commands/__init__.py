@@ -1,0 +1,1 @@
+"""One module per verb. Each exposes ``register(subparsers)`` and imports heavy libraries lazily."""
