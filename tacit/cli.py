@@ -41,7 +41,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="tacit",
-        description="Learn what matters in a task from one demonstration; replay it on a robot arm.",
+        description="Learn a task from one demonstration and replay it on a robot arm.",
     )
     sub = parser.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
     sub.required = True
