@@ -1,0 +1,246 @@
+"""CasADi forward kinematics generated from a Pinocchio model (the ``pin`` wheel has no
+``pinocchio.casadi``).
+
+The kinematic tree is walked once, joint by joint (``model.parents``, ``model.jointPlacements``),
+with each joint's motion written symbolically from its motion subspace ``S``: a revolute joint
+(``RX/RY/RZ``, ``RevoluteUnaligned``) rotates about ``S.angular``, a prismatic joint
+(``PX/PY/PZ``, ``PrismaticUnaligned``) translates along ``S.linear``, and an unbounded (continuous)
+revolute joint (``RUBX/RUBY/RUBZ``, unaligned) takes its rotation from ``q = (cos, sin)``. Frames
+hang off their ``parentJoint`` at ``frame.placement``. Anything else (free flyer, spherical,
+planar, helical, mimic) is rejected with an ``InputError``: a fixed-base arm does not need it.
+
+The expressions are ``SX``: a 7-dof arm's pose is a few hundred scalar operations, which IPOPT
+evaluates fastest as SX. Every ``casadi.Function`` is built once per ``Kinematics``; an optimiser
+over ``N`` knots embeds them as ``kin.fk.map(N)`` (or calls them on ``MX``/``SX`` symbols), which
+keeps one copy of the expression graph however many knots there are.
+
+Frames: ``base2world`` (the robot's base placement) is applied, so every output is in the world
+frame. The Jacobian is Pinocchio's ``LOCAL_WORLD_ALIGNED`` one: rows ``(v, w)`` of the frame
+origin's linear velocity and the frame's angular velocity, both in world axes, per unit joint
+*velocity* (``nv`` columns; equal to ``nq`` except for unbounded joints).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from perception.errors import InputError
+
+_AXIS_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class _JointMotion:
+    """How one joint moves: ``kind`` in {"revolute", "prismatic", "unbounded"}, unit ``axis``."""
+
+    kind: str
+    axis: np.ndarray  # (3,) unit, in the joint frame
+    idx_q: int
+    idx_v: int
+
+
+def _joint_motion(model: pin.Model, joint_id: int) -> _JointMotion:
+    """Classify joint ``joint_id`` from its motion subspace; reject what an arm does not use."""
+    joint = model.joints[joint_id]
+    name = model.names[joint_id]
+    if joint.nv != 1 or joint.nq not in (1, 2):
+        raise InputError(
+            f"joint '{name}' is a {joint.shortname()} (nq={joint.nq}, nv={joint.nv}); "
+            "expected a 1-dof revolute, continuous or prismatic joint",
+            "robot model",
+        )
+    data = joint.createData()
+    q = pin.neutral(model)[joint.idx_q : joint.idx_q + joint.nq]
+    joint.calc(data, q)
+    subspace = np.asarray(data.S, dtype=float).reshape(6)
+    linear, angular = subspace[:3], subspace[3:]
+    if np.linalg.norm(linear) < _AXIS_TOL and np.linalg.norm(angular) > _AXIS_TOL:
+        kind = "unbounded" if joint.nq == 2 else "revolute"
+        axis = angular / np.linalg.norm(angular)
+    elif (
+        np.linalg.norm(angular) < _AXIS_TOL and np.linalg.norm(linear) > _AXIS_TOL and joint.nq == 1
+    ):
+        kind, axis = "prismatic", linear / np.linalg.norm(linear)
+    else:
+        raise InputError(
+            f"joint '{name}' ({joint.shortname()}) is neither a pure rotation nor a pure "
+            "translation; expected a revolute, continuous or prismatic joint",
+            "robot model",
+        )
+    return _JointMotion(kind, axis, joint.idx_q, joint.idx_v)
+
+
+def _skew(axis: np.ndarray) -> np.ndarray:
+    x, y, z = axis
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _rotation(axis: np.ndarray, cos: ca.SX, sin: ca.SX) -> ca.SX:
+    """Rodrigues' rotation about a constant unit ``axis`` given cos and sin of the angle (3, 3)."""
+    k = _skew(axis)
+    return ca.SX(np.eye(3)) + sin * ca.SX(k) + (1.0 - cos) * ca.SX(k @ k)
+
+
+def _se3(placement: pin.SE3) -> tuple[ca.SX, ca.SX]:
+    return ca.SX(np.asarray(placement.rotation)), ca.SX(np.asarray(placement.translation))
+
+
+def _compose(a: tuple[ca.SX, ca.SX], b: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """(R_a, p_a) * (R_b, p_b): the pose of B's child in A's parent frame."""
+    return ca.mtimes(a[0], b[0]), a[1] + ca.mtimes(a[0], b[1])
+
+
+def _vee(skew: ca.SX) -> ca.SX:
+    """Axial vector (3,) of a (numerically) skew-symmetric 3x3 matrix, averaged for symmetry."""
+    return 0.5 * ca.vertcat(
+        skew[2, 1] - skew[1, 2], skew[0, 2] - skew[2, 0], skew[1, 0] - skew[0, 1]
+    )
+
+
+class Kinematics:
+    """Symbolic forward kinematics of one robot, every ``casadi.Function`` built once.
+
+    Parameters
+    ----------
+    robot : robots.registry.Robot or pinocchio.Model
+        A registered/loaded robot (its ``ee_frame``, ``base`` and ``grasp`` are used) or a bare
+        Pinocchio model (ee = the last frame, base = identity, grasp = identity).
+    frame : str, optional
+        Frame whose pose ``fk``/``fk_matrix``/``jac`` return; default the robot's ee frame.
+    base2world : pinocchio.SE3, optional
+        Robot base pose in the world; default ``robot.base`` (identity for a bare model).
+    grasp : pinocchio.SE3, optional
+        ``object2ee``: the held object's pose in the ee frame, used by ``object_fk`` and
+        ``object_jac``; default ``robot.grasp`` (identity for a bare model).
+
+    Attributes (all ``casadi.Function``; ``q`` is a column of ``nq`` joint positions [rad|m])
+    ----------
+    fk : q -> (p (3, 1) [m], R (3, 3))
+        The frame's pose in the world: ``frame2world``.
+    fk_matrix : q -> T (4, 4), the same pose as a homogeneous matrix.
+    jac : q -> J (6, nv), LOCAL_WORLD_ALIGNED Jacobian ``(v; w)`` of the frame.
+    object_fk : q -> (p (3, 1), R (3, 3)), ``object2world = frame2world * object2ee``.
+    object_jac : q -> J (6, nv), LOCAL_WORLD_ALIGNED Jacobian of the object frame.
+    """
+
+    def __init__(
+        self,
+        robot: object,
+        frame: str | None = None,
+        base2world: pin.SE3 | None = None,
+        grasp: pin.SE3 | None = None,
+    ):
+        model = robot if isinstance(robot, pin.Model) else robot.model
+        self.model: pin.Model = model
+        if frame is None:
+            frame = getattr(robot, "ee_frame", None) or model.frames[len(model.frames) - 1].name
+        if not model.existFrame(frame):
+            raise InputError(
+                f"frame '{frame}' is not in the model; known frames: "
+                + ", ".join(f.name for f in model.frames),
+                "frame",
+            )
+        self.frame = frame
+        if base2world is None:
+            base2world = getattr(robot, "base", None)
+        if grasp is None:
+            grasp = getattr(robot, "grasp", None)
+        self.base2world = pin.SE3.Identity() if base2world is None else pin.SE3(base2world)
+        self.grasp = pin.SE3.Identity() if grasp is None else pin.SE3(grasp)
+        self.nq, self.nv = model.nq, model.nv
+        self._motions = [_joint_motion(model, j) for j in range(1, model.njoints)]
+
+        self.q = ca.SX.sym("q", self.nq)
+        self._joint2world = self._joint_poses(self.q)
+        self._dq_dv = self._tangent_map(self.q)
+
+        p, rot = self.frame_pose_sx(frame)
+        p_obj, rot_obj = self.frame_pose_sx(frame, self.grasp)
+        self.fk = ca.Function("fk", [self.q], [p, rot], ["q"], ["p", "R"])
+        self.fk_matrix = ca.Function("fk_matrix", [self.q], [self._matrix(p, rot)], ["q"], ["T"])
+        self.jac = ca.Function(
+            "frame_jacobian", [self.q], [self._jacobian_sx(p, rot)], ["q"], ["J"]
+        )
+        self.object_fk = ca.Function("object_fk", [self.q], [p_obj, rot_obj], ["q"], ["p", "R"])
+        self.object_jac = ca.Function(
+            "object_jac", [self.q], [self._jacobian_sx(p_obj, rot_obj)], ["q"], ["J"]
+        )
+
+    # ----- building blocks -----------------------------------------------------------------
+    def _joint_poses(self, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+        """World pose ``(R, p)`` of every joint frame (index 0 = universe, i.e. the base)."""
+        poses = [_se3(self.base2world)]
+        for joint_id, motion in enumerate(self._motions, start=1):
+            parent = poses[self.model.parents[joint_id]]
+            placed = _compose(parent, _se3(self.model.jointPlacements[joint_id]))
+            if motion.kind == "revolute":
+                angle = q[motion.idx_q]
+                moved = (_rotation(motion.axis, ca.cos(angle), ca.sin(angle)), ca.SX.zeros(3))
+            elif motion.kind == "unbounded":
+                cos, sin = q[motion.idx_q], q[motion.idx_q + 1]
+                moved = (_rotation(motion.axis, cos, sin), ca.SX.zeros(3))
+            else:
+                moved = (ca.SX(np.eye(3)), ca.SX(motion.axis) * q[motion.idx_q])
+            poses.append(_compose(placed, moved))
+        return poses
+
+    def _tangent_map(self, q: ca.SX) -> ca.SX:
+        """``dq/dv`` (nq, nv): identity, or ``(cos, sin)' = (-sin, cos)`` for unbounded joints."""
+        dq_dv = ca.SX.zeros(self.nq, self.nv)
+        for motion in self._motions:
+            if motion.kind == "unbounded":
+                dq_dv[motion.idx_q, motion.idx_v] = -q[motion.idx_q + 1]
+                dq_dv[motion.idx_q + 1, motion.idx_v] = q[motion.idx_q]
+            else:
+                dq_dv[motion.idx_q, motion.idx_v] = 1.0
+        return dq_dv
+
+    def frame_pose_sx(self, frame: str, offset: pin.SE3 | None = None) -> tuple[ca.SX, ca.SX]:
+        """Symbolic world pose ``(p (3,1), R (3,3))`` of ``frame * offset`` as SX in ``self.q``."""
+        if not self.model.existFrame(frame):
+            raise InputError(f"frame '{frame}' is not in the model", "frame")
+        f = self.model.frames[self.model.getFrameId(frame)]
+        pose = _compose(self._joint2world[f.parentJoint], _se3(f.placement))
+        if offset is not None:
+            pose = _compose(pose, _se3(offset))
+        return pose[1], pose[0]
+
+    def _jacobian_sx(self, p: ca.SX, rot: ca.SX) -> ca.SX:
+        """LOCAL_WORLD_ALIGNED Jacobian (6, nv): ``dp/dv`` and ``vee(dR/dv_k R^T)``."""
+        jp = ca.mtimes(ca.jacobian(p, self.q), self._dq_dv)
+        jr = ca.mtimes(ca.jacobian(ca.vec(rot), self.q), self._dq_dv)  # (9, nv), column-major
+        columns = []
+        for k in range(self.nv):
+            d_rot = ca.reshape(jr[:, k], 3, 3)
+            columns.append(_vee(ca.mtimes(d_rot, rot.T)))
+        return ca.vertcat(jp, ca.horzcat(*columns))
+
+    @staticmethod
+    def _matrix(p: ca.SX, rot: ca.SX) -> ca.SX:
+        return ca.vertcat(ca.horzcat(rot, p), ca.SX(np.array([[0.0, 0.0, 0.0, 1.0]])))
+
+    # ----- conveniences --------------------------------------------------------------------
+    def frame_function(self, frame: str, offset: pin.SE3 | None = None) -> ca.Function:
+        """A new ``q -> (p, R)`` Function of another frame (build once, reuse)."""
+        p, rot = self.frame_pose_sx(frame, offset)
+        return ca.Function(f"fk_{frame}", [self.q], [p, rot], ["q"], ["p", "R"])
+
+    def evaluate(self, q: np.ndarray, which: str = "fk") -> tuple[np.ndarray, ...] | np.ndarray:
+        """Numeric batch evaluation for checking: ``q`` (N, nq) -> arrays with a leading N axis.
+
+        ``which`` is ``"fk"`` or ``"object_fk"`` -> ``(p (N, 3), R (N, 3, 3))``, or ``"jac"`` /
+        ``"object_jac"`` -> ``J (N, 6, nv)``. Uses ``Function.map``, so it is one call.
+        """
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        n = len(q)
+        fun = getattr(self, which).map(n)
+        out = fun(q.T)
+        if which in ("fk", "object_fk"):
+            p = np.asarray(out[0]).T
+            rot = np.asarray(out[1]).reshape(3, n, 3).transpose(1, 0, 2)
+            return p, rot
+        return np.asarray(out).reshape(6, n, self.nv).transpose(1, 0, 2)
