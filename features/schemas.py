@@ -1,0 +1,289 @@
+"""JSON Schema validation of the features file and the task spec (INTERFACES sections 3 and 4).
+
+The schemas ship in the package (``features/schemas/*.schema.json``, draft 2020-12).
+``validate_features`` and ``validate_spec`` raise ``InputError`` naming the file and the JSON path
+of the FIRST offence in document order, and what was expected there, e.g.::
+
+    spec.json: $.constraints[2].tolerance: expected number, got "abc"
+
+After the schema, a few checks that a schema cannot express: finite numbers, unique ids,
+``t_start <= t_end``, spec times within ``[0, duration]``, non-zero vectors and quaternions of
+sensible norm, and surface-contact paths increasing in time inside their interval.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from functools import cache
+from importlib import resources
+from typing import Any
+
+from perception.errors import InputError
+
+SCHEMA_FILES = {"features": "features.schema.json", "spec": "spec.schema.json"}
+TIME_SLACK = 1e-6  # [s] rounding slack when comparing times
+QUAT_NORM_RANGE = (0.5, 2.0)  # [1] as for demonstration CSVs (INTERFACES section 1)
+
+
+@cache
+def load_schema(name: str) -> dict[str, Any]:
+    """The packaged schema ``name`` (``"features"`` or ``"spec"``) as a dict."""
+    text = resources.files("features").joinpath("schemas", SCHEMA_FILES[name]).read_text("utf-8")
+    return json.loads(text)
+
+
+@cache
+def _validator(name: str):
+    from jsonschema import Draft202012Validator
+
+    schema = load_schema(name)
+    Draft202012Validator.check_schema(schema)
+    return Draft202012Validator(schema)
+
+
+def validate_features(doc: Any, where: str = "features") -> None:
+    """Check a features document (INTERFACES section 3); ``InputError`` at the first offence."""
+    _validate("features", doc, where)
+    seen: dict[str, int] = {}
+    for i, feature in enumerate(doc["features"]):
+        path = f"$.features[{i}]"
+        _check_id(feature["id"], seen, i, f"{path}.id", "$.features", where)
+        _check_interval(feature, path, where)
+        for key in ("direction", "axis"):
+            if key in feature:
+                _check_nonzero(feature[key], f"{path}.{key}", where)
+        if "orientation" in feature:
+            _check_quaternion(feature["orientation"], f"{path}.orientation", where)
+    for i, surface in enumerate(doc.get("surfaces", [])):
+        _check_nonzero(surface["normal"], f"$.surfaces[{i}].normal", where)
+
+
+def validate_spec(doc: Any, where: str = "spec") -> None:
+    """Check a task spec (INTERFACES section 4); ``InputError`` at the first offence."""
+    _validate("spec", doc, where)
+    duration = doc["duration"]
+    for name in ("start", "goal"):
+        _check_quaternion(doc[name]["orientation"], f"$.{name}.orientation", where)
+    seen: dict[str, int] = {}
+    for i, c in enumerate(doc["constraints"]):
+        path = f"$.constraints[{i}]"
+        _check_id(c["id"], seen, i, f"{path}.id", "$.constraints", where)
+        _check_interval(c, path, where)
+        if c["t_end"] > duration + TIME_SLACK:
+            raise InputError(
+                f"expected a time within the duration ({duration:g} s), got {c['t_end']!r}",
+                f"{where}: {path}.t_end",
+            )
+        for key in ("direction", "axis"):
+            if key in c:
+                _check_nonzero(c[key], f"{path}.{key}", where)
+        if "orientation" in c:
+            _check_quaternion(c["orientation"], f"{path}.orientation", where)
+        if c["kind"] == "surface_contact":
+            _check_nonzero(c["plane"]["normal"], f"{path}.plane.normal", where)
+            _check_path(c, path, where)
+
+
+# ----- schema errors -----------------------------------------------------------------------
+def _validate(name: str, doc: Any, where: str) -> None:
+    _check_finite(doc, "$", where)
+    errors = list(_validator(name).iter_errors(doc))
+    if not errors:
+        return
+    # an object whose kind-specific part fails also reports its valid fields as "unevaluated":
+    # those reports are only trusted when nothing else is wrong
+    first = min(
+        errors,
+        key=lambda err: (err.validator == "unevaluatedProperties", _document_order(doc, err)),
+    )
+    path, message = _describe(first)
+    raise InputError(message, f"{where}: {path}")
+
+
+def _document_order(doc: Any, err) -> tuple:
+    """Sort key: positions of the error's path in the document (keys in file order)."""
+    key: list[int] = []
+    node = doc
+    for part in err.absolute_path:
+        if isinstance(node, dict):
+            keys = list(node)
+            key.append(keys.index(part) if part in keys else len(keys))
+        else:
+            key.append(int(part))
+        node = node[part]
+    extra = _extra_names(err)
+    if err.validator == "required" and isinstance(node, dict):
+        key.append(len(node))  # a missing field comes after the fields that are there
+    elif extra and isinstance(node, dict):
+        key.append(min(list(node).index(n) for n in extra if n in node))
+    # the deepest offence inside one place first; then the schema's own order
+    return (*key, -len(err.absolute_schema_path))
+
+
+def _json_path(parts) -> str:
+    out = "$"
+    for part in parts:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", str(part)):
+            out += f".{part}"
+        else:
+            out += f"[{json.dumps(part)}]"
+    return out
+
+
+def _show(value: Any) -> str:
+    """A short rendering of a JSON value for messages."""
+    text = json.dumps(value)
+    if len(text) <= 40:
+        return text
+    if isinstance(value, dict):
+        return "an object"
+    if isinstance(value, list):
+        return f"a list of {len(value)} items"
+    return text[:37] + "..."
+
+
+_TYPE_WORDS = {
+    "number": "number",
+    "integer": "integer",
+    "string": "string",
+    "boolean": "boolean (true/false)",
+    "null": "null",
+    "array": "list",
+    "object": "object",
+}
+
+
+def _extra_names(err) -> list[str]:
+    if err.validator not in ("additionalProperties", "unevaluatedProperties"):
+        return []
+    return re.findall(r"'([^']*)'", err.message.split("(", 1)[-1])
+
+
+def _allowed_keys(err) -> list[str]:
+    """Keys the failing object schema allows (for constraints: those of its kind)."""
+    schema, instance = err.schema, err.instance
+    keys = list(schema.get("properties", {}))
+    for sub in schema.get("allOf", []):
+        cond = sub.get("if", {}).get("properties", {}).get("kind", {})
+        if isinstance(instance, dict) and cond.get("const") == instance.get("kind"):
+            keys += list(sub.get("then", {}).get("properties", {}))
+    return keys
+
+
+def _describe(err) -> tuple[str, str]:
+    """(JSON path, message) for one ``jsonschema`` error, in the user's terms."""
+    parts = list(err.absolute_path)
+    value, schema, kind = err.instance, err.schema, err.validator
+    got = _show(value)
+    if kind == "type":
+        types = schema["type"] if isinstance(schema["type"], list) else [schema["type"]]
+        return _json_path(
+            parts
+        ), f"expected {' or '.join(_TYPE_WORDS[t] for t in types)}, got {got}"
+    if kind == "required":
+        missing = re.match(r"'([^']*)'", err.message)
+        name = missing.group(1) if missing else err.message
+        what = f" (needed by kind {value['kind']!r})" if isinstance(value.get("kind"), str) else ""
+        return _json_path([*parts, name]), f"missing required field{what}"
+    if kind in ("additionalProperties", "unevaluatedProperties"):
+        keys = _allowed_keys(err)
+        names = [n for n in _extra_names(err) if n not in keys] or _extra_names(err)
+        allowed = ", ".join(keys)
+        what = f" for kind {value['kind']!r}" if isinstance(value.get("kind"), str) else ""
+        return (
+            _json_path([*parts, names[0]] if names else parts),
+            f"unknown field{what}: expected one of {allowed}",
+        )
+    if kind == "const":
+        return _json_path(parts), f"expected {_show(err.validator_value)}, got {got}"
+    if kind == "enum":
+        options = ", ".join(_show(v) for v in err.validator_value)
+        return _json_path(parts), f"expected one of {options}, got {got}"
+    if kind in ("minItems", "maxItems"):
+        lo, hi = schema.get("minItems"), schema.get("maxItems")
+        want = (
+            f"exactly {lo}"
+            if lo == hi
+            else (f"at least {lo}" if kind == "minItems" else f"at most {hi}")
+        )
+        item = "numbers" if schema.get("items", {}).get("type") == "number" else "items"
+        return _json_path(parts), f"expected {want} {item}, got {len(value)}"
+    if kind == "minimum":
+        return _json_path(parts), f"expected a number >= {err.validator_value}, got {got}"
+    if kind == "exclusiveMinimum":
+        return _json_path(parts), f"expected a number > {err.validator_value}, got {got}"
+    if kind == "minLength":
+        return _json_path(parts), f"expected a non-empty string, got {got}"
+    return _json_path(parts), err.message
+
+
+# ----- checks beyond the schema -----------------------------------------------------------
+def _check_finite(node: Any, path: str, where: str) -> None:
+    """NaN and infinity are not JSON; Python's reader lets them through, so refuse them here."""
+    if isinstance(node, float) and not math.isfinite(node):
+        raise InputError(f"expected a finite number, got {node!r}", f"{where}: {path}")
+    if isinstance(node, dict):
+        for key, value in node.items():
+            _check_finite(value, _json_path_join(path, key), where)
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            _check_finite(value, f"{path}[{i}]", where)
+
+
+def _json_path_join(path: str, key: str) -> str:
+    return path + _json_path([key])[1:]
+
+
+def _check_id(value: str, seen: dict[str, int], i: int, path: str, array: str, where: str):
+    if value in seen:
+        raise InputError(
+            f"duplicate id {value!r} (also at {array}[{seen[value]}]): ids must be unique",
+            f"{where}: {path}",
+        )
+    seen[value] = i
+
+
+def _check_interval(item: dict, path: str, where: str) -> None:
+    if item["t_end"] < item["t_start"] - TIME_SLACK:
+        raise InputError(
+            f"expected a time >= t_start ({item['t_start']!r}), got {item['t_end']!r}",
+            f"{where}: {path}.t_end",
+        )
+
+
+def _norm(values: list[float]) -> float:
+    return math.sqrt(sum(v * v for v in values))
+
+
+def _check_nonzero(vector: list[float], path: str, where: str) -> None:
+    if _norm(vector) < 1e-9:
+        raise InputError(f"expected a non-zero direction, got {_show(vector)}", f"{where}: {path}")
+
+
+def _check_quaternion(quat: list[float], path: str, where: str) -> None:
+    norm = _norm(quat)
+    if not QUAT_NORM_RANGE[0] <= norm <= QUAT_NORM_RANGE[1]:
+        raise InputError(
+            f"expected a unit quaternion (qx, qy, qz, qw), got norm {norm:.3g}", f"{where}: {path}"
+        )
+
+
+def _check_path(c: dict, path: str, where: str) -> None:
+    samples = c["path"]
+    for j, sample in enumerate(samples):
+        t = sample[0]
+        if not c["t_start"] - TIME_SLACK <= t <= c["t_end"] + TIME_SLACK:
+            raise InputError(
+                f"expected a time within [t_start, t_end] = [{c['t_start']!r}, {c['t_end']!r}], "
+                f"got {t!r}",
+                f"{where}: {path}.path[{j}][0]",
+            )
+        if j and t <= samples[j - 1][0]:
+            raise InputError(
+                f"expected times increasing along the path, got {t!r} after {samples[j - 1][0]!r}",
+                f"{where}: {path}.path[{j}][0]",
+            )
