@@ -1,0 +1,406 @@
+"""Ground truth by definition: every kind of INTERFACES §3 labelled on the noise-free motion.
+
+The labeller reads the definitions literally on the dense, exact motion of the generator (no
+noise, no tracker): velocities by central differences at 200 Hz, no smoothing. "Maximal
+interval" for the band criteria (constant speed, direction, angular velocity, orientation hold)
+is found longest first: the longest interval on which the criterion holds is taken, then the
+time before and after it is searched the same way. On the generator's motions (plateaus joined
+by ramps) this is the plateau plus the parts of its ramps that lie inside the band.
+
+Truth whose duration or magnitude lies within ``truth.optional_margin`` (15 %) of a threshold is
+marked ``optional``. Shaking is labelled over each ``shake`` primitive whose frequency, amplitude,
+reversal count and duration meet the definition (its reversals are exact there and nowhere else:
+every other primitive moves in one direction between rests).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from features.config import DetectionConfig
+from perception.trajectory import Trajectory
+
+LABEL_RATE = 25.0  # [Hz] decimation for the greedy band searches
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True in a boolean array, as inclusive index pairs (start, end)."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def longest_intervals(
+    n: int, ok: Callable[[int, int], bool], min_len: int, can_start: np.ndarray
+) -> list[tuple[int, int]]:
+    """Maximal intervals [i, j] with ``ok(i, j)`` and at least ``min_len`` samples, longest first.
+
+    For every start the last end that keeps ``ok`` is found by galloping and bisection; the
+    longest such interval is taken, and the parts of the time line left and right of it are
+    searched the same way, so a long hold is not cut short by an earlier, shorter one.
+    """
+
+    def last_end(i: int, hi: int) -> int:
+        lo, step = i + min_len - 1, 1  # ok(i, lo) holds
+        top = lo + step
+        while top <= hi and ok(i, top):
+            lo, step = top, step * 2
+            top = lo + step
+        top = min(top, hi + 1)
+        while top - lo > 1:
+            mid = (lo + top) // 2
+            if ok(i, mid):
+                lo = mid
+            else:
+                top = mid
+        return lo
+
+    ends = np.full(n, -1)
+    for i in range(n - min_len + 1):
+        if can_start[i] and ok(i, i + min_len - 1):
+            ends[i] = last_end(i, n - 1)
+
+    def solve(lo: int, hi: int) -> list[tuple[int, int]]:
+        best = None
+        for i in range(lo, hi - min_len + 2):
+            if ends[i] < 0:
+                continue
+            j = min(int(ends[i]), hi)
+            if j < ends[i] and not ok(i, j):
+                j = last_end(i, hi) if ok(i, i + min_len - 1) else -1
+            if j - i + 1 >= min_len and (best is None or j - i > best[1] - best[0]):
+                best = (i, j)
+        if best is None:
+            return []
+        return solve(lo, best[0] - 1) + [best] + solve(best[1] + 1, hi)
+
+    return solve(0, n - 1)
+
+
+def _near(value: float, threshold: float, margin: float) -> bool:
+    return abs(value - threshold) <= margin * abs(threshold)
+
+
+class _Exact:
+    """Exact kinematics of a dense noise-free trajectory."""
+
+    def __init__(self, traj: Trajectory):
+        self.t = traj.t
+        self.position = traj.position
+        self.quat = traj.quat
+        self.velocity = np.gradient(traj.position, traj.t, axis=0)
+        self.speed = np.linalg.norm(self.velocity, axis=-1)
+        rot = traj.rotation
+        dt = np.diff(traj.t)
+        w = (rot[1:] * rot[:-1].inv()).as_rotvec() / dt[:, None]
+        self.omega = np.vstack([w[:1], 0.5 * (w[1:] + w[:-1]), w[-1:]])
+        self.dspeed = np.gradient(self.speed, traj.t)
+
+
+def label(
+    clean: Trajectory,
+    surfaces: Sequence[dict] = (),
+    segments: Sequence = (),
+    config: DetectionConfig | None = None,
+) -> list[dict]:
+    """Ground-truth features (dicts in the features-file format, ``approved: true``)."""
+    cfg = config or DetectionConfig()
+    ex = _Exact(clean)
+    found: list[dict] = []
+    found += _intermediary_points(ex, cfg)
+    found += _surface_proximity(ex, surfaces, cfg)
+    found += _speed_below(ex, cfg)
+    found += _acceleration(ex, cfg)
+    found += _shaking(segments, cfg)
+    dec = _decimate(ex)
+    found += _constant_speed(dec, cfg)
+    found += _constant_direction(dec, cfg)
+    found += _constant_angular_velocity(dec, cfg)
+    found += _orientation_hold(dec, cfg)
+    counts: dict[str, int] = {}
+    out = []
+    for f in sorted(found, key=lambda f: (f["t_start"], f["kind"])):
+        k = counts.get(f["kind"], 0)
+        counts[f["kind"]] = k + 1
+        out.append({"id": f"{f['kind']}-{k}", **f, "approved": True, "score": 1.0})
+    return out
+
+
+def _feature(kind: str, t0: float, t1: float, optional: bool, **fields) -> dict:
+    return {
+        "kind": kind,
+        "t_start": round(float(t0), 4),
+        "t_end": round(float(t1), 4),
+        "optional": bool(optional),
+        **fields,
+    }
+
+
+def _decimate(ex: _Exact) -> _Exact:
+    step = max(1, int(round(1.0 / (LABEL_RATE * np.median(np.diff(ex.t))))))
+    dec = object.__new__(_Exact)
+    for name in ("t", "position", "quat", "velocity", "speed", "omega", "dspeed"):
+        setattr(dec, name, getattr(ex, name)[::step])
+    return dec
+
+
+def _intermediary_points(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+    ip, v_rest, margin = cfg.intermediary_point, cfg.motion.v_rest, cfg.truth.optional_margin
+    halts = [(a, b) for a, b in runs(ex.speed < v_rest) if a > 0 and b < len(ex.t) - 1]
+    merged: list[list[int]] = []
+    for a, b in halts:
+        if merged:
+            pa, pb = merged[-1]
+            prev = ex.position[pa : pb + 1].mean(axis=0)
+            here = ex.position[a : b + 1].mean(axis=0)
+            close = np.linalg.norm(prev - here) < ip.min_separation
+            if close and ex.t[a] - ex.t[pb] < ip.min_dwell:
+                merged[-1][1] = b
+                continue
+        merged.append([a, b])
+    out = []
+    for a, b in merged:
+        dur = ex.t[b] - ex.t[a]
+        if dur < ip.min_dwell * (1 - margin):
+            continue
+        optional = dur < ip.min_dwell * (1 + margin)
+        pos = ex.position[a : b + 1].mean(axis=0)
+        out.append(
+            _feature(
+                "intermediary_point", ex.t[a], ex.t[b], optional, position=pos.round(5).tolist()
+            )
+        )
+    return out
+
+
+def _surface_proximity(ex: _Exact, surfaces: Sequence[dict], cfg: DetectionConfig) -> list[dict]:
+    sp, margin = cfg.surface_proximity, cfg.truth.optional_margin
+    out = []
+    for s in surfaces:
+        normal, point = np.asarray(s["normal"], float), np.asarray(s["point"], float)
+        axes, extent = np.asarray(s["axes"], float), np.asarray(s["extent"], float)
+        rel = ex.position - point
+        dist = rel @ normal
+        uv = rel @ axes.T
+        inside = np.all((uv >= extent[:, 0] - sp.margin) & (uv <= extent[:, 1] + sp.margin), axis=1)
+        near = inside & (dist >= -sp.behind) & (dist <= sp.d_max)
+        for a, b in runs(near):
+            dur = ex.t[b] - ex.t[a]
+            if dur < sp.min_duration * (1 - margin):
+                continue
+            mean = float(dist[a : b + 1].mean())
+            optional = dur < sp.min_duration * (1 + margin) or mean > sp.d_max * (1 - margin)
+            out.append(
+                _feature(
+                    "surface_proximity",
+                    ex.t[a],
+                    ex.t[b],
+                    optional,
+                    surface=s["id"],
+                    distance=round(mean, 5),
+                )
+            )
+    return out
+
+
+def _speed_below(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+    sb, v_rest, margin = cfg.speed_below, cfg.motion.v_rest, cfg.truth.optional_margin
+    out = []
+    for a, b in runs((ex.speed >= v_rest) & (ex.speed < sb.threshold)):
+        dur = ex.t[b] - ex.t[a]
+        if dur < sb.min_duration * (1 - margin):
+            continue
+        vmax = float(ex.speed[a : b + 1].max())
+        optional = dur < sb.min_duration * (1 + margin) or vmax > sb.threshold * (1 - margin)
+        out.append(
+            _feature(
+                "speed_below",
+                ex.t[a],
+                ex.t[b],
+                optional,
+                threshold=sb.threshold,
+                max_speed=round(vmax, 5),
+            )
+        )
+    return out
+
+
+def _acceleration(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+    ac, margin = cfg.acceleration, cfg.truth.optional_margin
+    out = []
+    eps = 1e-3  # [m/s^2] a plateau's numerical ripple is not a rise
+    for kind, mask in (("accelerating", ex.dspeed > eps), ("decelerating", ex.dspeed < -eps)):
+        for a, b in runs(mask):
+            dur = ex.t[b] - ex.t[a]
+            if dur <= 0:
+                continue
+            rate = (ex.speed[b] - ex.speed[a]) / dur
+            if dur < ac.min_duration * (1 - margin) or abs(rate) < ac.min_acceleration * (
+                1 - margin
+            ):
+                continue
+            optional = _near(dur, ac.min_duration, margin) and dur < ac.min_duration * (1 + margin)
+            optional |= abs(rate) < ac.min_acceleration * (1 + margin)
+            out.append(_feature(kind, ex.t[a], ex.t[b], optional, acceleration=round(rate, 5)))
+    return out
+
+
+def _shaking(segments: Sequence, cfg: DetectionConfig) -> list[dict]:
+    sh, margin = cfg.shaking, cfg.truth.optional_margin
+    out = []
+    for seg in segments:
+        if seg.kind != "shake":
+            continue
+        f, amp = seg.params["frequency"], seg.params["amplitude"]
+        dur = seg.t_end - seg.t_start
+        reversals = int(math.floor(2.0 * f * dur))
+        if not (sh.min_frequency * (1 - margin) <= f <= sh.max_frequency * (1 + margin)):
+            continue
+        if amp < sh.min_amplitude * (1 - margin) or dur < sh.min_duration * (1 - margin):
+            continue
+        if reversals < sh.min_reversals:
+            continue
+        optional = (
+            f < sh.min_frequency * (1 + margin)
+            or f > sh.max_frequency * (1 - margin)
+            or amp < sh.min_amplitude * (1 + margin)
+            or dur < sh.min_duration * (1 + margin)
+            or reversals < sh.min_reversals * (1 + margin)
+        )
+        out.append(
+            _feature(
+                "shaking",
+                seg.t_start,
+                seg.t_end,
+                optional,
+                frequency=round(f, 4),
+                amplitude=round(amp, 5),
+                axis=list(seg.params["axis"]),
+            )
+        )
+    return out
+
+
+def _band_features(ex, kind, min_duration, ok, can_start, describe, cfg) -> list[dict]:
+    margin = cfg.truth.optional_margin
+    dt = float(np.median(np.diff(ex.t)))
+    min_len = max(2, int(math.ceil(min_duration * (1 - margin) / dt)) + 1)
+    out = []
+    for a, b in longest_intervals(len(ex.t), ok, min_len, can_start):
+        dur = ex.t[b] - ex.t[a]
+        fields, optional = describe(a, b)
+        if fields is None:
+            continue
+        optional |= dur < min_duration * (1 + margin)
+        out.append(_feature(kind, ex.t[a], ex.t[b], optional, **fields))
+    return out
+
+
+def _constant_speed(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+    tol, v_rest, margin = cfg.constant_speed.tolerance, cfg.motion.v_rest, cfg.truth.optional_margin
+    moving = ex.speed >= v_rest
+
+    def ok(i, j):
+        s = ex.speed[i : j + 1]
+        m = s.mean()
+        return bool(
+            moving[i : j + 1].all() and s.max() <= (1 + tol) * m and s.min() >= (1 - tol) * m
+        )
+
+    def describe(a, b):
+        m = float(ex.speed[a : b + 1].mean())
+        return {"speed": round(m, 5)}, m < v_rest * (1 + margin)
+
+    return _band_features(
+        ex, "constant_speed", cfg.constant_speed.min_duration, ok, moving, describe, cfg
+    )
+
+
+def _angles_to_mean(unit: np.ndarray) -> np.ndarray:
+    mean = unit.sum(axis=0)
+    n = np.linalg.norm(mean)
+    if n < 1e-12:
+        return np.full(len(unit), math.pi)
+    return np.arccos(np.clip(unit @ (mean / n), -1.0, 1.0))
+
+
+def _constant_direction(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+    tol, v_rest = cfg.constant_direction.tolerance, cfg.motion.v_rest
+    moving = ex.speed >= v_rest
+    unit = ex.velocity / np.maximum(ex.speed, 1e-12)[:, None]
+
+    def ok(i, j):
+        return bool(moving[i : j + 1].all() and _angles_to_mean(unit[i : j + 1]).max() <= tol)
+
+    def describe(a, b):
+        d = unit[a : b + 1].sum(axis=0)
+        return {"direction": (d / np.linalg.norm(d)).round(5).tolist()}, False
+
+    return _band_features(
+        ex, "constant_direction", cfg.constant_direction.min_duration, ok, moving, describe, cfg
+    )
+
+
+def _constant_angular_velocity(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+    c, margin = cfg.constant_angular_velocity, cfg.truth.optional_margin
+    rate = np.linalg.norm(ex.omega, axis=-1)
+    turning = rate >= c.min_rate * (1 - margin) * (1 - c.rate_tolerance)
+    unit = ex.omega / np.maximum(rate, 1e-12)[:, None]
+
+    def ok(i, j):
+        r = rate[i : j + 1]
+        m = r.mean()
+        if m <= 0 or not turning[i : j + 1].all():
+            return False
+        band = r.max() <= (1 + c.rate_tolerance) * m and r.min() >= (1 - c.rate_tolerance) * m
+        w = ex.omega[i : j + 1].mean(axis=0)
+        axis = w / max(np.linalg.norm(w), 1e-12)
+        return bool(
+            band and np.arccos(np.clip(unit[i : j + 1] @ axis, -1, 1)).max() <= c.axis_tolerance
+        )
+
+    def describe(a, b):
+        m = float(rate[a : b + 1].mean())
+        if m < c.min_rate * (1 - margin):
+            return None, False
+        w = ex.omega[a : b + 1].mean(axis=0)
+        axis = (w / np.linalg.norm(w)).round(5).tolist()
+        return {"axis": axis, "rate": round(m, 5)}, m < c.min_rate * (1 + margin)
+
+    return _band_features(
+        ex, "constant_angular_velocity", c.min_duration, ok, turning, describe, cfg
+    )
+
+
+def _orientation_hold(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+    oh, margin = cfg.orientation_hold, cfg.truth.optional_margin
+    quat = ex.quat * np.sign(ex.quat @ ex.quat[0])[:, None]
+    step = np.linalg.norm(np.diff(ex.position, axis=0), axis=1)
+    travel = np.concatenate([[0.0], np.cumsum(step)])
+
+    def mean_quat(i, j):
+        q = quat[i : j + 1]
+        q = q * np.sign(q @ q[0])[:, None]
+        m = q.sum(axis=0)
+        return m / np.linalg.norm(m), q
+
+    def ok(i, j):
+        m, q = mean_quat(i, j)
+        return bool(2.0 * np.arccos(np.clip(np.abs(q @ m), 0, 1)).max() <= oh.tolerance)
+
+    def describe(a, b):
+        dist = travel[b] - travel[a]
+        if dist < oh.min_travel * (1 - margin):
+            return None, False
+        m, _ = mean_quat(a, b)
+        m = Rotation.from_quat(m).as_quat(canonical=True)
+        fields = {"orientation": m.round(6).tolist(), "tolerance": oh.tolerance}
+        return fields, dist < oh.min_travel * (1 + margin)
+
+    return _band_features(
+        ex, "orientation_hold", oh.min_duration, ok, np.ones(len(ex.t), bool), describe, cfg
+    )

@@ -1,0 +1,125 @@
+"""Synthetic scenes in the default world: a table top at z = 0, optionally a vertical board,
+clutter boxes on the table and outlier points, as a depth sensor would see them.
+
+The true planes are returned in the surfaces format of INTERFACES §2 (id, normal to the free side,
+point, two in-plane axes, extent along them, inlier count), largest first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TABLE_X = (0.15, 0.85)  # [m] table top extent in the world
+TABLE_Y = (-0.45, 0.45)  # [m]
+
+
+@dataclass(frozen=True)
+class PlaneTruth:
+    """A true rectangle: centre point, unit normal (free side), axes (2, 3), half sizes [m]."""
+
+    id: str
+    point: np.ndarray
+    normal: np.ndarray
+    axes: np.ndarray
+    half: tuple[float, float]
+    density: float = 20000.0  # [points / m^2] sampled by the sensor (7 mm spacing)
+
+    @property
+    def area(self) -> float:
+        return 4.0 * self.half[0] * self.half[1]
+
+    def sample(self, rng: np.random.Generator, sigma: float) -> np.ndarray:
+        n = int(self.area * self.density)
+        uv = rng.uniform(-1.0, 1.0, (n, 2)) * np.asarray(self.half)
+        pts = self.point + uv @ self.axes
+        return pts + rng.normal(0.0, sigma, (n, 1)) * self.normal
+
+    def to_dict(self, points: int) -> dict:
+        return {
+            "id": self.id,
+            "normal": self.normal.tolist(),
+            "point": self.point.tolist(),
+            "axes": self.axes.tolist(),
+            "extent": [[-self.half[0], self.half[0]], [-self.half[1], self.half[1]]],
+            "points": int(points),
+        }
+
+
+def table() -> PlaneTruth:
+    cx, cy = np.mean(TABLE_X), np.mean(TABLE_Y)
+    return PlaneTruth(
+        "table",
+        np.array([cx, cy, 0.0]),
+        np.array([0.0, 0.0, 1.0]),
+        np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+        ((TABLE_X[1] - TABLE_X[0]) / 2, (TABLE_Y[1] - TABLE_Y[0]) / 2),
+    )
+
+
+def board(x: float = 0.75, y: tuple[float, float] = (-0.35, 0.35), z=(0.05, 0.65)) -> PlaneTruth:
+    """A vertical board facing the robot (normal -x) at world x = ``x``."""
+    return PlaneTruth(
+        "board",
+        np.array([x, np.mean(y), np.mean(z)]),
+        np.array([-1.0, 0.0, 0.0]),
+        np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        ((y[1] - y[0]) / 2, (z[1] - z[0]) / 2),
+    )
+
+
+@dataclass(frozen=True)
+class Scene:
+    planes: list[PlaneTruth]
+    boxes: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (centre, size)
+
+    def surfaces(self, counts: list[int] | None = None) -> list[dict]:
+        """True surfaces in the INTERFACES §2 format, largest (by area) first."""
+        order = sorted(range(len(self.planes)), key=lambda i: -self.planes[i].area)
+        counts = counts or [int(p.area * p.density) for p in self.planes]
+        return [self.planes[i].to_dict(counts[i]) for i in order]
+
+    def point_cloud(self, rng: np.random.Generator, sigma: float = 0.002) -> np.ndarray:
+        """Points (M, 3) [m]: planes, box clutter (five faces each), 1 % outliers."""
+        parts = [p.sample(rng, sigma) for p in self.planes]
+        for centre, size in self.boxes:
+            parts.append(_box_points(rng, centre, size, sigma))
+        pts = np.concatenate(parts)
+        n_out = len(pts) // 100
+        lo, hi = np.array([0.1, -0.5, -0.05]), np.array([0.9, 0.5, 0.7])
+        outliers = rng.uniform(lo, hi, (n_out, 3))
+        return np.concatenate([pts, outliers])
+
+
+def _box_points(rng, centre, size, sigma, density=20000.0) -> np.ndarray:
+    """Points on the top and the four sides of a box standing on the table."""
+    c, s = np.asarray(centre, float), np.asarray(size, float)
+    faces = []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            if axis == 2 and sign < 0:
+                continue  # the bottom face touches the table
+            others = [a for a in range(3) if a != axis]
+            n = int(density * s[others[0]] * s[others[1]]) + 1
+            pts = np.tile(c, (n, 1))
+            pts[:, axis] += sign * s[axis] / 2 + rng.normal(0, sigma, n)
+            for a in others:
+                pts[:, a] += rng.uniform(-s[a] / 2, s[a] / 2, n)
+            faces.append(pts)
+    return np.concatenate(faces)
+
+
+def write_ply(path, points: np.ndarray) -> None:
+    """Binary little-endian PLY of float32 xyz points, written atomically (Open3D reads it)."""
+    from perception.fileio import atomic_open
+
+    pts = np.ascontiguousarray(points, dtype="<f4")
+    header = (
+        "ply\nformat binary_little_endian 1.0\n"
+        f"element vertex {len(pts)}\nproperty float x\nproperty float y\nproperty float z\n"
+        "end_header\n"
+    )
+    with atomic_open(path, "wb") as handle:
+        handle.write(header.encode("ascii"))
+        handle.write(pts.tobytes())

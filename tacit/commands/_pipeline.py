@@ -1,0 +1,48 @@
+"""Steps shared by several verbs (simulate, demo)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+
+def write_simulation(task, out: Path, seed: int, rate: float, noise: str, video: bool) -> str:
+    """Simulate, label and write demo.csv, truth.csv, scene.ply, labels.json; return a summary."""
+    from features.config import DetectionConfig
+    from features.truth import label
+    from perception.fileio import write_json
+    from perception.synthetic import simulate, write_ply
+
+    sim = simulate(task, seed=seed, rate=rate, noise=noise)
+    config = DetectionConfig()
+    labels = label(sim.clean, sim.surfaces, sim.segments, config)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sim.demo.write(out / "demo.csv")
+    truth = sim.clean.resample(rate)
+    truth.write(out / "truth.csv")
+    write_ply(out / "scene.ply", sim.scene_points)
+    write_json(
+        out / "labels.json",
+        {
+            "format": "tacit.features",
+            "version": 1,
+            "demo": "demo.csv",
+            "parameters": config.to_dict(),
+            "surfaces": sim.surfaces,
+            "features": labels,
+        },
+    )
+    lines = [
+        f"tacit simulate: {sim.task} (seed {seed}, {rate:g} Hz, noise {noise}) -> {out}/",
+        f"  demo.csv    {len(sim.demo)} frames over {sim.demo.duration:.1f} s",
+        f"  scene.ply   {len(sim.scene_points)} points, {len(sim.surfaces)} true surface(s)",
+        f"  labels.json {len(labels)} true features: "
+        + ", ".join(f"{k} {n}" for k, n in sorted(Counter(f["kind"] for f in labels).items())),
+    ]
+    if video:
+        from perception.render import render_video
+
+        result = render_video(truth, out, seed=seed, level=noise)
+        lines.append(f"  video       {result}")
+    return "\n".join(lines)
