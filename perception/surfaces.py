@@ -43,7 +43,9 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+import sys
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -71,6 +73,7 @@ class SurfaceConfig:
     max_threshold: float = 0.04  # [m] upper clip of the adaptive threshold
     ransac_n: int = 3  # [1] points per RANSAC hypothesis
     iterations: int = 1000  # [1] RANSAC iterations per plane
+    ransac_sample: int = 5000  # [1] RANSAC hypotheses come from at most this many points
     min_points: int = 100  # [1] fewest inliers (after downsampling) a surface may have
     min_area: float = 0.01  # [m^2] smallest occupied area a surface may have
     max_planes: int = 8  # [1] most surfaces returned
@@ -88,6 +91,7 @@ class SurfaceConfig:
             "min_threshold": 0 < self.min_threshold <= self.max_threshold,
             "ransac_n": self.ransac_n >= 3,
             "iterations": self.iterations >= 1,
+            "ransac_sample": self.ransac_sample >= 10,
             "min_points": self.min_points >= 3,
             "min_area": self.min_area >= 0,
             "max_planes": self.max_planes >= 1,
@@ -294,14 +298,37 @@ def _o3d_cloud(points: np.ndarray):
 
 
 def _ransac(points: np.ndarray, threshold: float, config: SurfaceConfig) -> np.ndarray:
-    """Indices of the inliers of the best RANSAC plane of ``points`` (seeded)."""
+    """Indices of the inliers of the best plane of ``points``, repeatably.
+
+    Open3D's ``segment_plane`` finds the hypothesis on at most ``ransac_sample`` points (a seeded
+    subsample). Its early stop depends on thread timing, so it runs with ``probability=1.0``
+    (all iterations) and a fixed seed: the same input gives the same planes. The hypothesis is
+    then refined on all points: least-squares plane of the inliers, inliers again (twice).
+    """
     import open3d as o3d
 
+    sample = points
+    if len(points) > config.ransac_sample:
+        rng = np.random.default_rng(config.seed)
+        sample = points[rng.choice(len(points), config.ransac_sample, replace=False)]
     o3d.utility.random.seed(config.seed)
-    _, inliers = _o3d_cloud(points).segment_plane(
-        distance_threshold=threshold, ransac_n=config.ransac_n, num_iterations=config.iterations
+    model, _ = _o3d_cloud(sample).segment_plane(
+        distance_threshold=threshold,
+        ransac_n=config.ransac_n,
+        num_iterations=config.iterations,
+        probability=1.0,
     )
-    return np.asarray(inliers, dtype=np.int64)
+    normal, offset = np.asarray(model[:3], dtype=float), float(model[3])
+    scale = np.linalg.norm(normal)
+    if not np.isfinite(scale) or scale == 0:
+        return np.zeros(0, dtype=np.int64)
+    inliers = np.flatnonzero(np.abs(points @ normal + offset) < threshold * scale)
+    for _ in range(2):
+        if len(inliers) < 3:
+            break
+        centroid, vt = _fit_plane(points[inliers])
+        inliers = np.flatnonzero(np.abs((points - centroid) @ vt[2]) < threshold)
+    return inliers
 
 
 def _fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -485,7 +512,8 @@ def read_cloud(path: str | os.PathLike) -> tuple[np.ndarray, tuple[float, float,
     previous = o3d.utility.get_verbosity_level()
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     try:
-        cloud = o3d.io.read_point_cloud(str(path), remove_nan_points=False)
+        with _quiet_stderr():  # the PLY reader prints its complaints from C
+            cloud = o3d.io.read_point_cloud(str(path), remove_nan_points=False)
     except (RuntimeError, ValueError, UnicodeDecodeError) as err:
         raise InputError(f"cannot read point cloud ({err})", str(path)) from err
     finally:
@@ -500,6 +528,24 @@ def read_cloud(path: str | os.PathLike) -> tuple[np.ndarray, tuple[float, float,
         raise InputError("the point cloud holds no finite points", str(path))
     viewpoint = _pcd_viewpoint(path) if suffix == ".pcd" else None
     return points, viewpoint
+
+
+@contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence file descriptor 2 (C libraries' own messages) for the duration of the block."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _pcd_viewpoint(path: Path) -> tuple[float, float, float] | None:
