@@ -74,6 +74,20 @@ def _joint_motion(model: pin.Model, joint_id: int) -> _JointMotion:
     return _JointMotion(kind, axis, joint.idx_q, joint.idx_v)
 
 
+def frame_id(model: pin.Model, name: str) -> int:
+    """Id of frame ``name``; when a joint and a link share the name, the link (BODY) or an
+    operational frame wins. Unknown name -> ``InputError`` listing the frames."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        raise InputError(
+            f"frame '{name}' is not in the model; known frames: "
+            + ", ".join(dict.fromkeys(f.name for f in model.frames)),
+            "frame",
+        )
+    preferred = (pin.FrameType.OP_FRAME, pin.FrameType.BODY)
+    return next((i for i in ids if model.frames[i].type in preferred), ids[0])
+
+
 def _skew(axis: np.ndarray) -> np.ndarray:
     x, y, z = axis
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
@@ -138,12 +152,7 @@ class Kinematics:
         self.model: pin.Model = model
         if frame is None:
             frame = getattr(robot, "ee_frame", None) or model.frames[len(model.frames) - 1].name
-        if not model.existFrame(frame):
-            raise InputError(
-                f"frame '{frame}' is not in the model; known frames: "
-                + ", ".join(f.name for f in model.frames),
-                "frame",
-            )
+        frame_id(model, frame)  # validates the name
         self.frame = frame
         if base2world is None:
             base2world = getattr(robot, "base", None)
@@ -201,9 +210,7 @@ class Kinematics:
 
     def frame_pose_sx(self, frame: str, offset: pin.SE3 | None = None) -> tuple[ca.SX, ca.SX]:
         """Symbolic world pose ``(p (3,1), R (3,3))`` of ``frame * offset`` as SX in ``self.q``."""
-        if not self.model.existFrame(frame):
-            raise InputError(f"frame '{frame}' is not in the model", "frame")
-        f = self.model.frames[self.model.getFrameId(frame)]
+        f = self.model.frames[frame_id(self.model, frame)]
         pose = _compose(self._joint2world[f.parentJoint], _se3(f.placement))
         if offset is not None:
             pose = _compose(pose, _se3(offset))

@@ -1,0 +1,453 @@
+"""Fixed-base arms from example-robot-data (URDFs only), or any URDF by path, as Pinocchio models.
+
+``load_robot("panda")`` returns a :class:`Robot`: the arm's Pinocchio ``Model`` with every joint
+that does not move the end-effector locked (fingers, grippers), the ee frame, the base placement
+(``base2world``, default the world origin), the default grasp (``object2ee``: a top grasp, the ee
+z axis along the object's -z, object origin at the TCP), a home configuration that puts the ee in
+the table workspace, and joint position and velocity limits from the URDF. Continuous joints are
+turned into revolute joints limited to +-2 pi, so that ``q`` is always ``nq == nv`` angles [rad]
+and a joint CSV holds plain radians.
+
+The example-robot-data prefix is found through the installed distribution's file list, then
+through ``cmeel.prefix`` beside any ``sys.path`` entry.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import sys
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from perception.errors import InputError
+from robots.kinematics import frame_id
+
+_ROBOTS_SUBDIR = Path("share") / "example-robot-data" / "robots"
+_CONTINUOUS_LIMIT = 2.0 * np.pi  # [rad] range given to continuous joints
+_DEFAULT_VELOCITY = 2.0  # [rad/s] or [m/s] when a URDF gives no (or a zero) velocity limit
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One registered arm: where its URDF is and how it is used."""
+
+    name: str
+    urdf: str  # relative to the example-robot-data ``robots`` folder
+    ee_frame: str
+    home: tuple[float, ...]  # [rad] arm joints in model order; ee in the table workspace
+    description: str = ""
+    # Operational frame added when ``ee_frame`` is not in the URDF: parent frame, xyz [m] and
+    # rpy [rad] relative to the parent frame.
+    tcp_parent: str | None = None
+    tcp_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tcp_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+# Home configurations were found once by damped least-squares IK to a top-down ee pose in the
+# workspace (see tests/test_robots.py, which checks ee position, orientation and limits).
+REGISTRY: dict[str, RobotSpec] = {
+    spec.name: spec
+    for spec in [
+        RobotSpec(
+            "panda",
+            "panda_description/urdf/panda.urdf",
+            "panda_hand_tcp",
+            (0.0, -0.1848, 0.0, -2.4967, 0.0, 2.3119, 0.7854),
+            "Franka Emika Panda, 7 dof",
+            tcp_parent="panda_hand",
+            tcp_xyz=(0.0, 0.0, 0.1034),
+        ),
+        RobotSpec(
+            "ur3",
+            "ur_description/urdf/ur3_robot.urdf",
+            "tool0",
+            (-0.3268, -0.5814, 0.5993, 1.5529, 1.5708, 1.2440),
+            "Universal Robots UR3",
+        ),
+        RobotSpec(
+            "ur5",
+            "ur_description/urdf/ur5_robot.urdf",
+            "tool0",
+            (-0.2450, -1.1652, 1.5503, 1.1856, 1.5708, 1.3258),
+            "Universal Robots UR5",
+        ),
+        RobotSpec(
+            "ur10",
+            "ur_description/urdf/ur10_robot.urdf",
+            "tool0",
+            (-0.3729, -1.3854, 2.1271, 0.8291, 1.5708, 1.1979),
+            "Universal Robots UR10",
+        ),
+        RobotSpec(
+            "z1",
+            "z1_description/urdf/z1.urdf",
+            "z1_tcp",
+            (0.0, 1.7860, -1.5070, 1.2918, 0.0, 0.0),
+            "Unitree Z1, 6 dof (gripper locked)",
+            tcp_parent="gripperStator",
+            tcp_xyz=(0.12, 0.0, 0.0),
+            tcp_rpy=(0.0, -np.pi / 2, np.pi),  # z along the gripper, x to the arm's left
+        ),
+        RobotSpec(
+            "xarm7",
+            "xarm_description/urdf/xarm7.urdf",
+            "link_eef",
+            (0.0, 0.1241, 0.0, 0.8516, 0.0, 0.7275, 0.0),
+            "UFactory xArm 7",
+        ),
+        RobotSpec(
+            "kinova",
+            "kinova_description/robots/kinova.urdf",
+            "kinova_tcp",
+            (-1.5490, 3.6291, 1.4647, 3.1416, 2.1644, 0.0218),
+            "Kinova Jaco2 j2s6s200, 6 dof (continuous joints limited to +-2 pi)",
+            tcp_parent="j2s6s200_link_6",
+            tcp_xyz=(0.0, 0.0, -0.16),
+            tcp_rpy=(np.pi, 0.0, 0.0),
+        ),
+        RobotSpec(
+            "so100",
+            "so_arm_description/urdf/so100.urdf",
+            "so100_tcp",
+            (1.7496, 2.4380, -2.2990, 1.0902, -0.1788),
+            "SO-ARM100, 5 dof (jaw locked)",
+            tcp_parent="gripper",
+            tcp_xyz=(0.0, -0.1, 0.0),
+            tcp_rpy=(np.pi / 2, np.pi, 0.0),  # z along the jaws
+        ),
+        RobotSpec(
+            "so101",
+            "so_arm_description/urdf/so101.urdf",
+            "so101_tcp",
+            (-0.0023, -0.1948, 0.4063, 1.3593, 0.0463),
+            "SO-ARM101, 5 dof (jaw locked)",
+            tcp_parent="gripper_frame_link",
+            tcp_rpy=(0.0, 0.0, np.pi),
+        ),
+    ]
+}
+DEFAULT_ROBOT = "panda"
+
+
+def top_grasp() -> pin.SE3:
+    """``object2ee`` of a top grasp: a half turn about x, object origin at the TCP."""
+    return pin.SE3(pin.utils.rotate("x", np.pi), np.zeros(3))
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A loaded arm. Arrays are in model order: ``nq`` positions, ``nv`` velocities."""
+
+    name: str
+    model: pin.Model  # reduced: only the joints that move the ee
+    ee_frame: str
+    base: pin.SE3  # base2world
+    grasp: pin.SE3  # object2ee
+    q_home: np.ndarray  # (nq,) [rad]
+    urdf: Path
+    package_dirs: tuple[str, ...]
+    locked_joints: dict[str, float] = field(default_factory=dict)  # name -> value [rad|m]
+    _urdf_xml: str = field(default="", repr=False)
+    _tcp: tuple | None = field(default=None, repr=False)
+
+    # ----- model facts -----------------------------------------------------------------------
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def ee_frame_id(self) -> int:
+        return frame_id(self.model, self.ee_frame)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the ``nq`` (== ``nv``) joints in model order (the joint CSV columns)."""
+        return [self.model.names[j] for j in range(1, self.model.njoints)]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower joint position limits (nq,) [rad|m]."""
+        return np.asarray(self.model.lowerPositionLimit, dtype=float).copy()
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper joint position limits (nq,) [rad|m]."""
+        return np.asarray(self.model.upperPositionLimit, dtype=float).copy()
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Joint velocity limits (nv,) [rad/s|m/s]."""
+        return np.asarray(self.model.velocityLimit, dtype=float).copy()
+
+    # ----- geometry for viewers (loaded on first use; meshes are slow to read) ---------------
+    @functools.cached_property
+    def _geometry(self) -> tuple[pin.GeometryModel, pin.GeometryModel]:
+        full = pin.buildModelFromXML(self._urdf_xml)
+        if self._tcp is not None:
+            _add_tcp_frame(full, *self._tcp)
+        geoms = [
+            pin.buildGeomFromUrdfString(full, self._urdf_xml, kind, None, list(self.package_dirs))
+            for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION)
+        ]
+        lock_ids, q_ref = _lock_list(full, self.locked_joints)
+        _, reduced = pin.buildReducedModel(full, geoms, lock_ids, q_ref)
+        return reduced[0], reduced[1]
+
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """Visual geometry of the reduced model (mesh paths resolved)."""
+        return self._geometry[0]
+
+    @property
+    def collision_model(self) -> pin.GeometryModel:
+        """Collision geometry of the reduced model."""
+        return self._geometry[1]
+
+    # ----- Pinocchio forward kinematics (the reference the CasADi kinematics is tested against)
+    def ee_placements(self, q: np.ndarray) -> np.ndarray:
+        """``ee2world`` homogeneous matrices (N, 4, 4) for joint positions ``q`` (N, nq)."""
+        return self.frame_placements(q, self.ee_frame)
+
+    def object_placements(self, q: np.ndarray) -> np.ndarray:
+        """``object2world = ee2world * object2ee`` (N, 4, 4) for ``q`` (N, nq)."""
+        return self.ee_placements(q) @ self.grasp.homogeneous
+
+    def frame_placements(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """``frame2world`` (N, 4, 4) by ``pin.framesForwardKinematics`` per sample."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if q.shape[1] != self.nq:
+            raise InputError(f"expected joint positions of shape (N, {self.nq}), got {q.shape}")
+        fid = frame_id(self.model, frame)
+        data = self.model.createData()
+        base = self.base.homogeneous
+        out = np.empty((len(q), 4, 4))
+        for i, qi in enumerate(q):  # Pinocchio evaluates one configuration at a time
+            pin.framesForwardKinematics(self.model, data, qi)
+            out[i] = base @ data.oMf[fid].homogeneous
+        return out
+
+    def within_limits(self, q: np.ndarray, tol: float = 0.0) -> np.ndarray:
+        """Per sample: all joints inside their position limits (+ ``tol``), (N,) bool."""
+        q = np.atleast_2d(q)
+        return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=1)
+
+
+def robots_dir() -> Path:
+    """The example-robot-data ``robots`` folder (``<prefix>/share/example-robot-data/robots``)."""
+    candidates: list[Path] = []
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+        candidates.append(Path(dist.locate_file("cmeel.prefix")) / _ROBOTS_SUBDIR)
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    candidates += [Path(p) / "cmeel.prefix" / _ROBOTS_SUBDIR for p in sys.path if p]
+    candidates.append(Path(pin.__file__).resolve().parents[4] / _ROBOTS_SUBDIR)
+    for path in candidates:
+        if path.is_dir():
+            return path
+    raise InputError(
+        "example-robot-data is not installed (looked for cmeel.prefix/share/example-robot-data/"
+        "robots beside site-packages); install it with `pip install example-robot-data`",
+        "robot",
+    )
+
+
+def known_robots() -> list[str]:
+    """Registered robot names, default first."""
+    return [DEFAULT_ROBOT] + sorted(n for n in REGISTRY if n != DEFAULT_ROBOT)
+
+
+def _continuous_to_revolute(xml: str) -> str:
+    """Make every ``continuous`` joint ``revolute`` within +-2 pi (keeps its velocity limit)."""
+    root = ET.fromstring(xml)
+    changed = False
+    for joint in root.iter("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        changed = True
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ET.SubElement(joint, "limit", effort="0", velocity=str(_DEFAULT_VELOCITY))
+        limit.set("lower", repr(-_CONTINUOUS_LIMIT))
+        limit.set("upper", repr(_CONTINUOUS_LIMIT))
+    return ET.tostring(root, encoding="unicode") if changed else xml
+
+
+def _add_tcp_frame(model: pin.Model, name: str, parent: str, placement: pin.SE3) -> None:
+    """Add operational frame ``name`` at ``placement`` relative to frame ``parent``."""
+    if model.existFrame(name):
+        return
+    parent_id = frame_id(model, parent)
+    pf = model.frames[parent_id]
+    model.addFrame(
+        pin.Frame(
+            name,
+            pf.parentJoint,
+            parent_id,
+            pf.placement * placement,
+            pin.FrameType.OP_FRAME,
+        )
+    )
+
+
+def _chain_joints(model: pin.Model, frame: str) -> set[int]:
+    """Joint ids on the path from the universe to ``frame``."""
+    joint = model.frames[frame_id(model, frame)].parentJoint
+    chain = set()
+    while joint > 0:
+        chain.add(joint)
+        joint = model.parents[joint]
+    return chain
+
+
+def _lock_list(model: pin.Model, locked: dict[str, float]) -> tuple[list[int], np.ndarray]:
+    q_ref = pin.neutral(model)
+    ids = []
+    for name, value in locked.items():
+        jid = model.getJointId(name)
+        ids.append(jid)
+        q_ref[model.joints[jid].idx_q] = value
+    return ids, q_ref
+
+
+def _read_urdf(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"cannot read URDF ({err})", str(path)) from err
+
+
+def _link_names(xml: str) -> set[str]:
+    return {link.get("name") for link in ET.fromstring(xml).iter("link")}
+
+
+def _fixed_joint_names(xml: str) -> set[str]:
+    return {j.get("name") for j in ET.fromstring(xml).iter("joint") if j.get("type") == "fixed"}
+
+
+def _rename_joints(xml: str, names: dict[str, str]) -> str:
+    """Rename joints (and every ``joint=`` / ``<joint name>`` reference to them)."""
+    root = ET.fromstring(xml)
+    for element in root.iter():
+        for attr in ("name", "joint"):
+            if element.tag in ("joint", "mimic") and element.get(attr) in names:
+                element.set(attr, names[element.get(attr)])
+    return ET.tostring(root, encoding="unicode")
+
+
+def _build_full(
+    xml: str, urdf: Path, tcp: tuple | None, ee: str | None
+) -> tuple[pin.Model, str, dict[str, float]]:
+    """Full model (+ TCP frame), the ee frame, and the joints to lock: those off the ee chain."""
+    try:
+        full = pin.buildModelFromXML(xml)
+    except (RuntimeError, ValueError) as err:
+        raise InputError(f"not a valid URDF model ({err})", str(urdf)) from err
+    if tcp is not None:
+        _add_tcp_frame(full, *tcp)
+    if ee is None:
+        ee = full.frames[len(full.frames) - 1].name
+    try:
+        frame_id(full, ee)
+    except InputError as err:
+        raise InputError(err.reason, "--ee-frame") from err
+    chain = _chain_joints(full, ee)
+    locked = {}
+    for jid in range(1, full.njoints):
+        if jid not in chain:
+            idx = full.joints[jid].idx_q
+            value = np.clip(0.0, full.lowerPositionLimit[idx], full.upperPositionLimit[idx])
+            locked[full.names[jid]] = float(value)
+    return full, ee, locked
+
+
+def load_robot(
+    name_or_urdf: str | Path = DEFAULT_ROBOT,
+    ee_frame: str | None = None,
+    base: pin.SE3 | None = None,
+    grasp: pin.SE3 | None = None,
+) -> Robot:
+    """Load a registered arm by name, or any fixed-base URDF by path.
+
+    Parameters
+    ----------
+    name_or_urdf : str or Path
+        A name from :func:`known_robots` or a path to a ``.urdf`` file.
+    ee_frame : str, optional
+        End-effector frame; default the registry's, or the URDF's last frame.
+    base : pinocchio.SE3, optional
+        ``base2world``; default the world origin.
+    grasp : pinocchio.SE3, optional
+        ``object2ee``; default :func:`top_grasp`.
+
+    Joints that are not on the chain from the base to the ee frame (fingers, grippers) are
+    locked at their neutral position clipped into their limits.
+    """
+    key = str(name_or_urdf)
+    spec = REGISTRY.get(key.lower())
+    tcp = None
+    if spec is not None:
+        root = robots_dir()
+        urdf = root / spec.urdf
+        package_dirs = (str(root.parents[1]), str(root), str(urdf.parents[1]))
+        ee = ee_frame or spec.ee_frame
+        if spec.tcp_parent is not None:
+            placement = pin.SE3(pin.rpy.rpyToMatrix(*spec.tcp_rpy), np.array(spec.tcp_xyz))
+            tcp = (spec.ee_frame, spec.tcp_parent, placement)
+    elif key.lower().endswith(".urdf") or Path(key).is_file():
+        urdf = Path(key).expanduser().resolve()
+        if not urdf.is_file():
+            raise InputError("URDF file not found", str(urdf))
+        package_dirs = tuple(str(p) for p in list(urdf.parents)[:4])
+        ee = ee_frame
+    else:
+        raise InputError(
+            f"unknown robot '{key}'; expected one of {', '.join(known_robots())} or a .urdf path",
+            "--robot",
+        )
+
+    xml = _continuous_to_revolute(_read_urdf(urdf))
+    full, ee, locked = _build_full(xml, urdf, tcp, ee)
+    clashes = _link_names(xml) & (set(locked) | _fixed_joint_names(xml))
+    if clashes and locked:  # Pinocchio's reduction trips over joints named like links
+        xml = _rename_joints(xml, {name: f"{name}_joint" for name in clashes})
+        full, ee, locked = _build_full(xml, urdf, tcp, ee)
+    lock_ids, q_ref = _lock_list(full, locked)
+    model = pin.buildReducedModel(full, lock_ids, q_ref) if lock_ids else full
+    model.name = spec.name if spec is not None else urdf.stem
+
+    # Velocity limits: a URDF without one gives 0; such a joint would never move.
+    vel = np.asarray(model.velocityLimit, dtype=float)
+    model.velocityLimit = np.where(vel > 0.0, vel, _DEFAULT_VELOCITY)
+
+    if spec is not None:
+        q_home = np.asarray(spec.home, dtype=float)
+        if q_home.shape != (model.nq,):
+            raise InputError(f"home of '{spec.name}' has {q_home.size} joints, model {model.nq}")
+    else:  # mid-range of finite limits
+        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+        q_home = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+
+    return Robot(
+        name=model.name,
+        model=model,
+        ee_frame=ee,
+        base=pin.SE3.Identity() if base is None else pin.SE3(base),
+        grasp=top_grasp() if grasp is None else pin.SE3(grasp),
+        q_home=q_home,
+        urdf=urdf,
+        package_dirs=package_dirs,
+        locked_joints=locked,
+        _urdf_xml=xml,
+        _tcp=tcp,
+    )
