@@ -321,10 +321,17 @@ def _lock_list(model: pin.Model, locked: dict[str, float]) -> tuple[list[int], n
 
 
 def _read_urdf(path: Path) -> str:
+    """The URDF text, checked to be well-formed XML (errors name the line and column)."""
     try:
-        return path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"cannot read URDF ({err})", str(path)) from err
+    try:
+        ET.fromstring(text)
+    except ET.ParseError as err:
+        line, column = err.position
+        raise InputError(f"not well-formed XML ({err.msg})", f"{path}:{line}:{column}") from err
+    return text
 
 
 def _link_names(xml: str) -> set[str]:
