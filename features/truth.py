@@ -150,7 +150,13 @@ def _decimate(ex: _Exact) -> _Exact:
 
 def _intermediary_points(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
     ip, v_rest, margin = cfg.intermediary_point, cfg.motion.v_rest, cfg.truth.optional_margin
-    halts = [(a, b) for a, b in runs(ex.speed < v_rest) if a > 0 and b < len(ex.t) - 1]
+    # pieces shorter than a quarter of min_dwell (a shake's reversals) neither count nor merge
+    piece = ip.min_dwell / 4.0
+    halts = [
+        (a, b)
+        for a, b in runs(ex.speed < v_rest)
+        if a > 0 and b < len(ex.t) - 1 and ex.t[b] - ex.t[a] >= piece
+    ]
     merged: list[list[int]] = []
     for a, b in halts:
         if merged:

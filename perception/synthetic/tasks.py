@@ -137,7 +137,7 @@ def turn_knob(rng: np.random.Generator) -> tuple[MotionBuilder, Scene]:
     m = MotionBuilder(v.p([0.40, -0.10, 0.12]), grip)
     m.dwell(v.s(1.2))
     m.reach(v.p([0.62, 0.05, 0.30]), v.s(1.6))
-    m.rotate([-1, 0, 0], v.s(0.8), v.s(2.4))
+    m.rotate([-1, 0, 0], v.s(0.8), v.s(3.0))
     m.dwell(0.5)
     m.reach(v.p([0.45, 0.15, 0.15]), v.s(1.6))
     m.dwell(v.s(1.2))
