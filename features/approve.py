@@ -1,0 +1,510 @@
+"""The oracle: the user approves or rejects detected features (INTERFACES section 3).
+
+Decisions set each feature's ``approved`` to ``true`` or ``false`` (``null``: not judged yet);
+every other field of the file is kept as it was. Two ways:
+
+- ``apply_decisions``: ``accept_all`` first, then kinds (``accept_kinds``/``reject_kinds``), then
+  ids (``accept``/``reject``): the more specific decision wins. An id or kind named on both
+  sides, an id not in the file or a name that is not a feature kind is an ``InputError``.
+- ``Session`` (interactive): walks the undecided candidates in file order, printing kind,
+  interval, key figures and the path of a small PNG plot of the demo's speed around the interval,
+  and reads one answer per line from a text stream: ``y`` accept, ``n`` reject, ``a`` accept
+  this and every undecided feature of its kind, ``r`` reject them, ``t`` change this feature's
+  tolerance and re-run its detector (``speed_below`` threshold, ``constant_speed`` +-%,
+  ``constant_angular_velocity`` axis and rate tolerances, ``orientation_hold`` and
+  ``constant_direction`` tolerances), ``q`` quit (the rest stay undecided), ``?`` help. End of
+  input is ``q``.
+
+Re-detection (the paper leaves "constant" tolerances to the oracle, per interval) runs the
+kind's detector on the whole demonstration with the new setting and keeps the detections that
+overlap the candidate's interval: they replace the candidate in the file (ids ``<id>.t<n>``,
+undecided, carrying the tolerance used) and are asked about next. When nothing is found the
+candidate stays as it was.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from features.schemas import validate_features
+from perception.errors import InputError
+
+KINDS = (
+    "intermediary_point",
+    "surface_proximity",
+    "speed_below",
+    "constant_speed",
+    "constant_angular_velocity",
+    "accelerating",
+    "decelerating",
+    "constant_direction",
+    "shaking",
+    "orientation_hold",
+)
+
+
+# ----- non-interactive ---------------------------------------------------------------------
+def apply_decisions(
+    doc: dict,
+    accept_all: bool = False,
+    accept: Iterable[str] = (),
+    reject: Iterable[str] = (),
+    accept_kinds: Iterable[str] = (),
+    reject_kinds: Iterable[str] = (),
+    where: str = "features",
+) -> dict:
+    """A copy of ``doc`` with the decisions applied (see the module docstring)."""
+    validate_features(doc, where)
+    accept, reject = list(accept), list(reject)
+    accept_kinds, reject_kinds = list(accept_kinds), list(reject_kinds)
+    ids = {f["id"] for f in doc["features"]}
+    for name in accept_kinds + reject_kinds:
+        if name not in KINDS:
+            raise InputError(
+                f"unknown feature kind {name!r}: expected one of {', '.join(KINDS)}", where
+            )
+    for fid in accept + reject:
+        if fid not in ids:
+            raise InputError(f"no feature with id {fid!r} in the file", where)
+    for both, what in (
+        (set(accept) & set(reject), "id"),
+        (set(accept_kinds) & set(reject_kinds), "kind"),
+    ):
+        if both:
+            raise InputError(f"{what} {sorted(both)[0]!r} is both accepted and rejected", where)
+    out = copy.deepcopy(doc)
+    for f in out["features"]:
+        if accept_all:
+            f["approved"] = True
+        if f["kind"] in accept_kinds:
+            f["approved"] = True
+        if f["kind"] in reject_kinds:
+            f["approved"] = False
+        if f["id"] in accept:
+            f["approved"] = True
+        if f["id"] in reject:
+            f["approved"] = False
+    return out
+
+
+def counts(doc: dict) -> tuple[int, int, int]:
+    """(approved, rejected, undecided) feature counts."""
+    values = [f["approved"] for f in doc["features"]]
+    return values.count(True), values.count(False), sum(v is None for v in values)
+
+
+# ----- key figures -------------------------------------------------------------------------
+def _vec(values, digits: int = 3) -> str:
+    return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
+
+
+def key_figures(feature: dict) -> str:
+    """The figures that decide a feature of this kind, in the user's units."""
+    k = feature["kind"]
+    g = feature.get
+    parts: list[str] = []
+    if k == "intermediary_point":
+        parts.append(f"position {_vec(g('position'))} m")
+    elif k == "surface_proximity":
+        parts.append(f"surface {g('surface')}, distance {1000 * g('distance'):.1f} mm")
+    elif k == "speed_below":
+        parts.append(f"max speed {g('max_speed'):.3f} m/s below threshold {g('threshold'):.3f} m/s")
+    elif k == "constant_speed":
+        parts.append(f"speed {g('speed'):.3f} m/s")
+        if g("tolerance") is not None:
+            parts.append(f"+-{100 * g('tolerance'):.0f} %")
+    elif k == "constant_angular_velocity":
+        parts.append(f"rate {g('rate'):.3f} rad/s about {_vec(g('axis'), 2)}")
+    elif k in ("accelerating", "decelerating"):
+        parts.append(f"acceleration {g('acceleration'):+.3f} m/s^2")
+    elif k == "constant_direction":
+        parts.append(f"direction {_vec(g('direction'), 2)}")
+    elif k == "shaking":
+        parts.append(f"{g('frequency'):.2f} Hz, amplitude {1000 * g('amplitude'):.1f} mm")
+    elif k == "orientation_hold":
+        parts.append(
+            f"orientation {_vec(g('orientation'), 3)} within {math.degrees(g('tolerance')):.1f} deg"
+        )
+    if g("score") is not None:
+        parts.append(f"score {g('score'):.2f}")
+    return ", ".join(parts)
+
+
+# ----- tolerances ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Tolerance:
+    """One setting the oracle may change: config ``section.key``, shown in ``unit``.
+
+    ``scale`` converts the shown value to the config's unit (deg -> rad, % -> fraction);
+    ``field``: the feature field that records the value used (None: the detector writes it).
+    """
+
+    section: str
+    key: str
+    label: str
+    unit: str
+    scale: float
+    field: str | None
+
+
+TOLERANCES: dict[str, tuple[Tolerance, ...]] = {
+    "speed_below": (Tolerance("speed_below", "threshold", "threshold", "m/s", 1.0, None),),
+    "constant_speed": (
+        Tolerance("constant_speed", "tolerance", "speed band +-", "%", 0.01, "tolerance"),
+    ),
+    "constant_angular_velocity": (
+        Tolerance(
+            "constant_angular_velocity",
+            "axis_tolerance",
+            "axis tolerance",
+            "deg",
+            math.pi / 180,
+            "axis_tolerance",
+        ),
+        Tolerance(
+            "constant_angular_velocity",
+            "rate_tolerance",
+            "rate band +-",
+            "%",
+            0.01,
+            "rate_tolerance",
+        ),
+    ),
+    "orientation_hold": (
+        Tolerance("orientation_hold", "tolerance", "tolerance", "deg", math.pi / 180, None),
+    ),
+    "constant_direction": (
+        Tolerance(
+            "constant_direction", "tolerance", "tolerance", "deg", math.pi / 180, "tolerance"
+        ),
+    ),
+}
+
+# (demo, feature, {section: {key: value}}, parameters, surfaces) -> re-detected feature dicts
+Redetect = Callable[[Any, dict, dict, dict, list], list[dict]]
+
+
+def detection_config(parameters: dict, changes: dict):
+    """The file's detector configuration (defaults where it is silent) with ``changes``."""
+    from features.config import DetectionConfig
+
+    base = {}
+    known = DetectionConfig().to_dict()
+    for section, table in (parameters or {}).items():
+        if section in known and isinstance(table, dict):
+            base[section] = {k: v for k, v in table.items() if k in known[section]}
+    for section, table in changes.items():
+        base.setdefault(section, {}).update(table)
+    return DetectionConfig.from_dict(base, "parameters")
+
+
+def _detector(kind: str) -> Callable:
+    """The detection engineer's per-kind detector ``fn(signals, config) -> list[Feature]``."""
+    import importlib
+
+    candidates = {
+        "speed_below": [("features.detectors.speed", "detect_speed_below")],
+        "constant_speed": [
+            ("features.detectors.speed", "detect_constant_speed"),
+            ("features.detectors.constant", "detect_constant_speed"),
+            ("features.detectors.band", "detect_constant_speed"),
+        ],
+        "constant_angular_velocity": [
+            ("features.detectors.angular", "detect_constant_angular_velocity"),
+            ("features.detectors.constant", "detect_constant_angular_velocity"),
+            ("features.detectors.band", "detect_constant_angular_velocity"),
+        ],
+        "orientation_hold": [
+            ("features.detectors.orientation", "detect_orientation_hold"),
+            ("features.detectors.orientation_hold", "detect_orientation_hold"),
+            ("features.detectors.band", "detect_orientation_hold"),
+        ],
+        "constant_direction": [
+            ("features.detectors.direction", "detect_constant_direction"),
+            ("features.detectors.constant", "detect_constant_direction"),
+            ("features.detectors.band", "detect_constant_direction"),
+        ],
+    }
+    try:
+        registry = importlib.import_module("features.detect")
+        table = getattr(registry, "DETECTORS", None)
+        if isinstance(table, dict) and callable(table.get(kind)):
+            return table[kind]
+    except ImportError:
+        pass
+    for module, name in candidates.get(kind, []):
+        try:
+            fn = getattr(importlib.import_module(module), name, None)
+        except ImportError:
+            continue
+        if callable(fn):
+            return fn
+    raise InputError(f"no detector for {kind} is available to re-run", "approve")
+
+
+def redetect(demo, feature: dict, changes: dict, parameters: dict, surfaces: list) -> list[dict]:
+    """Run ``feature``'s detector on ``demo`` with ``changes``; detections overlapping it."""
+    from features.detectors.signals import prepare
+
+    config = detection_config(parameters, changes)
+    signals = prepare(demo, config)
+    found = _detector(feature["kind"])(signals, config)
+    out = []
+    for f in found:
+        d = f.to_dict() if hasattr(f, "to_dict") else dict(f)
+        overlap = min(d["t_end"], feature["t_end"]) - max(d["t_start"], feature["t_start"])
+        if d["kind"] == feature["kind"] and overlap > 0:
+            out.append(d)
+    return out
+
+
+# ----- plots ----------------------------------------------------------------------------------
+def plot_feature(feature: dict, signals, path: Path) -> Path:
+    """A small PNG: the speed around the feature's interval, the interval shaded.
+
+    ``signals`` has ``t`` (N,) [s], ``speed`` (N,) [m/s] and ``angular_speed`` (N,) [rad/s],
+    e.g. ``Trajectory.kinematics()``. Rotational kinds also show the angular speed.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    t0, t1 = feature["t_start"], feature["t_end"]
+    pad = max(1.0, 0.5 * (t1 - t0))
+    sel = (signals.t >= t0 - pad) & (signals.t <= t1 + pad)
+    t = signals.t[sel]
+    fig, ax = plt.subplots(figsize=(6.0, 2.4), dpi=80, layout="constrained")
+    try:
+        ax.plot(t, signals.speed[sel], color="C0", lw=1.2, label="speed")
+        ax.axvspan(t0, t1, color="C1", alpha=0.25, label=feature["kind"])
+        kind = feature["kind"]
+        if kind == "speed_below":
+            ax.axhline(feature["threshold"], color="C3", ls="--", lw=1, label="threshold")
+        if kind == "constant_speed":
+            tol = feature.get("tolerance", 0.15)
+            band = feature["speed"] * np.array([1 - tol, 1 + tol])
+            ax.fill_between([t0, t1], *band, color="C2", alpha=0.3, label=f"+-{100 * tol:.0f} %")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("speed [m/s]")
+        ax.set_title(f"{feature['id']}: {kind} {t0:.2f}-{t1:.2f} s", fontsize=9)
+        if kind in ("constant_angular_velocity", "orientation_hold"):
+            ax2 = ax.twinx()
+            ax2.plot(t, signals.angular_speed[sel], color="C4", lw=1.0)
+            ax2.set_ylabel("angular speed [rad/s]", color="C4")
+        ax.legend(loc="upper right", fontsize=7)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        from perception.fileio import atomic_open
+
+        with atomic_open(path, "wb") as handle:
+            fig.savefig(handle, format="png")
+    finally:
+        plt.close(fig)
+    return path
+
+
+# ----- interactive -----------------------------------------------------------------------------
+HELP = (
+    "answers: y accept, n reject, a accept all of this kind, r reject all of this kind, "
+    "t change tolerance and re-detect, q quit (the rest stay undecided), ? help"
+)
+
+
+class Session:
+    """An interactive approval session over a features document (see the module docstring).
+
+    ``demo``: the demonstration ``Trajectory`` (None: no plots and no re-detection);
+    ``plots_dir``: where the PNGs go (None: no plots); ``redetect``: re-runs a detector
+    (``features.approve.redetect`` by default; injectable for tests).
+    """
+
+    def __init__(
+        self,
+        doc: dict,
+        stdin: TextIO,
+        stdout: TextIO,
+        demo=None,
+        plots_dir: str | os.PathLike | None = None,
+        redetect: Redetect | None = None,
+        where: str = "features",
+    ):
+        validate_features(doc, where)
+        self.doc = copy.deepcopy(doc)
+        self.stdin, self.stdout = stdin, stdout
+        self.demo = demo
+        self.plots_dir = None if plots_dir is None else Path(plots_dir)
+        self.redetect = redetect if redetect is not None else globals()["redetect"]
+        self.where = where
+        self._signals = None
+
+    # -- io
+    def say(self, text: str = "") -> None:
+        self.stdout.write(text + "\n")
+        self.stdout.flush()
+
+    def ask(self, prompt: str) -> str | None:
+        """One stripped line, or None at end of input."""
+        self.stdout.write(prompt)
+        self.stdout.flush()
+        line = self.stdin.readline()
+        if not line:
+            self.stdout.write("\n")
+            return None
+        return line.strip()
+
+    # -- the walk
+    def run(self) -> dict:
+        """Ask about every undecided feature; returns the edited document."""
+        features = self.doc["features"]
+        pending = sum(f["approved"] is None for f in features)
+        self.say(f"{pending} undecided feature(s). {HELP}")
+        i = 0
+        while i < len(features):
+            f = features[i]
+            if f["approved"] is not None:
+                i += 1
+                continue
+            answer = self._ask_about(f)
+            if answer == "q":
+                break
+            if answer in ("y", "n"):
+                f["approved"] = answer == "y"
+            elif answer in ("a", "r"):
+                n = 0
+                for g in features:
+                    if g["kind"] == f["kind"] and g["approved"] is None:
+                        g["approved"] = answer == "a"
+                        n += 1
+                word = "accepted" if answer == "a" else "rejected"
+                self.say(f"  {word} {n} undecided {f['kind']} feature(s)")
+            elif answer == "t":
+                continue  # the feature (or what replaced it) is asked about again
+            i += 1
+        approved, rejected, undecided = counts(self.doc)
+        self.say(f"approved {approved}, rejected {rejected}, undecided {undecided}")
+        return self.doc
+
+    def _ask_about(self, f: dict) -> str:
+        self.say("")
+        self.say(
+            f"{f['id']}: {f['kind']} {f['t_start']:.2f}-{f['t_end']:.2f} s "
+            f"({f['t_end'] - f['t_start']:.2f} s)"
+        )
+        self.say(f"  {key_figures(f)}")
+        plot = self._plot(f)
+        if plot is not None:
+            self.say(f"  plot: {plot}")
+        while True:
+            answer = self.ask("  accept? [y/n/a/r/t/q/?] ")
+            if answer is None:
+                return "q"
+            answer = answer.lower()[:1]
+            if answer in ("y", "n", "a", "r", "q"):
+                return answer
+            if answer == "t":
+                if self._change_tolerance(f):
+                    return "t"
+                continue
+            self.say(f"  {HELP}")
+
+    def _plot(self, f: dict) -> Path | None:
+        if self.plots_dir is None or self.demo is None:
+            return None
+        if self._signals is None:
+            self._signals = self.demo.preprocess().kinematics()
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in f["id"])
+        return plot_feature(f, self._signals, self.plots_dir / f"{safe}.png")
+
+    def _change_tolerance(self, f: dict) -> bool:
+        """Ask for new settings, re-detect; True when ``f`` was replaced."""
+        settings = TOLERANCES.get(f["kind"])
+        if not settings:
+            kinds = ", ".join(TOLERANCES)
+            self.say(f"  {f['kind']} has no tolerance to change (those that do: {kinds})")
+            return False
+        if self.demo is None:
+            self.say("  no demonstration loaded: cannot re-detect (pass --demo)")
+            return False
+        config = detection_config(self.doc.get("parameters") or {}, {})
+        changes: dict[str, dict[str, float]] = {}
+        for s in settings:
+            current = f.get(s.field or s.key)
+            if not isinstance(current, int | float):
+                current = getattr(getattr(config, s.section), s.key)
+            value = self._ask_number(f"  {s.label} [{s.unit}] (now {current / s.scale:g}): ")
+            if value is False:
+                return False
+            if value is not None:
+                changes.setdefault(s.section, {})[s.key] = value * s.scale
+        if not changes:
+            self.say("  unchanged")
+            return False
+        try:
+            found = self.redetect(
+                self.demo,
+                f,
+                changes,
+                self.doc.get("parameters") or {},
+                self.doc.get("surfaces", []),
+            )
+        except InputError as err:
+            self.say(f"  cannot re-detect: {err}")
+            return False
+        if not found:
+            self.say(
+                f"  no {f['kind']} in {f['t_start']:.2f}-{f['t_end']:.2f} s with these "
+                "settings; the candidate is unchanged"
+            )
+            return False
+        self._replace(f, found, changes, settings)
+        return True
+
+    def _ask_number(self, prompt: str) -> float | None | bool:
+        """A positive number, None for 'keep' (empty line), False at end of input."""
+        while True:
+            text = self.ask(prompt)
+            if text is None:
+                return False
+            if not text:
+                return None
+            try:
+                value = float(text)
+            except ValueError:
+                value = float("nan")
+            if math.isfinite(value) and value > 0:
+                return value
+            self.say(f"  expected a positive number, got {text!r}")
+
+    def _replace(self, f: dict, found: list[dict], changes: dict, settings) -> None:
+        features = self.doc["features"]
+        ids = {g["id"] for g in features}
+        new = []
+        n = 0
+        for d in sorted(found, key=lambda d: d["t_start"]):
+            n += 1
+            while f"{f['id']}.t{n}" in ids:
+                n += 1
+            d = dict(d, id=f"{f['id']}.t{n}", approved=None)
+            for s in settings:
+                if s.field and s.section in changes and s.key in changes[s.section]:
+                    d[s.field] = changes[s.section][s.key]
+            ids.add(d["id"])
+            new.append(d)
+        at = features.index(f)
+        features[at : at + 1] = new
+        validate_features(self.doc, self.where)
+        names = ", ".join(f"{d['id']} ({d['t_start']:.2f}-{d['t_end']:.2f} s)" for d in new)
+        self.say(f"  re-detected: {names} replace {f['id']}")
+
+
+def plots_dir_for(out: str | os.PathLike) -> Path:
+    """Where the plots of an approval written to ``out`` go: ``<out stem>_plots/`` beside it."""
+    out = Path(out)
+    return out.parent / f"{out.stem}_plots"

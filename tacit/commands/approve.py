@@ -1,0 +1,90 @@
+"""``tacit approve``: the oracle's decisions on detected features."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+DESCRIPTION = """\
+Approve or reject the detected features of a features file (approved: true / false; null means
+not judged yet) and write the result to --out, keeping every other field. Decisions apply in
+this order, the more specific winning: --all, then --accept-kind/--reject-kind, then
+--accept/--reject. --interactive then walks the features still undecided: for each it prints
+the kind, interval, key figures and a small speed plot (PNG, in <out>_plots/ beside --out) and
+reads one answer per line from standard input:
+  y accept   n reject   a accept all of this kind   r reject all of this kind
+  t change the tolerance and re-run the detector on that interval
+  q quit (the rest stay undecided)   ? help
+Only approved features reach the task spec (tacit compile).
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "approve",
+        help="accept or reject detected features (flags or interactive)",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("features", metavar="FEATURES.json", help="features file from tacit detect")
+    p.add_argument("--out", required=True, metavar="APPROVED.json", help="file to write")
+    p.add_argument("--all", action="store_true", help="accept every feature")
+    p.add_argument("--accept", nargs="+", action="extend", default=[], metavar="ID")
+    p.add_argument("--reject", nargs="+", action="extend", default=[], metavar="ID")
+    p.add_argument("--accept-kind", nargs="+", action="extend", default=[], metavar="KIND")
+    p.add_argument("--reject-kind", nargs="+", action="extend", default=[], metavar="KIND")
+    p.add_argument(
+        "--interactive", action="store_true", help="ask about each undecided feature on stdin"
+    )
+    p.add_argument(
+        "--demo",
+        metavar="DEMO.csv",
+        help="demonstration for plots and re-detection (default: the file's demo)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="interactive mode without PNG plots")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from features.approve import Session, apply_decisions, counts, plots_dir_for
+    from features.compile import resolve_demo
+    from perception.errors import InputError
+    from perception.fileio import read_json, write_json
+
+    decided = args.all or args.accept or args.reject or args.accept_kind or args.reject_kind
+    if not (decided or args.interactive):
+        raise InputError(
+            "nothing to do: give --all, --accept ID..., --reject ID..., --accept-kind KIND..., "
+            "--reject-kind KIND... or --interactive",
+            "approve",
+        )
+    path = Path(args.features)
+    doc = read_json(path)
+    doc = apply_decisions(
+        doc,
+        accept_all=args.all,
+        accept=args.accept,
+        reject=args.reject,
+        accept_kinds=args.accept_kind,
+        reject_kinds=args.reject_kind,
+        where=str(path),
+    )
+    if args.interactive:
+        demo = None
+        try:
+            from perception.trajectory import Trajectory
+
+            demo = Trajectory.read(resolve_demo(doc, path, args.demo))
+        except InputError as err:
+            if args.demo is not None:
+                raise
+            sys.stderr.write(f"tacit approve: note: no plots or re-detection ({err})\n")
+        plots = None if args.no_plots else plots_dir_for(args.out)
+        session = Session(doc, sys.stdin, sys.stdout, demo, plots, where=str(path))
+        doc = session.run()
+    write_json(args.out, doc)
+    approved, rejected, undecided = counts(doc)
+    print(f"wrote {args.out}: {approved} approved, {rejected} rejected, {undecided} undecided")
+    return 0
