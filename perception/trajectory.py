@@ -242,6 +242,10 @@ class Kinematics:
 # ----- CSV ---------------------------------------------------------------------------------
 def _parse_column(values: list[str], lines: list[int], name: str, path: Path) -> np.ndarray:
     """Floats from strings; empty -> NaN; the first non-numeric cell raises with file:line."""
+    try:
+        return np.asarray(values, dtype=float)
+    except ValueError:
+        pass  # empty cells (gaps) or text: clean up, then locate any bad cell
     cleaned = [v.strip() or "nan" for v in values]
     try:
         return np.asarray(cleaned, dtype=float)
@@ -266,6 +270,26 @@ def read_csv(path: str | os.PathLike) -> Trajectory:
     except OSError as err:
         raise InputError(f"cannot open ({err.strerror})", str(path)) from err
     with handle:
+        try:
+            text = handle.read()
+        except UnicodeDecodeError as err:
+            raise InputError(f"not a UTF-8 CSV file ({err})", f"{path}:1") from err
+    fast = _split_simple(text)
+    if fast is not None:
+        names, rows, lines = fast
+        names = [h.strip() for h in names]
+        missing = [c for c in COLUMNS if c not in names]
+        if missing:
+            raise InputError(
+                f"missing column(s) {','.join(missing)}: header must contain t,x,y,z,qx,qy,qz,qw",
+                f"{path}:1",
+            )
+        width = len(names)
+        cols = {c: _parse_column(rows[names.index(c) :: width], lines, c, path) for c in COLUMNS}
+        return _validated(cols, lines, path)
+    import io
+
+    with io.StringIO(text, newline="") as handle:
         reader = csv.reader(handle)
         try:
             header = next(reader)
@@ -303,6 +327,28 @@ def read_csv(path: str | os.PathLike) -> Trajectory:
         name: _parse_column([r[i] for r in rows], lines, name, path)
         for name, i in zip(COLUMNS, index, strict=True)
     }
+    return _validated(cols, lines, path)
+
+
+def _split_simple(text: str) -> tuple[list[str], list[str], list[int]] | None:
+    """Fast path for plain CSV (no quotes, one row per line, equal field counts, no blank
+    lines): header names, the data cells row-major, and each row's line number. None otherwise.
+    """
+    if '"' in text or "\r" in text:
+        return None
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    if len(lines) < 2 or any(not line.strip(" ,") for line in lines):
+        return None
+    width = lines[0].count(",")
+    if any(line.count(",") != width for line in lines):
+        return None
+    cells = ",".join(lines[1:]).split(",")
+    return lines[0].split(","), cells, list(range(2, len(lines) + 1))
+
+
+def _validated(cols: dict[str, np.ndarray], lines: list[int], path: Path) -> Trajectory:
     t = cols["t"]
     bad_t = np.flatnonzero(~np.isfinite(t))
     if len(bad_t):
