@@ -30,22 +30,26 @@ import base64
 import json
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import meshcat
-import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 import umsgpack
-from meshcat.animation import Animation
-from meshcat.servers.tree import SceneTree, find_node, walk
-from pinocchio.visualize import MeshcatVisualizer
 from scipy.spatial.transform import Rotation
 
 from perception.errors import InputError
 from perception.fileio import atomic_open
+
+with warnings.catch_warnings():  # meshcat 0.3 imports pyzmq's deprecated tornado ioloop shim
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.animation import Animation
+    from meshcat.servers.tree import SceneTree, find_node, walk
+    from pinocchio.visualize import MeshcatVisualizer
 
 # kind -> RGB in [0, 1]; the legend of the constraint colours along the path
 KIND_COLORS: dict[str, tuple[float, float, float]] = {
@@ -68,6 +72,8 @@ class ViewerConfig:
 
     cloned_color: tuple[float, float, float] = (1.0, 0.55, 0.1)  # RGB of the translucent arm
     cloned_opacity: float = 0.35  # [1] of the cloned arm
+    # meshes of the translucent cloned arm: "collision" (coarse, ~100x smaller page) or "visual"
+    ghost_meshes: str = "collision"
     object_size: tuple[float, float, float] = (0.05, 0.05, 0.05)  # [m] box held at the grasp
     object_color: tuple[float, float, float] = (0.95, 0.85, 0.20)
     demo_path_color: tuple[float, float, float] = (0.45, 0.45, 0.45)
@@ -77,8 +83,7 @@ class ViewerConfig:
     surface_margin: float = 0.05  # [m] around the in-plane path, for a plane with no extent
     waypoint_min_radius: float = 0.01  # [m] sphere radius when the tolerance is smaller
     marker_radius: float = 0.012  # [m] start and goal spheres
-    camera_target: tuple[float, float, float] = (0.3, 0.0, 0.3)  # [m] world, orbit centre
-    camera_position: tuple[float, float, float] = (1.7, -1.5, 1.1)  # [m] world
+    camera_position: tuple[float, float, float] = (1.3, -1.1, 0.9)  # [m] world, looks at origin
     repetitions: int = 1000  # animation loops before it stops
 
 
@@ -87,13 +92,15 @@ class RobotParts:
     """What the viewer needs of an arm.
 
     model: pinocchio Model (joint positions ``q`` in model order). visual_model: GeometryModel
-    with mesh files. ee_frame: frame name of the end effector. object2ee: (4, 4) the grasp, the
-    object pose in the ee frame. base2world: (4, 4) the robot base pose in the world.
+    with mesh files. collision_model: GeometryModel or None (coarse meshes for the ghost arm).
+    ee_frame: frame name of the end effector. object2ee: (4, 4) the grasp, the object pose in
+    the ee frame. base2world: (4, 4) the robot base pose in the world.
     """
 
     name: str
     model: Any
     visual_model: Any
+    collision_model: Any
     ee_frame: str
     object2ee: np.ndarray
     base2world: np.ndarray
@@ -150,6 +157,7 @@ def robot_parts(robot: Any, grasp: Any = None, base: Any = None) -> RobotParts:
         name=str(getattr(robot, "name", model.name)),
         model=model,
         visual_model=visual_model,
+        collision_model=getattr(robot, "collision_model", None),
         ee_frame=ee_frame,
         object2ee=top_grasp() if grasp is None else pose_matrix(grasp, "grasp"),
         base2world=np.eye(4) if base is None else pose_matrix(base, "base"),
@@ -171,9 +179,9 @@ def object_poses(parts: RobotParts, q: np.ndarray) -> np.ndarray:
     return parts.base2world @ ee2base @ parts.object2ee
 
 
-def geometry_placements(parts: RobotParts, q: np.ndarray) -> np.ndarray:
-    """Placements of every visual geometry in the base frame, (N, G, 4, 4), without mesh scale."""
-    model, geom = parts.model, parts.visual_model
+def geometry_placements(model: Any, geom: Any, q: np.ndarray) -> np.ndarray:
+    """Placements of every geometry of ``geom`` in the base frame along ``q`` (N, nq):
+    (N, G, 4, 4), without mesh scale."""
     data, gdata = model.createData(), geom.createData()
     q = np.asarray(q, dtype=float)
     out = np.empty((len(q), geom.ngeoms, 4, 4))
@@ -300,8 +308,11 @@ def _add_arm(
         )
     if len(t) != len(q):
         raise InputError(f"{len(t)} times but {len(q)} joint configurations", name)
+    geom = parts.visual_model
+    if ghost and config.ghost_meshes == "collision" and parts.collision_model is not None:
+        geom = parts.collision_model
     cls = _GhostVisualizer if ghost else MeshcatVisualizer
-    viz = cls(model, None, parts.visual_model)
+    viz = cls(model, None, geom)
     viz.initViewer(viewer=vis)
     color = [*config.cloned_color, config.cloned_opacity] if ghost else None
     viz.loadViewerModel(rootNodeName=name, visual_color=color)
@@ -319,7 +330,7 @@ def _add_arm(
     obj.set_object(mg.Box(list(config.object_size)), material)
     obj.set_transform(object2base[0])
 
-    placements = geometry_placements(parts, q)  # (N, G, 4, 4) in the base frame
+    placements = geometry_placements(model, geom, q)  # (N, G, 4, 4) in the base frame
     nodes = [
         vis[viz.getViewerNodeName(g, pin.GeometryType.VISUAL)]
         for g in viz.visual_model.geometryObjects
@@ -345,9 +356,9 @@ def _spec_dict(spec: Any) -> dict | None:
     if isinstance(spec, dict):
         return spec
     if isinstance(spec, str | os.PathLike):
-        from perception.fileio import read_json
+        from features.spec import load_spec
 
-        return read_json(spec)
+        return load_spec(spec).to_dict()
     if hasattr(spec, "to_dict"):
         return spec.to_dict()
     raise InputError(f"expected a spec as a dict or a path, got {type(spec).__name__}", "spec")
@@ -408,7 +419,9 @@ def _add_task(
     if demo is not None:
         valid = np.asarray(getattr(demo, "valid", np.ones(len(demo.t), bool)), bool)
         valid &= np.all(np.isfinite(demo.position), axis=1)
-        demo_t, demo_xyz = np.asarray(demo.t)[valid], np.asarray(demo.position)[valid]
+        # spec times count from the start of the demonstration
+        demo_t = np.asarray(demo.t, float)[valid] - float(np.asarray(demo.t)[0])
+        demo_xyz = np.asarray(demo.position, float)[valid]
         if len(demo_xyz) >= 2:
             task["demo_path"].set_object(_line(demo_xyz, config.demo_path_color))
     for name, (_, xyz) in replay_paths.items():
@@ -436,7 +449,7 @@ def _add_task(
         t0, t1 = float(c.get("t_start", 0.0)), float(c.get("t_end", 0.0))
         inside = None
         if path_xyz is not None and path_t is not None:
-            inside = (path_t >= t0) & (path_t <= t1)
+            inside = (path_t >= t0 - 1e-6) & (path_t <= t1 + 1e-6)  # spec times are rounded
             if inside.sum() >= 2:
                 task[f"constraints/{cid}"].set_object(_line(path_xyz[inside], color))
         if kind == "waypoint" and "position" in c:
@@ -445,18 +458,29 @@ def _add_task(
             task[f"waypoints/{cid}"].set_object(mg.Sphere(radius), material)
             task[f"waypoints/{cid}"].set_transform(_translation(np.asarray(c["position"], float)))
         if kind == "surface_contact" and "plane" in c:
-            normal = np.asarray(c["plane"]["normal"], float)
+            plane = c["plane"]
+            normal = np.asarray(plane["normal"], float)
             normal = normal / np.linalg.norm(normal)
-            point = np.asarray(c["plane"]["point"], float)
+            point = np.asarray(plane["point"], float)
             if any(
                 abs(n @ normal) > math.cos(math.radians(5)) and abs((point - p) @ n) < 0.01
                 for n, p in drawn_planes
             ):
-                continue
-            frame = _plane_frame(normal)
-            pts = path_xyz[inside] if inside is not None and inside.sum() >= 2 else point[None]
-            uv = (pts - point) @ frame[:, :2]
-            lo, hi = uv.min(axis=0) - config.surface_margin, uv.max(axis=0) + config.surface_margin
+                continue  # a listed surface already shows this plane
+            frame = _plane_frame(normal, plane.get("axes"))
+            if plane.get("extent") is not None:
+                (u0, u1), (v0, v1) = plane["extent"]
+                lo, hi = np.array([u0, v0], float), np.array([u1, v1], float)
+            else:  # no extent: the in-plane path of the constraint, plus a margin
+                if c.get("path"):
+                    pts = np.asarray(c["path"], float)[:, 1:4]
+                elif inside is not None and inside.sum() >= 1:
+                    pts = path_xyz[inside]
+                else:
+                    pts = point[None]
+                uv = (pts - point) @ frame[:, :2]
+                lo = uv.min(axis=0) - config.surface_margin
+                hi = uv.max(axis=0) + config.surface_margin
             center = point + frame[:, :2] @ ((lo + hi) / 2)
             _surface_box(vis, f"task/surfaces/{cid}", frame, center, tuple(hi - lo), config)
             drawn_planes.append((normal, point))
@@ -477,13 +501,12 @@ def _translation(xyz: np.ndarray) -> np.ndarray:
 
 
 def _set_camera(vis: Any, config: ViewerConfig) -> None:
-    """Orbit around ``camera_target`` from ``camera_position``: meshcat's camera rig is
-    ``/Cameras/default`` (moved to the target) / ``rotated`` (x by +90 deg, three.js y up) /
-    ``<object>`` (the camera, whose position is in the rotated frame)."""
-    target = np.asarray(config.camera_target, float)
-    dx, dy, dz = np.asarray(config.camera_position, float) - target
-    vis["/Cameras/default"].set_transform(_translation(target))
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [dx, dz, -dy])
+    """Look at the world origin from ``camera_position``. Meshcat's camera rig is
+    ``/Cameras/default/rotated`` (x by +90 deg: three.js is y up) and the camera ``<object>``
+    inside it, whose position is in the rotated frame: world (x, y, z) is rotated (x, z, -y).
+    The orbit controls keep looking at the origin."""
+    x, y, z = (float(c) for c in config.camera_position)
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
 
 
 def build_replay_scene(

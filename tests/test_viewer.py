@@ -1,0 +1,295 @@
+"""The replay scene without a browser: what was sent to meshcat, and the self-contained page."""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+
+from perception.errors import InputError
+from perception.trajectory import Trajectory
+from reconstruction import viewer
+from robots.registry import load_robot
+
+RATE = 20.0  # [Hz] optimised replay
+DURATION = 3.0  # [s]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    base = pin.SE3(pin.utils.rotate("z", 0.3), np.array([0.1, -0.05, 0.02]))
+    return load_robot("panda", base=base)
+
+
+def joint_paths(robot):
+    """Optimised replay at 20 Hz and a cloned replay at irregular ~30 Hz times."""
+    t = np.arange(0.0, DURATION + 1e-9, 1.0 / RATE)
+    wave = np.sin(2 * np.pi * t / DURATION)[:, None] * np.array([0.4, 0.2, 0, 0.3, 0, 0.2, 0])
+    q_opt = robot.q_home + wave
+    rng = np.random.default_rng(3)
+    t_cl = np.cumsum(np.full(80, 1 / 30) + rng.uniform(-0.005, 0.005, 80))
+    t_cl -= t_cl[0]
+    q_cl = robot.q_home - 0.5 * np.sin(2 * np.pi * t_cl / t_cl[-1])[:, None] * np.array(
+        [0.4, 0.1, 0, 0.2, 0, 0.1, 0]
+    )
+    return t, q_opt, t_cl, q_cl
+
+
+def task(robot, t, q_opt):
+    """A demo (the optimised object path plus noise, starting at t=10 s), a surface and a spec."""
+    rng = np.random.default_rng(7)
+    object2world = robot.object_placements(q_opt)
+    xyz = object2world[:, :3, 3] + rng.normal(0, 0.002, (len(t), 3))
+    quat = pin.Quaternion(object2world[0, :3, :3]).coeffs()  # scalar last
+    demo = Trajectory(t + 10.0, xyz, np.tile(quat, (len(t), 1)))
+    table = {
+        "id": "table",
+        "normal": [0, 0, 1],
+        "point": [0.5, 0.0, 0.0],
+        "axes": [[1, 0, 0], [0, 1, 0]],
+        "extent": [[-0.3, 0.2], [-0.4, 0.4]],
+        "points": 5000,
+    }
+    wall = {"normal": [1, 0, 0], "point": [0.9, 0.1, 0.2], "axes": [[0, 1, 0], [0, 0, 1]]}
+    wall["extent"] = [[-0.1, 0.1], [-0.05, 0.15]]
+    spec = {
+        "format": "tacit.spec",
+        "version": 1,
+        "duration": DURATION,
+        "start": {"position": list(xyz[0]), "orientation": list(quat)},
+        "goal": {"position": list(xyz[-1]), "orientation": list(quat)},
+        "constraints": [
+            {"id": "wp1", "kind": "waypoint", "t_start": 1.0, "t_end": 1.6,
+             "position": [0.45, 0.05, 0.2], "tolerance": 0.02, "source": ["f1"]},
+            {"id": "slide", "kind": "surface_contact", "t_start": 0.5, "t_end": 2.0,
+             "plane": {"normal": [0, 0, 1], "point": [0.5, 0, 0]}, "offset": 0.02,
+             "source": ["f2"]},
+            {"id": "wallc", "kind": "surface_contact", "t_start": 2.0, "t_end": 2.5,
+             "plane": wall, "offset": 0.01, "source": ["f3"]},
+            {"id": "slow", "kind": "speed_limit", "t_start": 0.2, "t_end": 2.9,
+             "max_speed": 0.1, "source": ["f4"]},
+        ],
+    }  # fmt: skip
+    return demo, [table], spec
+
+
+def unpack_page(html: str) -> list[dict]:
+    """The meshcat messages inlined in a page, decoded."""
+    found = re.search(r"var tacitCommands = (\[.*?\]);\n", html, re.S)
+    assert found, "the page holds no inlined scene"
+    return [umsgpack.unpackb(base64.b64decode(m)) for m in json.loads(found.group(1))]
+
+
+def objects(scene) -> dict[str, dict]:
+    return {c["path"]: c["object"] for c in scene.recorder.commands if c["type"] == "set_object"}
+
+
+def vertices(obj: dict) -> np.ndarray:
+    array = obj["geometries"][0]["data"]["attributes"]["position"]["array"]
+    return np.frombuffer(getattr(array, "data", array), dtype=np.float32).reshape(-1, 3)
+
+
+def object_matrix(scene, path: str) -> np.ndarray:
+    last = [
+        c for c in scene.recorder.commands if c["type"] == "set_transform" and c["path"] == path
+    ]
+    return np.asarray(last[-1]["matrix"]).reshape(4, 4).T
+
+
+@pytest.fixture(scope="module")
+def scene(robot):
+    t, q_opt, t_cl, q_cl = joint_paths(robot)
+    demo, surfaces, spec = task(robot, t, q_opt)
+    return viewer.build_replay_scene(
+        robot, t, q_opt, q_cl, spec=spec, demo=demo, surfaces=surfaces, t_cloned=t_cl
+    )
+
+
+def test_scene_holds_both_arms_the_object_and_the_task(robot, scene):
+    paths = set(objects(scene))
+    for g in robot.visual_model.geometryObjects:
+        assert f"/meshcat/optimized/visuals/{g.name}" in paths, g.name
+    for g in robot.collision_model.geometryObjects:  # the ghost uses the coarse meshes
+        assert f"/meshcat/cloned/visuals/{g.name}" in paths, g.name
+    expected = [
+        "/meshcat/optimized/object",
+        "/meshcat/cloned/object",
+        "/meshcat/task/demo_path",
+        "/meshcat/task/optimized_path",
+        "/meshcat/task/cloned_path",
+        "/meshcat/task/constraints/wp1",
+        "/meshcat/task/constraints/slide",
+        "/meshcat/task/constraints/wallc",
+        "/meshcat/task/constraints/slow",
+        "/meshcat/task/waypoints/wp1",
+        "/meshcat/task/surfaces/table",
+        "/meshcat/task/surfaces/wallc",
+        "/meshcat/task/start",
+        "/meshcat/task/goal",
+    ]
+    for path in expected:
+        assert path in paths, path
+    # the table surface already shows the plane of "slide": no second box
+    assert "/meshcat/task/surfaces/slide" not in paths
+    # the cloned arm is translucent, the optimised one keeps the meshes' own materials
+    ghost = objects(scene)["/meshcat/cloned/visuals/panda_link3_0"]
+    assert ghost["materials"][0]["transparent"] is True
+    assert ghost["materials"][0]["opacity"] == pytest.approx(0.35, abs=1e-12)
+    solid = objects(scene)["/meshcat/optimized/visuals/panda_link3_0"]
+    assert solid["object"]["type"] == "_meshfile_object" and solid["object"]["format"] == "dae"
+
+
+def test_paths_waypoints_and_surfaces_are_where_the_task_says(robot, scene):
+    t, q_opt, t_cl, q_cl = joint_paths(robot)
+    demo, surfaces, spec = task(robot, t, q_opt)
+    objs = objects(scene)
+    # object paths from Pinocchio FK, in the world (base and grasp applied), float32 on the wire
+    for name, (q, n) in {"optimized": (q_opt, len(t)), "cloned": (q_cl, len(t_cl))}.items():
+        xyz = vertices(objs[f"/meshcat/task/{name}_path"])
+        assert xyz.shape == (n, 3)
+        np.testing.assert_allclose(xyz, robot.object_placements(q)[:, :3, 3], atol=1e-6)
+    np.testing.assert_allclose(vertices(objs["/meshcat/task/demo_path"]), demo.position, atol=1e-6)
+    # each constraint colours the demo samples inside its interval (spec time = demo t - t0)
+    for c in spec["constraints"]:
+        inside = (t >= c["t_start"] - 1e-6) & (t <= c["t_end"] + 1e-6)
+        line = objs[f"/meshcat/task/constraints/{c['id']}"]
+        np.testing.assert_allclose(vertices(line), demo.position[inside], atol=1e-6)
+        assert line["materials"][0]["color"] == viewer._hex(viewer.KIND_COLORS[c["kind"]])
+    # the waypoint: a sphere of radius its tolerance at its position
+    sphere = objs["/meshcat/task/waypoints/wp1"]["geometries"][0]
+    assert sphere["type"] == "SphereGeometry" and sphere["radius"] == pytest.approx(0.02)
+    np.testing.assert_allclose(
+        object_matrix(scene, "/meshcat/task/waypoints/wp1")[:3, 3], [0.45, 0.05, 0.2], atol=1e-12
+    )
+    # the table: a thin box with its extent, its top face in the plane z = 0
+    box = objs["/meshcat/task/surfaces/table"]["geometries"][0]
+    assert box["type"] == "BoxGeometry"
+    np.testing.assert_allclose([box["width"], box["height"]], [0.5, 0.8], atol=1e-12)
+    matrix = object_matrix(scene, "/meshcat/task/surfaces/table")
+    np.testing.assert_allclose(matrix[:3, 3], [0.45, 0.0, -box["depth"] / 2], atol=1e-12)
+    np.testing.assert_allclose(matrix[:3, :3], np.eye(3), atol=1e-12)
+    # the wall from the plane's own extent: centre 0.1 m up v = z, normal along x
+    matrix = object_matrix(scene, "/meshcat/task/surfaces/wallc")
+    np.testing.assert_allclose(matrix[:3, 2], [1, 0, 0], atol=1e-12)
+    wall_box = objs["/meshcat/task/surfaces/wallc"]["geometries"][0]
+    np.testing.assert_allclose([wall_box["width"], wall_box["height"]], [0.2, 0.2], atol=1e-12)
+    np.testing.assert_allclose(matrix[:3, 3] + matrix[:3, 2] * box["depth"] / 2, [0.9, 0.1, 0.25])
+
+
+def test_animation_replays_every_sample_at_its_own_time(robot, scene):
+    t, q_opt, t_cl, q_cl = joint_paths(robot)
+    anims = [c for c in scene.recorder.commands if c["type"] == "set_animation"]
+    assert len(anims) == 1
+    assert anims[0]["options"]["play"] is True
+    clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
+    fps = clips["/meshcat/optimized/object"]["fps"]
+    assert fps == pytest.approx(RATE, rel=1e-9)
+    assert scene.fps == pytest.approx(RATE, rel=1e-9)
+    duration = max(t[-1], t_cl[-1])
+    assert scene.duration == pytest.approx(duration, abs=1e-12)
+    n_visual, n_ghost = robot.visual_model.ngeoms, robot.collision_model.ngeoms
+    assert len(clips) == n_visual + n_ghost + 2
+    for name, times in {"optimized": t, "cloned": t_cl}.items():
+        arm_clips = {p: c for p, c in clips.items() if p.startswith(f"/meshcat/{name}/")}
+        assert len(arm_clips) == (n_visual if name == "optimized" else n_ghost) + 1
+        for path, clip in arm_clips.items():
+            for track in clip["tracks"]:
+                keys = np.array([k["time"] for k in track["keys"]]) / fps
+                # one key per sample, at the sample's time, and a hold until the common end
+                assert len(keys) == len(times) + 1, path
+                np.testing.assert_allclose(keys[:-1], times, atol=1e-9, err_msg=path)
+                assert keys[-1] == pytest.approx(duration, abs=1e-9)
+    assert scene.n_frames == {"optimized": len(t), "cloned": len(t_cl)}
+    # the object is carried at the grasp: its keyed positions in the base frame are the FK ones
+    track = next(
+        tr for tr in clips["/meshcat/optimized/object"]["tracks"] if tr["name"] == ".position"
+    )
+    keyed = np.array([k["value"] for k in track["keys"]])[:-1]
+    object2base = np.linalg.inv(robot.base.homogeneous) @ robot.object_placements(q_opt)
+    np.testing.assert_allclose(keyed, object2base[:, :3, 3], atol=1e-12)
+    # the link poses: the keyed quaternion of link 4 matches Pinocchio's (q and -q alike)
+    geom = robot.visual_model.getGeometryId("panda_link4_0")
+    track = next(
+        tr
+        for tr in clips["/meshcat/optimized/visuals/panda_link4_0"]["tracks"]
+        if tr["name"] == ".quaternion"
+    )
+    model, data = robot.model, robot.model.createData()
+    gdata = robot.visual_model.createData()
+    for i in (0, len(t) // 2, len(t) - 1):
+        pin.forwardKinematics(model, data, q_opt[i])
+        pin.updateGeometryPlacements(model, data, robot.visual_model, gdata)
+        expected = pin.Quaternion(gdata.oMg[geom].rotation).coeffs()  # x, y, z, w
+        dot = abs(np.dot(track["keys"][i]["value"], expected))
+        assert dot == pytest.approx(1.0, abs=1e-9), f"sample {i}"
+
+
+def child_pids() -> set[int]:
+    me, out = os.getpid(), set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == me:
+                out.add(int(entry.name))
+    return out
+
+
+def test_page_is_self_contained_and_leaves_no_server(robot, tmp_path):
+    t, q_opt, t_cl, q_cl = joint_paths(robot)
+    demo, surfaces, spec = task(robot, t, q_opt)
+    before = child_pids()
+    page = viewer.write_replay_html(
+        tmp_path, robot, t, q_opt, q_cl, spec=spec, demo=demo, surfaces=surfaces, t_cloned=t_cl
+    )
+    assert child_pids() == before, "writing the page started a process"
+    assert page == tmp_path / "replay.html"
+    html = page.read_text(encoding="utf-8")
+    bundle = viewer.MESHCAT_BUNDLE.read_text(encoding="utf-8")
+    assert bundle in html, "the meshcat bundle is not inlined"
+    assert not re.search(r"<script[^>]*\bsrc\s*=", html, re.I)
+    assert not re.search(r"<link\b", html, re.I)
+    assert not re.search(r"\bwebsocket\b|new WebSocket|viewer\.connect\(", html.replace(bundle, ""))
+    # every URL in the page is one of the bundle's own (an XML namespace), none comes from us
+    assert html.count("http://") == bundle.count("http://")
+    assert html.count("https://") == bundle.count("https://")
+    # the inlined scene is the recorded one: meshes, animation and all
+    messages = unpack_page(html)
+    scene = viewer.build_replay_scene(
+        robot, t, q_opt, q_cl, spec=spec, demo=demo, surfaces=surfaces, t_cloned=t_cl
+    )
+    assert len(messages) == len(scene.recorder.packed())
+    kinds = [m["type"] for m in messages]
+    assert kinds.count("set_animation") == 1
+    dae = [m for m in messages if m["type"] == "set_object" and "optimized/visuals" in m["path"]]
+    assert len(dae) == robot.visual_model.ngeoms
+    link0 = Path(robot.visual_model.geometryObjects[0].meshPath).read_text()
+    assert dae[0]["object"]["object"]["data"] == link0, "mesh data is not embedded verbatim"
+
+
+def test_bad_replays_are_input_errors(robot, tmp_path):
+    t, q_opt, _, _ = joint_paths(robot)
+    with pytest.raises(InputError, match=r"shape \(N, 7\)"):
+        viewer.write_replay_html(tmp_path, robot, t, q_opt[:, :5])
+    with pytest.raises(InputError, match="strictly increasing"):
+        viewer.write_replay_html(tmp_path, robot, t[::-1], q_opt)
+    with pytest.raises(InputError, match="3 times but"):
+        viewer.write_replay_html(tmp_path, robot, t[:3], q_opt)
+    assert not (tmp_path / "replay.html").exists()
+
+
+def test_pose_matrix_reads_the_metrics_layout():
+    matrix = viewer.pose_matrix([0.1, 0.2, 0.3, 0.0, 0.0, np.sin(0.25), np.cos(0.25)])
+    np.testing.assert_allclose(matrix[:3, 3], [0.1, 0.2, 0.3], atol=1e-15)
+    np.testing.assert_allclose(matrix[:3, :3], pin.utils.rotate("z", 0.5), atol=1e-12)
+    with pytest.raises(InputError, match="7 numbers"):
+        viewer.pose_matrix([1, 2, 3])
