@@ -1,0 +1,76 @@
+"""Run every feature detector on one demonstration.
+
+``detect(traj, surfaces, config)`` preprocesses the trajectory once (``features.detectors.signals``:
+glitch rejection, uniform resampling, noise estimation, adaptive smoothing), runs the detector of
+each kind of INTERFACES section 3 on the shared signals, and returns the features sorted by start
+time with stable ids ``<kind>-<k>``. ``parameters(config, signals)`` is what the features file
+records: the configuration and the adapted quantities (noise, windows, voxel grid).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from features.config import DetectionConfig
+from features.detectors.angular import detect_constant_angular_velocity
+from features.detectors.direction import detect_constant_direction
+from features.detectors.intermediary_point import detect_intermediary_points, grid_parameters
+from features.detectors.orientation_hold import detect_orientation_hold
+from features.detectors.shaking import detect_shaking
+from features.detectors.signals import Signals, prepare
+from features.detectors.speed import (
+    detect_acceleration,
+    detect_constant_speed,
+    detect_speed_below,
+)
+from features.detectors.surface_proximity import detect_surface_proximity
+from features.io import Feature, assign_ids
+from perception.trajectory import Trajectory
+
+
+def detect_signals(
+    s: Signals, surfaces: Sequence[Any] | None = None, config: DetectionConfig | None = None
+) -> list[Feature]:
+    """All kinds on prepared signals; features sorted, with ids."""
+    config = config or DetectionConfig()
+    found: list[Feature] = []
+    found += detect_intermediary_points(s, config)
+    found += detect_surface_proximity(s, config, surfaces or ())
+    found += detect_speed_below(s, config)
+    found += detect_constant_speed(s, config)
+    found += detect_acceleration(s, config)
+    found += detect_constant_angular_velocity(s, config)
+    found += detect_constant_direction(s, config)
+    found += detect_shaking(s, config)
+    found += detect_orientation_hold(s, config)
+    return assign_ids(found)
+
+
+def detect(
+    traj: Trajectory,
+    surfaces: Sequence[Any] | None = None,
+    config: DetectionConfig | None = None,
+) -> list[Feature]:
+    """Features of every kind in ``traj`` (object2world poses); ``surfaces`` as in section 2."""
+    config = config or DetectionConfig()
+    return detect_signals(prepare(traj, config), surfaces, config)
+
+
+def parameters(config: DetectionConfig, s: Signals | None = None) -> dict[str, Any]:
+    """The configuration, plus the thresholds adapted to this demo when ``s`` is given."""
+    doc: dict[str, Any] = config.to_dict()
+    if s is not None:
+        cell, n_min = grid_parameters(s, config)
+        doc["adapted"] = {
+            "rate": s.rate,  # [Hz] uniform resampling rate
+            "position_noise": s.sigma_p,  # [m] per axis, estimated
+            "orientation_noise": s.sigma_r,  # [rad] per axis, estimated
+            "velocity_window": s.window_v,  # [s]
+            "angular_window": s.window_w,  # [s]
+            "speed_noise": s.speed_noise,  # [m/s] per axis after smoothing
+            "rate_noise": s.rate_noise,  # [rad/s] per axis after smoothing
+            "voxel_size": cell,  # [m]
+            "voxel_count": n_min,  # [samples] per 3x3x3 block
+        }
+    return doc

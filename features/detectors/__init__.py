@@ -1,0 +1,5 @@
+"""One detector per feature kind (INTERFACES section 3); ``features.detect`` runs them all.
+
+Each detector is a function ``detect_<kind>(signals, config, ...) -> list[Feature]`` reading the
+adaptively smoothed ``Signals`` of ``features.detectors.signals``; ids are assigned afterwards.
+"""

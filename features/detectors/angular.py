@@ -1,0 +1,89 @@
+"""Constant angular velocity (the paper's equations 6-8: axis constancy and rate constancy).
+
+On the smoothed world-frame angular velocity ``omega``: a left-maximal greedy interval
+(``features.detectors.band``) where every sample's rate is within ``+-rate_tolerance`` of the
+interval's mean rate (plus ``K_RATE`` rate-noise sigmas) and its axis within ``axis_tolerance``
+of the mean axis (plus ``K_RATE rate_noise / rate``, the axis uncertainty of a slow turn), while
+turning (rate at least ``min_rate (1 - margin)(1 - rate_tolerance)``, the lowest rate a valid
+interval can contain). Reported when the mean rate is at least ``min_rate`` and the interval
+lasts ``min_duration``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from features.config import DetectionConfig
+from features.detectors.band import decimation, greedy_intervals, window_starts
+from features.detectors.common import margin_score
+from features.detectors.signals import Signals
+from features.detectors.speed import BAND_RATE
+from features.io import Feature
+
+K_RATE = 3.0  # [1]
+
+
+def detect_constant_angular_velocity(s: Signals, config: DetectionConfig) -> list[Feature]:
+    c = config.constant_angular_velocity
+    margin = config.truth.optional_margin
+    step = decimation(s.dt, BAND_RATE)
+    t, omega = s.t[::step], s.omega[::step]
+    dt = s.dt * step
+    rate = np.linalg.norm(omega, axis=-1)
+    unit = omega / np.maximum(rate, 1e-12)[:, None]
+    slack = K_RATE * s.rate_noise
+    turning = (rate >= c.min_rate * (1 - margin) * (1 - c.rate_tolerance)) & s.valid[::step]
+    cos_allowed = np.cos(np.minimum(c.axis_tolerance + slack / np.maximum(rate, 1e-12), np.pi))
+    tol = c.rate_tolerance
+    min_len = max(2, int(np.ceil(c.min_duration * (1 - margin) / dt)) + 1)
+
+    def check(block: np.ndarray) -> np.ndarray:
+        r = rate[block]
+        m = r.mean(axis=1)
+        w = omega[block].sum(axis=1)
+        w /= np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), 1e-12)
+        cos = np.einsum("klj,kj->kl", unit[block], w)
+        return (
+            turning[block].all(axis=1)
+            & (r.max(axis=1) <= (1 + tol) * m + slack)
+            & (r.min(axis=1) >= (1 - tol) * m - slack)
+            & (cos >= cos_allowed[block]).all(axis=1)
+        )
+
+    def ok(i: int, j: int) -> bool:
+        if not turning[i : j + 1].all():
+            return False
+        r = rate[i : j + 1]
+        m = r.mean()
+        if r.max() > (1 + tol) * m + slack or r.min() < (1 - tol) * m - slack:
+            return False
+        w = omega[i : j + 1].sum(axis=0)
+        w /= max(np.linalg.norm(w), 1e-12)
+        return bool(np.all(unit[i : j + 1] @ w >= cos_allowed[i : j + 1]))
+
+    starts = window_starts(len(t), min_len, check, turning)
+    out = []
+    for a, b in greedy_intervals(len(t), starts, ok, min_len):
+        duration = t[b] - t[a]
+        r = rate[a : b + 1]
+        m = float(r.mean())
+        if duration < c.min_duration - 0.5 * dt or m < c.min_rate:
+            continue
+        w = omega[a : b + 1].mean(axis=0)
+        axis = w / np.linalg.norm(w)
+        worst = float(np.arccos(np.clip(np.min(unit[a : b + 1] @ axis), -1.0, 1.0)))
+        dev = float(np.max(np.abs(r - m)) / m)
+        s_r = margin_score(m, c.min_rate, max(s.rate_noise, 0.02 * c.min_rate))
+        s_b = margin_score(min(tol - dev, (c.axis_tolerance - worst) / c.axis_tolerance), 0, 0.05)
+        s_t = margin_score(duration, c.min_duration, max(s.window_w, 0.1))
+        out.append(
+            Feature(
+                id="",
+                kind="constant_angular_velocity",
+                t_start=float(t[a]),
+                t_end=float(t[b]),
+                score=float((s_r * s_b * s_t) ** (1 / 3)),
+                fields={"axis": axis.tolist(), "rate": m, "max_axis_angle": worst},
+            )
+        )
+    return out

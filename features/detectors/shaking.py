@@ -1,0 +1,147 @@
+"""Shaking: the motion reverses direction (turns by more than ``reversal_angle``) at least
+``min_reversals`` times at ``min_frequency``-``max_frequency`` with an amplitude of at least
+``min_amplitude``, for at least ``min_duration``.
+
+Shakes are too fast for the smoothing the other detectors use (a 0.5 s window erases a 3 Hz
+oscillation), so this detector works on the uniformly resampled positions directly:
+
+1. band-pass (zero-phase Butterworth, ``0.7 min_frequency`` to ``1.3 max_frequency``, capped
+   below Nyquist) leaves the oscillation and removes the slow transport motion;
+2. candidate regions: the moving mean of the band-passed energy over one slowest period exceeds
+   that of a sinusoid of ``AMPLITUDE_FLOOR min_amplitude`` and ``NOISE_FLOOR`` times the
+   band-passed white noise (estimated ``sigma_p`` times the band's share of the spectrum);
+3. per region, the principal axis of the band-passed motion (SVD); extrema of the projection are
+   ``scipy.signal.find_peaks`` peaks and troughs with a prominence of at least the smaller of
+   ``min_amplitude`` and half the region's typical swing, and above the noise;
+4. an extremum is a reversal when the 3D velocity a quarter swing before and after it turns by
+   more than ``reversal_angle`` (a straight shake turns by 180 deg, a circular stir by 90 deg);
+   consecutive reversals form a chain while their spacing fits the frequency band and each swing
+   is at least ``2 min_amplitude`` peak to peak;
+5. a chain of at least ``min_reversals`` reversals lasting ``min_duration`` is reported over its
+   first to last reversal, extended by a quarter period at each end (the fade in and out of the
+   swing), with ``frequency`` = reversals / 2 / time and ``amplitude`` = median half swing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import butter, find_peaks, sosfiltfilt
+
+from features.config import DetectionConfig
+from features.detectors.common import margin_score, moving_sum, runs
+from features.detectors.signals import Signals
+from features.io import Feature
+
+AMPLITUDE_FLOOR = 0.5  # [1] of min_amplitude, candidate energy threshold
+NOISE_FLOOR = 3.0  # [1] of the band-passed noise power
+FREQ_SLACK = 0.2  # [1] relative slack on the frequency band for swing spacing
+
+
+def detect_shaking(
+    s: Signals, config: DetectionConfig, raw_position: np.ndarray | None = None
+) -> list[Feature]:
+    sh = config.shaking
+    pos = s.position_raw if raw_position is None else raw_position
+    n = len(pos)
+    nyq = 0.5 * s.rate
+    lo = 0.7 * sh.min_frequency
+    hi = min(1.3 * sh.max_frequency, 0.9 * nyq)
+    if hi <= lo or n < 3 * int(s.rate / lo):
+        return []
+    sos = butter(2, [lo / nyq, hi / nyq], btype="band", output="sos")
+    r = sosfiltfilt(sos, pos - pos.mean(axis=0), axis=0)
+    half = max(1, int(0.5 * s.rate / sh.min_frequency))
+    energy = moving_sum(np.sum(r**2, axis=1), half) / (2 * half + 1)
+    noise_var = 3.0 * s.sigma_p**2 * (hi - lo) / nyq
+    thresh = max(0.5 * (AMPLITUDE_FLOOR * sh.min_amplitude) ** 2, NOISE_FLOOR * noise_var)
+    cand = (energy > thresh) & s.valid
+    out = []
+    for a, b in zip(*runs(cand), strict=True):
+        if (b - a) * s.dt < 0.5 * sh.min_duration:
+            continue
+        out += _region(s, config, r, a, b, noise_var)
+    return out
+
+
+def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, noise_var):
+    sh = config.shaking
+    seg = r[a:b]
+    _, _, vt = np.linalg.svd(seg - seg.mean(axis=0), full_matrices=False)
+    axis = vt[0]
+    x = seg @ axis
+    swing = 2.0 * np.sqrt(2.0) * np.std(x)  # peak to peak of a sinusoid with this rms
+    prominence = max(min(sh.min_amplitude, 0.5 * swing), 4.0 * np.sqrt(noise_var))
+    min_dist = max(1, int(0.8 * s.rate / (2.0 * sh.max_frequency * (1 + FREQ_SLACK))))
+    peaks, _ = find_peaks(x, prominence=prominence, distance=min_dist)
+    troughs, _ = find_peaks(-x, prominence=prominence, distance=min_dist)
+    ext = np.concatenate([peaks, troughs])
+    kind = np.concatenate([np.ones(len(peaks)), -np.ones(len(troughs))])
+    order = np.argsort(ext)
+    ext, kind = ext[order], kind[order]
+    if len(ext) < sh.min_reversals:
+        return []
+    # alternate peaks and troughs: of each run of equal kind keep the most extreme
+    group = np.concatenate([[0], np.cumsum(kind[1:] != kind[:-1])])
+    order = np.lexsort((-x[ext] * kind, group))
+    first = order[np.concatenate([[True], group[order][1:] != group[order][:-1]])]
+    ext, kind = ext[first], kind[first]
+    if len(ext) < sh.min_reversals:
+        return []
+    # 3D turn at each extremum: velocity of the band-passed motion before and after
+    vel = np.gradient(seg, s.dt, axis=0)
+    gap = np.diff(ext)
+    q_before = np.concatenate([[gap[0]], gap]) // 2
+    q_after = np.concatenate([gap, [gap[-1]]]) // 2
+    i_before = np.clip(ext - np.maximum(q_before, 1), 0, len(seg) - 1)
+    i_after = np.clip(ext + np.maximum(q_after, 1), 0, len(seg) - 1)
+    v0, v1 = vel[i_before], vel[i_after]
+    cos = np.einsum("ij,ij->i", v0, v1) / np.maximum(
+        np.linalg.norm(v0, axis=1) * np.linalg.norm(v1, axis=1), 1e-12
+    )
+    reversal = cos < np.cos(sh.reversal_angle)
+    half_period = gap * s.dt
+    swing_pp = np.abs(np.diff(x[ext]))
+    link = (
+        (half_period >= 0.5 / (sh.max_frequency * (1 + FREQ_SLACK)))
+        & (half_period <= 0.5 / (sh.min_frequency * (1 - FREQ_SLACK)))
+        & (swing_pp >= 2.0 * sh.min_amplitude * (1 - FREQ_SLACK))
+        & reversal[:-1]
+        & reversal[1:]
+    )
+    out = []
+    for la, lb in zip(*runs(link), strict=True):
+        first_i, last_i = la, lb  # extrema indices la..lb (lb - la links)
+        count = last_i - first_i + 1
+        if count < sh.min_reversals:
+            continue
+        t_first, t_last = s.t[a + ext[first_i]], s.t[a + ext[last_i]]
+        frequency = (count - 1) / (2.0 * (t_last - t_first))
+        quarter = 0.25 / frequency
+        t0 = max(s.t[0], t_first - quarter)
+        t1 = min(s.t[-1], t_last + quarter)
+        if t1 - t0 < sh.min_duration:
+            continue
+        amplitude = float(np.median(swing_pp[la:lb]) / 2.0)
+        if not (sh.min_frequency <= frequency <= sh.max_frequency):
+            continue
+        if amplitude < sh.min_amplitude:
+            continue
+        s_a = margin_score(amplitude, sh.min_amplitude, max(np.sqrt(noise_var), 1e-3))
+        s_n = margin_score(count, sh.min_reversals, 1.0)
+        s_t = margin_score(t1 - t0, sh.min_duration, 0.1)
+        out.append(
+            Feature(
+                id="",
+                kind="shaking",
+                t_start=float(t0),
+                t_end=float(t1),
+                score=float((s_a * s_n * s_t) ** (1 / 3)),
+                fields={
+                    "frequency": float(frequency),
+                    "amplitude": amplitude,
+                    "axis": axis.tolist(),
+                    "reversals": int(count),
+                },
+            )
+        )
+    return out

@@ -1,0 +1,195 @@
+"""From a raw demonstration to the smoothed signals every detector reads.
+
+The definitions of INTERFACES section 3 speak of the TRUE motion. A 30 Hz tracker with 2.5 mm
+jitter has a raw finite-difference speed noise of about 0.1 m/s, five times ``v_rest``, so the
+detectors never look at raw differences. ``prepare`` does, in order:
+
+1. glitch rejection and uniform resampling at the demo's median rate (``Trajectory.preprocess``;
+   samples inside gaps longer than ``max_gap`` are marked invalid and detectors split there);
+2. noise estimation on the glitch-free raw samples: each sample's residual from the linear
+   interpolation of its two neighbours (valid for irregular sampling, where plain second
+   differences would mistake timing jitter for noise), normalised by its own noise gain
+   ``sqrt(1 + w^2 + (1-w)^2)``, and a MAD over all residual components gives the position sigma
+   ``sigma_p`` [m]; the same on rotation vectors gives the orientation sigma ``sigma_r`` [rad];
+3. adaptive smoothing: a Savitzky-Golay filter (order 2) of half-width ``m`` samples has a
+   per-axis derivative noise ``sigma f sqrt(3 / (m (m+1) (2m+1)))`` for white noise ``sigma``
+   at rate ``f``. The velocity window is the smallest ``m`` whose speed noise is at most
+   ``v_rest / K_SPEED`` and the angular window the smallest whose rate noise is at most
+   ``min_rate * rate_tolerance / K_RATE``, both at least ``MIN_WINDOW`` and at most
+   ``MAX_WINDOW``. Noise-free demos therefore keep the sharpest time resolution, noisy and slow
+   trackers get just enough smoothing for the thresholds to be meaningful.
+
+World-frame angular velocity comes from the smoothed quaternion derivative,
+``omega = 2 vec(dq/dt conj(q))``, so position and orientation share one filter design.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import savgol_filter
+from scipy.spatial.transform import Rotation
+
+from features.config import DetectionConfig
+from perception.errors import InputError
+from perception.pose import make_continuous, quat_conjugate, quat_multiply
+from perception.trajectory import Trajectory
+
+K_SPEED = 5.0  # [1] v_rest over the per-axis speed noise after smoothing
+K_RATE = 3.0  # [1] the rate band (min_rate * rate_tolerance) over the angular-rate noise
+MIN_WINDOW = 0.1  # [s] shortest smoothing window (and at least 5 samples)
+MAX_WINDOW = 1.0  # [s] longest smoothing window
+OSC_SIGMAS = 2.5  # [1] raw-minus-smoothed rms beyond this many noise sigmas is oscillation
+OSC_MIN = 0.003  # [m] ... and beyond this (model error of the smoothing on fast reaches)
+MAX_GAP = 0.5  # [s] tracking gaps longer than this split features (shorter: interpolated)
+
+
+@dataclass(frozen=True, eq=False)
+class Signals:
+    """Uniformly sampled, smoothed kinematics of one demonstration, all (N, ...).
+
+    t [s]; valid: False inside long tracking gaps; position_raw (N,3) [m] resampled, unsmoothed;
+    position (N,3) [m] smoothed, world frame;
+    velocity (N,3) [m/s]; speed (N,) [m/s]; acceleration (N,3) [m/s^2]; speed_rate (N,) [m/s^2]
+    d|v|/dt; quat (N,4) smoothed object2world, scalar last; omega (N,3) [rad/s] world frame;
+    angular_speed (N,) [rad/s]; oscillating (N,) bool: the raw positions swing about the smoothed
+    ones by more than noise (a shake the smoothing erased: its smoothed speed is not the true
+    one). sigma_p [m], sigma_r [rad]: estimated tracker noise;
+    speed_noise [m/s], rate_noise [rad/s]: per-axis noise of velocity and omega after smoothing;
+    window_v, window_w [s]: the smoothing windows used.
+    """
+
+    t: np.ndarray
+    dt: float
+    valid: np.ndarray
+    position_raw: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    speed: np.ndarray
+    acceleration: np.ndarray
+    speed_rate: np.ndarray
+    quat: np.ndarray
+    omega: np.ndarray
+    angular_speed: np.ndarray
+    oscillating: np.ndarray
+    sigma_p: float
+    sigma_r: float
+    speed_noise: float
+    rate_noise: float
+    window_v: float
+    window_w: float
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def rate(self) -> float:
+        return 1.0 / self.dt
+
+    def samples(self, seconds: float) -> int:
+        """A duration [s] as a whole number of samples (rounded, at least 1)."""
+        return max(1, int(round(seconds / self.dt)))
+
+
+def _gain(m: np.ndarray | int) -> np.ndarray:
+    """Derivative noise gain of a Savitzky-Golay filter of half-width m, per unit sigma*rate."""
+    m = np.asarray(m, dtype=float)
+    return np.sqrt(3.0 / (m * (m + 1.0) * (2.0 * m + 1.0)))
+
+
+def choose_half_width(sigma: float, rate: float, target: float) -> int:
+    """Smallest SG half-width whose derivative noise is at most ``target``, within bounds."""
+    m_min = max(2, int(math.ceil(MIN_WINDOW * rate / 2.0)))
+    m_max = max(m_min, int(MAX_WINDOW * rate / 2.0))
+    if sigma <= 0.0 or target <= 0.0:
+        return m_min
+    m = np.arange(m_min, m_max + 1)
+    ok = np.flatnonzero(sigma * rate * _gain(m) <= target)
+    return int(m[ok[0]]) if len(ok) else m_max
+
+
+def estimate_noise(traj: Trajectory) -> tuple[float, float]:
+    """Position sigma [m] and orientation sigma [rad] per axis, robust (see module docstring)."""
+    if len(traj) < 5:
+        return 0.0, 0.0
+    t = traj.t
+    w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]  # weight of the previous sample
+    gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
+    res_p = (traj.position[1:-1] - (w * traj.position[:-2] + (1 - w) * traj.position[2:])) / gain
+    rot = traj.rotation
+    # rotation residual: R_i against the geodesic interpolation of its neighbours
+    step = (rot[:-2].inv() * rot[2:]).as_rotvec()
+    mid = rot[:-2] * Rotation.from_rotvec(step * (1.0 - w))
+    res_r = (mid.inv() * rot[1:-1]).as_rotvec() / gain
+
+    def mad(x: np.ndarray) -> float:
+        return float(1.4826 * np.median(np.abs(x - np.median(x, axis=0))))
+
+    return mad(res_p), mad(res_r)
+
+
+def _savgol(x: np.ndarray, m: int, deriv: int, dt: float) -> np.ndarray:
+    n = len(x)
+    win = min(2 * m + 1, n if n % 2 else n - 1)
+    return savgol_filter(x, win, min(2, win - 1), deriv=deriv, delta=dt, axis=0, mode="interp")
+
+
+def prepare(traj: Trajectory, config: DetectionConfig | None = None) -> Signals:
+    """Preprocess, estimate the noise and smooth adaptively (see the module docstring)."""
+    config = config or DetectionConfig()
+    clean = traj.continuous().reject_glitches()
+    if len(clean) < 2:
+        raise InputError("fewer than 2 valid frames", traj.source)
+    uniform = clean.resample(None, MAX_GAP)
+    if len(uniform) < 5:
+        raise InputError(
+            f"too short: {len(uniform)} samples after resampling, need at least 5", traj.source
+        )
+    sigma_p, sigma_r = estimate_noise(clean)
+    rate = uniform.rate
+    dt = 1.0 / rate
+    m_v = choose_half_width(sigma_p, rate, config.motion.v_rest / K_SPEED)
+    cav = config.constant_angular_velocity
+    m_w = choose_half_width(sigma_r / 2.0, rate, cav.min_rate * cav.rate_tolerance / K_RATE / 2.0)
+    position = _savgol(uniform.position, m_v, 0, dt)
+    velocity = _savgol(uniform.position, m_v, 1, dt)
+    acceleration = _savgol(uniform.position, m_v, 2, dt)
+    speed = np.linalg.norm(velocity, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        speed_rate = np.einsum("ij,ij->i", velocity, acceleration) / np.maximum(speed, 1e-9)
+    # oscillation the smoothing erased: local rms of raw minus smoothed beyond the noise
+    res2 = np.sum((uniform.position - position) ** 2, axis=1)
+    half = max(2, m_v)
+    csum = np.concatenate([[0.0], np.cumsum(res2)])
+    idx = np.arange(len(res2))
+    lo_i, hi_i = np.clip(idx - half, 0, None), np.clip(idx + half + 1, None, len(res2))
+    rms = np.sqrt((csum[hi_i] - csum[lo_i]) / (hi_i - lo_i))
+    oscillating = rms > max(OSC_SIGMAS * math.sqrt(3.0) * sigma_p, OSC_MIN)
+    q = make_continuous(uniform.quat)
+    q_s = _savgol(q, m_w, 0, dt)
+    q_s /= np.linalg.norm(q_s, axis=-1, keepdims=True)
+    dq = _savgol(q, m_w, 1, dt)
+    omega = 2.0 * quat_multiply(dq, quat_conjugate(q_s))[:, :3]
+    return Signals(
+        t=uniform.t,
+        dt=dt,
+        valid=uniform.valid,
+        position_raw=uniform.position,
+        position=position,
+        velocity=velocity,
+        speed=speed,
+        acceleration=acceleration,
+        speed_rate=speed_rate,
+        quat=q_s,
+        omega=omega,
+        angular_speed=np.linalg.norm(omega, axis=-1),
+        oscillating=oscillating,
+        sigma_p=sigma_p,
+        sigma_r=sigma_r,
+        speed_noise=float(sigma_p * rate * _gain(m_v)),
+        rate_noise=float(sigma_r * rate * _gain(m_w)),
+        window_v=(2 * m_v + 1) * dt,
+        window_w=(2 * m_w + 1) * dt,
+    )

@@ -1,0 +1,85 @@
+"""Surface proximity: the reference point stays close to a surface, on its free side.
+
+For each surface, per sample: the signed distance ``d = (p - point) . normal`` of the smoothed
+position and whether its projection lies inside the extent grown by ``margin``. A sample is near
+when ``-behind <= d <= d_max`` and inside. Noise flicker at the ``d_max`` boundary is bridged
+(gaps up to a quarter of the smoothing window, or ``NOISE_SIGMAS`` position sigmas of slack on the
+distance while the sample is already near: a hysteresis band); runs shorter than ``min_duration``
+are dropped and runs are split at tracking gaps. ``distance`` is the interval's mean distance.
+
+Score: geometric mean of the distance margin (``d_max`` minus the 90th percentile distance, in
+units of the smoothed position noise) and the duration margin.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from features.config import DetectionConfig
+from features.detectors.common import close_gaps, hysteresis, margin_score, runs
+from features.detectors.signals import Signals
+from features.io import Feature
+
+NOISE_SIGMAS = 2.0  # [1] hysteresis band on the distance, in smoothed-position sigmas
+
+
+def _plane(surface: Any) -> tuple[str, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    """(id, normal, point, axes or None, extent) of a Surface or a surfaces.json object."""
+    get = surface.get if isinstance(surface, dict) else lambda k, d=None: getattr(surface, k, d)
+    normal = np.asarray(get("normal"), float).reshape(3)
+    normal = normal / np.linalg.norm(normal)
+    axes = get("axes")
+    extent = get("extent")
+    axes = None if axes is None or extent is None else np.asarray(axes, float).reshape(2, 3)
+    extent = np.zeros((2, 2)) if axes is None else np.asarray(extent, float).reshape(2, 2)
+    return str(get("id")), normal, np.asarray(get("point"), float).reshape(3), axes, extent
+
+
+def detect_surface_proximity(
+    s: Signals, config: DetectionConfig, surfaces: Sequence[Any] = ()
+) -> list[Feature]:
+    sp = config.surface_proximity
+    sigma_s = s.sigma_p / np.sqrt(max(s.window_v / s.dt, 1.0))
+    slack = NOISE_SIGMAS * sigma_s
+    out = []
+    for surface in surfaces:
+        sid, normal, point, axes, extent = _plane(surface)
+        rel = s.position - point
+        d = rel @ normal
+        if axes is None:
+            inside = np.ones(len(d), bool)
+        else:
+            uv = rel @ axes.T
+            inside = np.all(
+                (uv >= extent[:, 0] - sp.margin) & (uv <= extent[:, 1] + sp.margin), axis=-1
+            )
+        strong = (d >= -sp.behind) & (d <= sp.d_max) & inside & s.valid
+        weak = (d >= -sp.behind - slack) & (d <= sp.d_max + slack) & inside & s.valid
+        near = hysteresis(strong, weak)
+        near = close_gaps(near, max(1, int(0.25 * s.window_v / s.dt))) & s.valid
+        start, stop = runs(near)
+        for a, b in zip(start, stop, strict=True):
+            duration = s.t[b - 1] - s.t[a]
+            if duration < sp.min_duration - 0.5 * s.dt:
+                continue
+            dist = d[a:b]
+            s_d = margin_score(sp.d_max - np.percentile(dist, 90), 0.0, max(sigma_s, 1e-3))
+            s_t = margin_score(duration, sp.min_duration, max(s.window_v, 0.1))
+            out.append(
+                Feature(
+                    id="",
+                    kind="surface_proximity",
+                    t_start=float(s.t[a]),
+                    t_end=float(s.t[b - 1]),
+                    score=float(np.sqrt(s_d * s_t)),
+                    fields={
+                        "surface": sid,
+                        "distance": float(np.mean(dist)),
+                        "max_distance": float(dist.max()),
+                    },
+                )
+            )
+    return out
