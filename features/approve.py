@@ -265,6 +265,15 @@ def redetect(demo, feature: dict, changes: dict, parameters: dict, surfaces: lis
 
 
 # ----- plots ----------------------------------------------------------------------------------
+def plot_signals(demo, parameters: dict):
+    """What the detectors saw (their smoothed signals) when available, else ``kinematics``."""
+    try:
+        from features.detectors.signals import prepare
+    except ImportError:
+        return demo.preprocess().kinematics()
+    return prepare(demo, detection_config(parameters, {}))
+
+
 def plot_feature(feature: dict, signals, path: Path) -> Path:
     """A small PNG: the speed around the feature's interval, the interval shaded.
 
@@ -418,7 +427,7 @@ class Session:
         if self.plots_dir is None or self.demo is None:
             return None
         if self._signals is None:
-            self._signals = self.demo.preprocess().kinematics()
+            self._signals = plot_signals(self.demo, self.doc.get("parameters") or {})
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in f["id"])
         return plot_feature(f, self._signals, self.plots_dir / f"{safe}.png")
 

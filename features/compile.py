@@ -162,13 +162,14 @@ def compile_features(
     notes: list[str] = []
 
     drafts: list[_Draft] = []
+    left_out: dict[str, list[str]] = {}
     for i, feature in enumerate(doc["features"]):
         if feature["approved"] is not True:
             continue
         here = f"{where}: $.features[{i}]"
         kind = FEATURE_TO_CONSTRAINT.get(feature["kind"])
         if kind is None:
-            notes.append(f"{feature['id']}: {feature['kind']} has no constraint kind; left out")
+            left_out.setdefault(feature["kind"], []).append(feature["id"])
             continue
         t_start = _round(max(feature["t_start"] - t0, 0.0))
         t_end = _round(min(feature["t_end"] - t0, demo.duration))
@@ -182,6 +183,9 @@ def compile_features(
         draft = _Draft(kind, t_start, t_end, [feature["id"]], [i])
         draft.fields = _fields(feature, draft, demo, t0, surfaces, defaults, here, config)
         drafts.append(draft)
+
+    for kind, ids in left_out.items():
+        notes.append(f"{kind} has no constraint kind; left out {len(ids)}: {', '.join(ids)}")
 
     merged: list[_Draft] = []
     for kind in KIND_ORDER:
@@ -301,8 +305,13 @@ def _plane_path(
     config: CompileConfig,
 ) -> list[list[float]]:
     """[t, x, y, z] samples: the demo on [t_start, t_end] at ``offset`` above the plane."""
-    n = max(2, int(math.ceil((t_end - t_start) * config.path_rate - 1e-9)) + 1)
-    times = np.linspace(t_start, t_end, n)
+    # every 1 / path_rate from t_start, and t_end itself
+    step = 1.0 / config.path_rate
+    times = t_start + step * np.arange(int(math.floor((t_end - t_start) / step + 1e-9)) + 1)
+    if t_end - times[-1] > 1e-3 * step:
+        times = np.append(times, t_end)
+    if len(times) < 2:
+        times = np.array([t_start, t_end])
     position, _ = demo.sample(times + t0)
     normal = np.asarray(plane.normal)
     position = position - np.outer(plane.height(position) - offset, normal)

@@ -117,7 +117,7 @@ def test_each_kind_maps_to_its_constraint():
         "direction",
         "shaking",
     ]
-    assert notes == ["accelerating-1: accelerating has no constraint kind; left out"]
+    assert notes == ["accelerating has no constraint kind; left out 1: accelerating-1"]
     assert spec.duration == pytest.approx(10.0, abs=1e-9)
     np.testing.assert_allclose(spec.start.position, [0.4, -0.1, 0.05], atol=1e-9)
     np.testing.assert_allclose(spec.goal.position, [0.7, 0.0, 0.01], atol=1e-9)
@@ -161,6 +161,15 @@ def test_surface_contact_plane_offset_and_path():
     # the demo slides from x = 0.5 to 0.7 at 1 cm above the table
     np.testing.assert_allclose(path[:, 1], 0.5 + 0.08 * (path[:, 0] - 4.5), atol=1e-6)
     np.testing.assert_allclose(path[:, 2:], [[0.0, 0.01]] * 26, atol=1e-6)
+
+
+def test_surface_path_samples_every_tenth_of_a_second_and_the_end():
+    doc = doc_of(feat("sp", "surface_proximity", 4.5, 6.95, surface="surface-0", distance=0.01))
+    (sc,) = compile_features(doc, make_demo(), CompileConfig(path_rate=10.0))[0].constraints
+    t = np.asarray(sc.path)[:, 0]
+    np.testing.assert_allclose(t, [*np.arange(4.5, 6.91, 0.1), 6.95], atol=1e-9)
+    (sc,) = compile_features(doc, make_demo(), CompileConfig(path_rate=0.1))[0].constraints
+    assert [s[0] for s in sc.path] == [4.5, 6.95]
 
 
 def test_surface_path_is_projected_onto_a_tilted_plane():
@@ -347,7 +356,10 @@ def test_compiled_spec_round_trips(files):
 def test_cli_compile(files, capsys):
     assert main(["compile", str(files / "approved.json"), "--out", str(files / "spec.yaml")]) == 0
     out, err = capsys.readouterr()
-    assert "1 waypoint" in out and "note: accelerating-1" in err
+    assert (
+        "1 waypoint" in out
+        and "note: accelerating has no constraint kind; left out 1: accelerating-1" in err
+    )
     assert load_spec(files / "spec.yaml").by_id("waypoint_1").tolerance == 0.01
     argv = ["compile", str(files / "approved.json"), "--out", str(files / "s.json")]
     assert main([*argv, "--waypoint-tolerance", "0.02"]) == 0
