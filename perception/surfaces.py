@@ -141,7 +141,6 @@ class Surface:
             value = np.array(getattr(self, name), dtype=float)
             if value.shape != shape:
                 raise ValueError(f"Surface.{name}: expected shape {shape}, got {value.shape}")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "points", int(self.points))
 
@@ -227,12 +226,18 @@ class Surface:
             raise InputError(f"expected a non-negative integer, got {count!r}", f"{where}.points")
         return cls(
             data["id"],
-            normal / np.linalg.norm(normal),
+            _unit(normal),
             point,
-            axes / np.linalg.norm(axes, axis=1, keepdims=True),
+            _unit(axes),
             extent,
             count,
         )
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    """Normalise rows, leaving rows that are unit to 1e-12 bit-identical (exact round trips)."""
+    norms = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    return np.where(np.abs(norms - 1.0) < 1e-12, vectors, vectors / norms)
 
 
 def _numbers(value: Any, shape: tuple[int, ...], where: str) -> np.ndarray:
