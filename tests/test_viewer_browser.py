@@ -1,0 +1,175 @@
+"""replay.html in a real browser: headless Chromium opens it from file:// with no server.
+
+The fixture installs Debian's ``chromium`` package with apt when it is missing (as root; slow
+only the first time). One Chromium run takes the screenshot and dumps the DOM, where the page's
+probe (``<pre id="tacit-scene">``) lists the scene tree and the renderer's counters.
+"""
+
+from __future__ import annotations
+
+import html as html_lib
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+
+import numpy as np
+import pytest
+
+from reconstruction import viewer
+from robots.registry import load_robot
+
+pytestmark = pytest.mark.browser
+
+WIDTH, HEIGHT = 800, 600  # [px] window
+FOV = 75.0  # [deg] vertical field of view of meshcat's default camera
+
+
+def _install_chromium() -> str | None:
+    """Path of chromium, installing the Debian package when missing; None with the reason."""
+    found = shutil.which("chromium") or shutil.which("chromium-browser")
+    if found:
+        return found
+    if not hasattr(os, "geteuid") or os.geteuid() != 0 or not shutil.which("apt-get"):
+        pytest.skip("chromium is not installed and apt-get cannot install it here (not root)")
+    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+    cmd = ["apt-get", "install", "-y", "-q", "chromium"]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=1800)
+    if done.returncode != 0:  # stale package lists: refresh once
+        subprocess.run(["apt-get", "update", "-q"], env=env, capture_output=True, timeout=600)
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=1800)
+    found = shutil.which("chromium")
+    if not found:
+        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+        pytest.skip(f"chromium could not be installed with apt-get: {tail[0]}")
+    return found
+
+
+@pytest.fixture(scope="module")
+def chromium() -> str:
+    return _install_chromium()
+
+
+@pytest.fixture(scope="module")
+def rendered(chromium, tmp_path_factory):
+    """Write a replay page, open it in headless Chromium: (scene, screenshot RGB, probe)."""
+    robot = load_robot("panda")
+    t = np.arange(0.0, 2.0 + 1e-9, 0.05)
+    wave = np.sin(np.pi * t / 2.0)[:, None] * np.array([0.5, 0.2, 0, 0.3, 0, 0.2, 0])
+    q_opt, q_cl = robot.q_home + wave, robot.q_home - wave
+    spec = {
+        "constraints": [
+            {"id": "wp1", "kind": "waypoint", "t_start": 0.5, "t_end": 1.0,
+             "position": [0.45, 0.1, 0.15], "tolerance": 0.02},
+        ]
+    }  # fmt: skip
+    table = {"id": "table", "normal": [0, 0, 1], "point": [0.5, 0, 0],
+             "axes": [[1, 0, 0], [0, 1, 0]], "extent": [[-0.2, 0.2], [-0.3, 0.3]]}  # fmt: skip
+    out = tmp_path_factory.mktemp("replay")
+    page = viewer.write_replay_html(out, robot, t, q_opt, q_cl, spec=spec, surfaces=[table])
+    scene = viewer.build_replay_scene(robot, t, q_opt, q_cl, spec=spec, surfaces=[table])
+    shot = out / "shot.png"
+    cmd = [
+        chromium,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--use-gl=angle",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--mute-audio",
+        f"--user-data-dir={out / 'profile'}",
+        f"--window-size={WIDTH},{HEIGHT}",
+        "--virtual-time-budget=4000",
+        f"--screenshot={shot}",
+        "--dump-dom",
+        page.resolve().as_uri(),
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        dom, err = proc.communicate(timeout=240)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # our own chromium and its helpers
+        proc.communicate()
+        pytest.fail("chromium did not finish within 240 s")
+    assert shot.is_file(), f"no screenshot; chromium said: {err[-2000:]}"
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
+    found = re.search(r'<pre id="tacit-scene"[^>]*>(.*?)</pre>', dom, re.S)
+    assert found, f"the page's probe is not in the DOM; chromium said: {err[-2000:]}"
+    probe = json.loads(html_lib.unescape(found.group(1)))
+    return scene, rgb, probe
+
+
+def _project(points: np.ndarray, camera: np.ndarray) -> np.ndarray:
+    """Pixel (u, v) of world points for meshcat's camera at ``camera`` looking at the origin,
+    z up on screen."""
+    forward = -camera / np.linalg.norm(camera)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    d = points - camera
+    focal = (HEIGHT / 2) / np.tan(np.radians(FOV / 2))  # [px]
+    depth = d @ forward
+    return np.column_stack(
+        [WIDTH / 2 + focal * (d @ right) / depth, HEIGHT / 2 - focal * (d @ up) / depth]
+    )
+
+
+def _foreground(rgb: np.ndarray) -> np.ndarray:
+    """Pixels unlike the background, (H, W) bool. The background is meshcat's vertical
+    gradient: per row, the median of the 30 leftmost pixels (nothing is drawn there)."""
+    background = np.median(rgb[:, :30], axis=1, keepdims=True)
+    return np.abs(rgb - background).sum(axis=2) > 60.0
+
+
+def test_canvas_drew_the_arm_where_it_stands(rendered):
+    scene, rgb, probe = rendered
+    assert rgb.shape == (HEIGHT, WIDTH, 3)
+    mask = _foreground(rgb)
+    # the arm's first two links stand on the z axis above the base (world origin), whatever q
+    axis = np.column_stack([np.zeros(6), np.zeros(6), np.linspace(0.05, 0.3, 6)])
+    uv = np.rint(_project(axis, np.array(viewer.ViewerConfig().camera_position))).astype(int)
+    hits = [mask[v - 4 : v + 5, u - 4 : u + 5].mean() for u, v in uv]
+    assert min(hits) > 0.5, f"arm pixels along the base axis at {uv.tolist()}: {hits}"
+    # far from the arm and the table (bottom-left corner) there is only background
+    assert mask[HEIGHT - 120 :, :150].mean() < 0.01
+    # the drawing is the scene, not a blank or broken canvas
+    assert 0.02 < mask.mean() < 0.6, f"foreground fraction {mask.mean():.3f}"
+
+
+def test_browser_scene_holds_the_expected_objects(rendered):
+    scene, _, probe = rendered
+    nodes = {n["path"]: n for n in probe["nodes"]}
+    robot = load_robot("panda")
+    for g in robot.visual_model.geometryObjects:
+        mesh = nodes.get(f"/meshcat/optimized/visuals/{g.name}/<object>")
+        assert mesh is not None, g.name
+        assert mesh["type"] == "Mesh" and mesh["vertices"] > 100, mesh
+    for g in robot.collision_model.geometryObjects:
+        mesh = nodes.get(f"/meshcat/cloned/visuals/{g.name}/<object>")
+        assert mesh is not None and mesh["type"] == "Mesh" and mesh["vertices"] > 10, g.name
+    for path, kind in [
+        ("/meshcat/optimized/object/<object>", "Mesh"),
+        ("/meshcat/cloned/object/<object>", "Mesh"),
+        ("/meshcat/task/optimized_path/<object>", "Line"),
+        ("/meshcat/task/cloned_path/<object>", "Line"),
+        ("/meshcat/task/constraints/wp1/<object>", "Line"),
+        ("/meshcat/task/waypoints/wp1/<object>", "Mesh"),
+        ("/meshcat/task/surfaces/table/<object>", "Mesh"),
+    ]:
+        assert nodes.get(path, {}).get("type") == kind, (path, nodes.get(path))
+    n_optimized = scene.n_frames["optimized"]
+    assert nodes["/meshcat/task/optimized_path/<object>"]["vertices"] == n_optimized
+    # WebGL drew triangles, more than once (the animation runs), over the animation's length
+    assert probe["frames"] > 1 and probe["triangles"] > 10_000, probe
+    assert probe["animation_duration"] == pytest.approx(scene.duration, abs=1e-6)
