@@ -366,6 +366,8 @@ class Session:
         if not line:
             self.stdout.write("\n")
             return None
+        if not _isatty(self.stdin):
+            self.stdout.write(line if line.endswith("\n") else line + "\n")  # readable logs
         return line.strip()
 
     # -- the walk
@@ -511,6 +513,13 @@ class Session:
         validate_features(self.doc, self.where)
         names = ", ".join(f"{d['id']} ({d['t_start']:.2f}-{d['t_end']:.2f} s)" for d in new)
         self.say(f"  re-detected: {names} replace {f['id']}")
+
+
+def _isatty(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
 
 
 def plots_dir_for(out: str | os.PathLike) -> Path:

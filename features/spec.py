@@ -401,7 +401,7 @@ def _yaml_dumper():
         return dumper.represent_scalar("tag:yaml.org,2002:float", text)
 
     def list_repr(dumper, value: list):
-        flow = all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        flow = all(isinstance(v, int | float | str) and not isinstance(v, bool) for v in value)
         return dumper.represent_sequence("tag:yaml.org,2002:seq", value, flow_style=flow)
 
     Dumper.add_representer(float, float_repr)
@@ -410,7 +410,7 @@ def _yaml_dumper():
 
 
 def dump_yaml(doc: Any) -> str:
-    """Block-style YAML, keys in document order, lists of numbers in flow style."""
+    """Block-style YAML, keys in document order, lists of numbers or ids in flow style."""
     import yaml
 
     return yaml.dump(
