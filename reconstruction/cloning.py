@@ -45,7 +45,8 @@ class CloningConfig:
 class CloneResult:
     """Joint trajectory of the clone.
 
-    t: (N,) [s] demonstration timestamps. q: (N, nq) [rad] joint positions in model order.
+    t: (N,) [s] demonstration timestamps from the demo's first sample (spec time).
+    q: (N, nq) [rad] joint positions in model order.
     position_error: (N,) [m] distance of the ee to its target. orientation_error: (N,) [rad].
     iterations: (N,) IK iterations used. solve_time: [s] wall time of the whole clone.
     """
@@ -143,13 +144,14 @@ def clone(
     """Track the raw demonstrated object poses of ``demo`` with the robot's ee (through the grasp).
 
     Only valid samples are tracked (the raw CSV has no filled-in samples); the result keeps their
-    timestamps. ``q_start`` (nq,) seeds the first solve instead of the home configuration.
+    timestamps, counted from the demonstration's first sample like the spec's times.
+    ``q_start`` (nq,) seeds the first solve instead of the home configuration.
     """
     config = config or CloningConfig()
     keep = np.asarray(demo.valid, bool) & np.all(np.isfinite(demo.position), axis=1)
     if keep.sum() < 2:
         raise InputError("fewer than 2 valid demonstration samples to clone", demo.source)
-    t = demo.t[keep]
+    t = demo.t[keep] - demo.t[0]  # spec times count from the start of the demonstration
     object2world = demo.poses[np.flatnonzero(keep)].as_matrix()
     targets = ee_targets(robot, object2world)
 

@@ -96,3 +96,11 @@ def test_ee_targets_undo_the_grasp_and_the_base():
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, q[0])
     np.testing.assert_allclose(ee2base[0], data.oMf[robot.ee_frame_id].homogeneous, atol=1e-12)
+
+
+def test_clone_times_count_from_the_demo_start():
+    robot = load_robot("panda")
+    demo, _ = _joint_space_demo(robot, duration=1.0)
+    shifted = Trajectory(demo.t + 1234.5, demo.position, demo.quat)
+    result = clone(robot, shifted)
+    np.testing.assert_allclose(result.t, demo.t, atol=1e-9)
