@@ -15,9 +15,13 @@ Method, in the order ``extract_surfaces`` applies it:
    are the axes, the first two span the plane (largest spread first), the third is the normal.
    The extent along the axes is robust: the ``extent_percentile`` and ``100 - extent_percentile``
    percentiles (0.5 / 99.5 by default) of the in-plane coordinates, so a few stray inliers do
-   not stretch it. ``point`` is the centre of that rectangle, so the extent is symmetric;
-5. patches with fewer than ``min_points`` points or less than ``min_area`` occupied area (grid
-   cells times cell area, so sparse scatter counts little) are dropped;
+   not stretch it, widened by ``1 / (1 - 2 p / 100)`` (what those percentiles miss of a uniformly
+   sampled rectangle). ``point`` is the centre of that rectangle, so the extent is symmetric;
+5. patches with fewer than ``min_points`` points or less than ``min_area`` area are dropped; the
+   area is the smaller of the occupied grid area (cells times cell area, so sparse scatter counts
+   little) and the extent rectangle's area (both over-estimate the true area). The grid is opened
+   (3x3 erosion then dilation) first, which removes the thin lines that perpendicular faces
+   leave in a plane's inlier slab;
 6. the normal is turned to the free side (see ``_orient``): towards the sensor when its position
    is known (``viewpoint``; an RGB-D camera; an organised PCD's VIEWPOINT), unless the sensor
    lies in the plane itself; else ``+z`` for a plane within ``horizontal_angle`` of horizontal
@@ -370,7 +374,12 @@ def _adaptive_threshold(points: np.ndarray, config: SurfaceConfig) -> tuple[floa
 def _patches(
     points: np.ndarray, weights: np.ndarray, cell: float, config: SurfaceConfig
 ) -> list[_Patch]:
-    """Split one plane's inliers into connected patches on a 2D occupancy grid."""
+    """Split one plane's inliers into connected patches on a 2D occupancy grid.
+
+    The grid is opened (eroded, then dilated, 3x3 cells) before labelling: the thin lines that
+    perpendicular faces leave in a plane's inlier slab (a box side crossing a board) vanish, while
+    solid patches keep their shape. Points in cells removed by the opening belong to no patch.
+    """
     from scipy import ndimage
 
     centroid, vt = _fit_plane(points)
@@ -383,14 +392,16 @@ def _patches(
         )
     grid = np.zeros(shape, dtype=bool)
     grid[ij[:, 0], ij[:, 1]] = True
-    labels, count = ndimage.label(grid, structure=np.ones((3, 3), dtype=bool))
+    square = np.ones((3, 3), dtype=bool)
+    grid = ndimage.binary_opening(np.pad(grid, 1), structure=square)[1:-1, 1:-1]
+    labels, count = ndimage.label(grid, structure=square)
     point_labels = labels[ij[:, 0], ij[:, 1]]
     cells_per_label = np.bincount(labels.ravel(), minlength=count + 1)
     points_per_label = np.bincount(point_labels, weights=weights, minlength=count + 1)
     patches = []
     for label in range(1, count + 1):
         area = float(cells_per_label[label]) * cell * cell
-        if points_per_label[label] >= config.min_points and area >= config.min_area:
+        if label and points_per_label[label] >= config.min_points and area >= config.min_area:
             mine = point_labels == label
             if np.count_nonzero(mine) >= 3:
                 patches.append(_Patch(points[mine], int(points_per_label[label]), area))
@@ -438,7 +449,8 @@ def _surface(patch: _Patch, scene: np.ndarray, threshold: float, config: Surface
     p = config.extent_percentile
     lo, hi = np.percentile(uv, [p, 100.0 - p], axis=0)
     centre = 0.5 * (lo + hi)
-    half = 0.5 * (hi - lo)
+    # the p and 100 - p percentiles of a uniform spread cover 1 - 2p/100 of its width
+    half = 0.5 * (hi - lo) / (1.0 - 2.0 * p / 100.0)
     point = centroid + centre @ axes
     extent = np.stack([-half, half], axis=1)
     return Surface("", normal, point, axes, extent, patch.count)
@@ -479,7 +491,11 @@ def _extract(cloud: Any, config: SurfaceConfig) -> _Extraction:
         if len(inliers) < config.ransac_n or remaining_weights[inliers].sum() < config.min_points:
             break
         for patch in _patches(remaining[inliers], remaining_weights[inliers], cell, config):
-            found.append(_surface(patch, points, state.threshold, config))
+            surface = _surface(patch, points, state.threshold, config)
+            # both over-estimate the true area (grid: partly covered boundary cells; rectangle:
+            # non-rectangular shapes), so the smaller is the tighter figure
+            if min(patch.area, surface.area) >= config.min_area:
+                found.append(surface)
         keep = np.ones(len(remaining), dtype=bool)
         keep[inliers] = False
         remaining, remaining_weights = remaining[keep], remaining_weights[keep]
