@@ -152,7 +152,8 @@ class Robot:
     urdf: Path
     package_dirs: tuple[str, ...]
     locked_joints: dict[str, float] = field(default_factory=dict)  # name -> value [rad|m]
-    _urdf_xml: str = field(default="", repr=False)
+    _urdf_xml: str = field(default="", repr=False)  # as loaded (continuous joints converted)
+    _locked_in_xml: dict[str, float] = field(default_factory=dict, repr=False)
     _tcp: tuple | None = field(default=None, repr=False)
 
     # ----- model facts -----------------------------------------------------------------------
@@ -198,7 +199,7 @@ class Robot:
             pin.buildGeomFromUrdfString(full, self._urdf_xml, kind, None, list(self.package_dirs))
             for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION)
         ]
-        lock_ids, q_ref = _lock_list(full, self.locked_joints)
+        lock_ids, q_ref = _lock_list(full, self._locked_in_xml)
         _, reduced = pin.buildReducedModel(full, geoms, lock_ids, q_ref)
         return reduced[0], reduced[1]
 
@@ -426,9 +427,11 @@ def load_robot(
     xml = _continuous_to_revolute(_read_urdf(urdf))
     full, ee, locked = _build_full(xml, urdf, tcp, ee)
     clashes = _link_names(xml) & (set(locked) | _fixed_joint_names(xml))
+    renamed = {name: f"{name}_joint" for name in clashes}
     if clashes and locked:  # Pinocchio's reduction trips over joints named like links
-        xml = _rename_joints(xml, {name: f"{name}_joint" for name in clashes})
+        xml = _rename_joints(xml, renamed)
         full, ee, locked = _build_full(xml, urdf, tcp, ee)
+    original = {new: old for old, new in renamed.items()}
     lock_ids, q_ref = _lock_list(full, locked)
     model = pin.buildReducedModel(full, lock_ids, q_ref) if lock_ids else full
     model.name = spec.name if spec is not None else urdf.stem
@@ -454,7 +457,8 @@ def load_robot(
         q_home=q_home,
         urdf=urdf,
         package_dirs=package_dirs,
-        locked_joints=locked,
+        locked_joints={original.get(k, k): v for k, v in locked.items()},
+        _locked_in_xml=locked,
         _urdf_xml=xml,
         _tcp=tcp,
     )

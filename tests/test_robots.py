@@ -162,8 +162,9 @@ def test_continuous_joints_become_revolute_within_two_pi():
     np.testing.assert_allclose(robot.frame_placements(q, "j2s6s200_link_6")[0], link6, atol=1e-12)
 
 
-def test_visual_model_has_meshes_on_the_reduced_model():
-    robot = load_robot("so101")
+@pytest.mark.parametrize("name", ["so101", "so100"])  # so100 renames its jaw joint internally
+def test_visual_model_has_meshes_on_the_reduced_model(name):
+    robot = load_robot(name)
     visual = robot.visual_model
     assert visual.ngeoms > 0 and robot.collision_model.ngeoms > 0
     for geom in visual.geometryObjects:
