@@ -180,6 +180,12 @@ def compile_features(
                 here,
             )
         t_end = min(t_end, duration)
+        if t_end <= t_start:
+            raise InputError(
+                f"expected an interval of positive length inside the demonstration, got "
+                f"[{feature['t_start']:g}, {feature['t_end']:g}] s",
+                here,
+            )
         draft = _Draft(kind, t_start, t_end, [feature["id"]], [i])
         draft.fields = _fields(feature, draft, demo, t0, surfaces, defaults, here, config)
         drafts.append(draft)

@@ -311,6 +311,12 @@ def test_bad_references_are_input_errors():
         compile_features(doc, make_demo())
 
 
+def test_an_empty_interval_is_an_input_error():
+    doc = doc_of(feat("sp", "surface_proximity", 5.0, 5.0, surface="surface-0", distance=0.01))
+    with pytest.raises(InputError, match=r"f: \$\.features\[0\]: expected an interval of positive"):
+        compile_features(doc, make_demo(), where="f")
+
+
 def test_intervals_are_clipped_to_the_demo():
     doc = doc_of(feat("oh", "orientation_hold", -1.0, 12.0, orientation=TILT, tolerance=0.1))
     (oh,) = compile_features(doc, make_demo())[0].constraints
