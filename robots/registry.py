@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from perception.errors import InputError
-from robots.kinematics import frame_id
+from robots.kinematics import Kinematics, frame_id
 
 _ROBOTS_SUBDIR = Path("share") / "example-robot-data" / "robots"
 _CONTINUOUS_LIMIT = 2.0 * np.pi  # [rad] range given to continuous joints
@@ -188,6 +188,11 @@ class Robot:
     def velocity_limit(self) -> np.ndarray:
         """Joint velocity limits (nv,) [rad/s|m/s]."""
         return np.asarray(self.model.velocityLimit, dtype=float).copy()
+
+    @functools.cached_property
+    def kinematics(self) -> Kinematics:
+        """CasADi forward kinematics of the ee and the held object, built once per robot."""
+        return Kinematics(self)
 
     # ----- geometry for viewers (loaded on first use; meshes are slow to read) ---------------
     @functools.cached_property

@@ -54,7 +54,8 @@ def _check_against_pinocchio(model, kin, q, label):
 @pytest.mark.parametrize("name", known_robots())
 def test_registered_robot_matches_pinocchio(name):
     robot = load_robot(name)
-    kin = Kinematics(robot)
+    kin = robot.kinematics
+    assert kin is robot.kinematics  # built once per robot
     assert kin.frame == robot.ee_frame and kin.nq == robot.nq
     q = _random_configurations(robot.model, N_CONFIGS, seed=len(name))
     _check_against_pinocchio(robot.model, kin, q, name)
