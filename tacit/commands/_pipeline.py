@@ -44,5 +44,9 @@ def write_simulation(task, out: Path, seed: int, rate: float, noise: str, video:
         from perception.render import render_video
 
         result = render_video(truth, out, seed=seed, level=noise)
-        lines.append(f"  video       {result}")
+        lines.append(
+            f"  {result.video.name:<11} {result.n_frames} frames at {result.fps:g} Hz, "
+            f"{result.camera.width}x{result.camera.height}; {result.camera_file.name}"
+        )
+        lines.append(f"  track it:   {result.command(out / 'tracked.csv')}")
     return "\n".join(lines)
