@@ -1,4 +1,5 @@
-"""Progress for long work, on stderr (tqdm); quiet when ``TACIT_QUIET`` is set."""
+"""Progress for long work, on stderr (tqdm): shown on a terminal, quiet in logs and pipes, and
+quiet everywhere when ``TACIT_QUIET`` is set."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ def progress(iterable: Iterable[T], desc: str, total: int | None = None) -> Iter
         iterable,
         desc=desc,
         total=total,
-        disable=bool(os.environ.get("TACIT_QUIET")),
+        disable=True if os.environ.get("TACIT_QUIET") else None,  # None: only on a TTY
         leave=False,
         dynamic_ncols=True,
         unit="it",
