@@ -15,11 +15,12 @@ from perception.errors import InputError
 from perception.synthetic.motion import MotionBuilder, Segment, from_script
 from perception.synthetic.noise import LEVELS, NoiseModel, noise_model, observe
 from perception.synthetic.scene import Scene, table, write_ply
-from perception.synthetic.tasks import TABLE_TASKS, TASKS
+from perception.synthetic.tasks import RELEVANT, TABLE_TASKS, TASKS
 from perception.trajectory import Trajectory
 
 __all__ = [
     "LEVELS",
+    "RELEVANT",
     "TABLE_TASKS",
     "TASKS",
     "MotionBuilder",

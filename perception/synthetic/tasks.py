@@ -223,3 +223,17 @@ TASKS: dict[str, Callable[[np.random.Generator], tuple[MotionBuilder, Scene]]] =
 }
 
 TABLE_TASKS = ("checkout_scan", "carry_glass", "wipe_table", "pour", "shake_bottle")
+
+# the kinds a demonstrator would approve for each task: what makes the task succeed (the rest,
+# such as the accelerations of every reach, is how this person happened to move)
+RELEVANT: dict[str, tuple[str, ...]] = {
+    "checkout_scan": ("intermediary_point",),
+    "carry_glass": ("intermediary_point", "speed_below", "constant_speed", "orientation_hold"),
+    "wipe_table": ("surface_proximity", "constant_speed"),
+    "write_board": ("surface_proximity", "constant_speed"),
+    "pour": ("intermediary_point", "constant_angular_velocity"),
+    "shake_bottle": ("shaking",),
+    "turn_knob": ("intermediary_point", "constant_angular_velocity"),
+    "open_door": ("constant_angular_velocity", "constant_speed"),
+    "mixed": ("intermediary_point", "speed_below", "surface_proximity", "shaking"),
+}

@@ -1,8 +1,15 @@
-"""tacit demo: the whole pipeline on a built-in task."""
+"""tacit demo: the whole pipeline on a built-in task, through the same verbs a user runs.
+
+simulate -> detect (with the scene) -> approve (the ground truth as the oracle) -> compile ->
+reconstruct (optimised and cloned, metrics, replay.html). Every intermediate file stays in
+``--out`` so each step can be rerun or inspected by hand.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 from pathlib import Path
 
 
@@ -10,17 +17,99 @@ def register(sub) -> None:
     p = sub.add_parser(
         "demo",
         help="the whole pipeline on a built-in task",
-        description="Simulate a demonstration of a built-in task and run the pipeline on it.",
+        description="Simulate a demonstration of a built-in task, detect its features, approve "
+        "those that match the ground truth and matter for the task (the oracle), compile the "
+        "task spec, and reconstruct it on a simulated arm against naive cloning.",
     )
     p.add_argument("--task", default="carry_glass", help="built-in task (default carry_glass)")
     p.add_argument("--robot", default="panda", help="robot name or URDF (default panda)")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--rate", type=float, default=60.0, help="tracker rate [Hz] (default 60)")
+    p.add_argument(
+        "--noise", default="default", choices=["none", "low", "default", "high"], help="noise"
+    )
     p.set_defaults(run=run)
 
 
+def oracle(features_path: Path, labels_path: Path, relevant: tuple[str, ...]) -> tuple[list, list]:
+    """The user's answers, played by the ground truth: accept a detection when it matches a true
+    feature (contract matching rule) of a kind that matters for the task; reject the rest."""
+    from features.evaluate import evaluate
+    from features.io import read_features
+
+    detected = read_features(features_path)
+    truth = read_features(labels_path)
+    scores = evaluate(truth.features, detected.features)
+    matched = {m.detection for s in scores.values() for m in s.matches}
+    accept = [f.id for f in detected.features if f.id in matched and f.kind in relevant]
+    reject = [f.id for f in detected.features if f.id not in set(accept)]
+    return accept, reject
+
+
 def run(args: argparse.Namespace) -> int:
+    from perception.errors import InputError
+    from perception.synthetic import RELEVANT, TASKS
+    from tacit.cli import main
     from tacit.commands._pipeline import write_simulation
 
-    print(write_simulation(args.task, args.out, args.seed, 60.0, "default", False))
+    if args.task not in TASKS:
+        raise InputError(
+            f"unknown task '{args.task}': expected one of {', '.join(TASKS)}", "--task"
+        )
+    out = Path(args.out)
+    start = time.perf_counter()
+
+    def step(title: str, argv: list[str]) -> None:
+        print(f"\n== {title}: tacit {' '.join(argv)}", flush=True)
+        code = main(argv)
+        if code:
+            raise SystemExit(code)
+
+    print(f"== simulate {args.task}", flush=True)
+    print(write_simulation(args.task, out, args.seed, args.rate, args.noise, False))
+    demo, labels = str(out / "demo.csv"), out / "labels.json"
+    features, approved, spec = out / "features.json", out / "approved.json", out / "spec.json"
+    step(
+        "detect",
+        [
+            "detect",
+            demo,
+            "--scene",
+            str(out / "scene.ply"),
+            "--out",
+            str(features),
+            "--plot",
+            str(out / "features.png"),
+        ],
+    )
+    accept, reject = oracle(features, labels, RELEVANT[args.task])
+    print(
+        f"\n== oracle: the ground truth approves {len(accept)} feature(s) of kinds "
+        f"{', '.join(RELEVANT[args.task])}; rejects {len(reject)}"
+    )
+    argv = ["approve", str(features), "--out", str(approved), "--no-plots"]
+    if accept:
+        argv += ["--accept", *accept]
+    if reject:
+        argv += ["--reject", *reject]
+    step("approve", argv)
+    step("compile", ["compile", str(approved), "--out", str(spec)])
+    step(
+        "reconstruct",
+        [
+            "reconstruct",
+            str(spec),
+            "--demo",
+            demo,
+            "--robot",
+            args.robot,
+            "--out",
+            str(out / "reconstruction"),
+        ],
+    )
+    print(
+        f"\ntacit demo: done in {time.perf_counter() - start:.1f} s; results in {out}/",
+        file=sys.stderr,
+    )
     return 0
