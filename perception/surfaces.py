@@ -265,12 +265,12 @@ class _Patch:
 
 
 @dataclass
-class _Extraction:
-    """Scratch state of one extraction (for diagnostics: the threshold actually used)."""
+class Extraction:
+    """What one extraction found and the figures it derived from the cloud."""
 
-    threshold: float = 0.0
-    noise: float | None = None
-    spacing: float = 0.0
+    threshold: float = 0.0  # [m] RANSAC inlier distance used (adaptive unless configured)
+    noise: float | None = None  # [m] noise sigma estimated on the dominant plane, if estimated
+    spacing: float = 0.0  # [m] median nearest-neighbour distance after downsampling
     surfaces: list[Surface] = field(default_factory=list)
 
 
@@ -469,12 +469,14 @@ def extract_surfaces(cloud: Any, config: SurfaceConfig | None = None) -> list[Su
     list of ``Surface`` with ids ``surface-0``, ``surface-1``, ... by decreasing inlier count;
     empty when the cloud holds no plane large enough.
     """
-    return _extract(cloud, config or SurfaceConfig()).surfaces
+    return extract(cloud, config).surfaces
 
 
-def _extract(cloud: Any, config: SurfaceConfig) -> _Extraction:
+def extract(cloud: Any, config: SurfaceConfig | None = None) -> Extraction:
+    """``extract_surfaces`` with its diagnostics (threshold, noise, spacing)."""
+    config = config or SurfaceConfig()
     points, weights = _voxel_downsample(_as_points(cloud), config.voxel_size)
-    state = _Extraction()
+    state = Extraction()
     if len(points) < config.ransac_n or weights.sum() < config.min_points:
         return state
     state.spacing = _spacing(points)
