@@ -20,7 +20,7 @@ from features.detectors.signals import Signals
 from features.detectors.speed import BAND_RATE
 from features.io import Feature
 
-K_RATE = 3.0  # [1]
+K_RATE = 1.0  # [1] rate and axis slack in noise sigmas (unbiased band edges)
 
 
 def detect_constant_angular_velocity(s: Signals, config: DetectionConfig) -> list[Feature]:

@@ -19,7 +19,7 @@ from features.detectors.signals import Signals
 from features.detectors.speed import BAND_RATE
 from features.io import Feature
 
-K_ANGLE = 3.0  # [1] angle slack in noise sigmas
+K_ANGLE = 1.0  # [1] angle slack in noise sigmas (unbiased band edges)
 
 
 def detect_constant_direction(s: Signals, config: DetectionConfig) -> list[Feature]:
@@ -27,12 +27,13 @@ def detect_constant_direction(s: Signals, config: DetectionConfig) -> list[Featu
     v_rest = config.motion.v_rest
     margin = config.truth.optional_margin
     step = decimation(s.dt, BAND_RATE)
-    t, vel, speed = s.t[::step], s.velocity[::step], s.speed[::step]
+    t, vel, speed = s.t[::step], s.velocity_b[::step], s.speed_b[::step]
+    speed_v = s.speed[::step]  # sharper time resolution for where the motion starts and stops
     dt = s.dt * step
-    moving = (speed >= v_rest) & s.valid[::step] & ~s.oscillating[::step]
+    moving = (speed_v >= v_rest) & s.valid[::step] & ~s.oscillating[::step]
     unit = vel / np.maximum(speed, 1e-12)[:, None]
     cos_allowed = np.cos(
-        np.minimum(cd.tolerance + K_ANGLE * s.speed_noise / np.maximum(speed, 1e-12), np.pi)
+        np.minimum(cd.tolerance + K_ANGLE * s.speed_noise_b / np.maximum(speed, 1e-12), np.pi)
     )
     min_len = max(2, int(np.ceil(cd.min_duration * (1 - margin) / dt)) + 1)
 
@@ -65,7 +66,7 @@ def detect_constant_direction(s: Signals, config: DetectionConfig) -> list[Featu
         fast = w >= np.median(w) * 0.5
         worst = float(np.arccos(np.clip(np.min(u[fast] @ m), -1.0, 1.0)))
         s_a = margin_score(cd.tolerance - worst, 0.0, max(np.radians(1.0), 1e-3))
-        s_t = margin_score(duration, cd.min_duration, max(s.window_v, 0.1))
+        s_t = margin_score(duration, cd.min_duration, max(s.window_b, 0.1))
         out.append(
             Feature(
                 id="",

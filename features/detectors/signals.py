@@ -15,9 +15,10 @@ detectors never look at raw differences. ``prepare`` does, in order:
    per-axis derivative noise ``sigma f sqrt(3 / (m (m+1) (2m+1)))`` for white noise ``sigma``
    at rate ``f``. The velocity window is the smallest ``m`` whose speed noise is at most
    ``v_rest / K_SPEED`` and the angular window the smallest whose rate noise is at most
-   ``min_rate * rate_tolerance / K_RATE``, both at least ``MIN_WINDOW`` and at most
-   ``MAX_WINDOW``. Noise-free demos therefore keep the sharpest time resolution, noisy and slow
-   trackers get just enough smoothing for the thresholds to be meaningful.
+   ``min_rate * rate_tolerance / K_RATE``, and the band window (constant speed and direction)
+   the smallest whose speed noise is at most ``v_rest / K_BAND``, all at least ``MIN_WINDOW``
+   and at most ``MAX_WINDOW``. Noise-free demos therefore keep the sharpest time resolution,
+   noisy and slow trackers get just enough smoothing for the thresholds to be meaningful.
 
 World-frame angular velocity comes from the smoothed quaternion derivative,
 ``omega = 2 vec(dq/dt conj(q))``, so position and orientation share one filter design.
@@ -38,6 +39,7 @@ from perception.pose import make_continuous, quat_conjugate, quat_multiply
 from perception.trajectory import Trajectory
 
 K_SPEED = 5.0  # [1] v_rest over the per-axis speed noise after smoothing
+K_BAND = 12.0  # [1] v_rest over the per-axis speed noise with the band window
 K_RATE = 3.0  # [1] the rate band (min_rate * rate_tolerance) over the angular-rate noise
 MIN_WINDOW = 0.1  # [s] shortest smoothing window (and at least 5 samples)
 MAX_WINDOW = 1.0  # [s] longest smoothing window
@@ -58,7 +60,9 @@ class Signals:
     ones by more than noise (a shake the smoothing erased: its smoothed speed is not the true
     one). sigma_p [m], sigma_r [rad]: estimated tracker noise;
     speed_noise [m/s], rate_noise [rad/s]: per-axis noise of velocity and omega after smoothing;
-    window_v, window_w [s]: the smoothing windows used.
+    window_v, window_w [s]: the smoothing windows used. velocity_b, speed_b, speed_noise_b,
+    window_b: the same with the longer band window, for the band criteria (constant speed and
+    direction) whose tolerances are relative and would otherwise drown in noise.
     """
 
     t: np.ndarray
@@ -80,6 +84,10 @@ class Signals:
     rate_noise: float
     window_v: float
     window_w: float
+    velocity_b: np.ndarray
+    speed_b: np.ndarray
+    speed_noise_b: float
+    window_b: float
 
     def __len__(self) -> int:
         return len(self.t)
@@ -151,12 +159,14 @@ def prepare(traj: Trajectory, config: DetectionConfig | None = None) -> Signals:
     rate = uniform.rate
     dt = 1.0 / rate
     m_v = choose_half_width(sigma_p, rate, config.motion.v_rest / K_SPEED)
+    m_b = max(m_v, choose_half_width(sigma_p, rate, config.motion.v_rest / K_BAND))
     cav = config.constant_angular_velocity
     m_w = choose_half_width(sigma_r / 2.0, rate, cav.min_rate * cav.rate_tolerance / K_RATE / 2.0)
     position = _savgol(uniform.position, m_v, 0, dt)
     velocity = _savgol(uniform.position, m_v, 1, dt)
     acceleration = _savgol(uniform.position, m_v, 2, dt)
     speed = np.linalg.norm(velocity, axis=-1)
+    velocity_b = _savgol(uniform.position, m_b, 1, dt) if m_b > m_v else velocity
     with np.errstate(invalid="ignore", divide="ignore"):
         speed_rate = np.einsum("ij,ij->i", velocity, acceleration) / np.maximum(speed, 1e-9)
     # oscillation the smoothing erased: local rms of raw minus smoothed beyond the noise
@@ -192,4 +202,8 @@ def prepare(traj: Trajectory, config: DetectionConfig | None = None) -> Signals:
         rate_noise=float(sigma_r * rate * _gain(m_w)),
         window_v=(2 * m_v + 1) * dt,
         window_w=(2 * m_w + 1) * dt,
+        velocity_b=velocity_b,
+        speed_b=np.linalg.norm(velocity_b, axis=-1),
+        speed_noise_b=float(sigma_p * rate * _gain(m_b)),
+        window_b=(2 * m_b + 1) * dt,
     )

@@ -8,11 +8,10 @@ shorter than a quarter of the smoothing window is bridged; runs of at least ``mi
 reported with their ``max_speed``. Score: geometric mean of the speed margin (``threshold -
 max_speed`` in units of the speed noise) and the duration margin.
 
-accelerating / decelerating: maximal runs where the speed rises (falls), i.e. ``d|v|/dt`` is
-positive (negative) beyond a noise floor, bridged over flicker. A run is reported when it lasts
-at least ``min_duration`` and its mean rate ``|speed(end) - speed(start)| / duration`` is at least
-``min_acceleration``. The noise floor is ``NOISE_SIGMAS`` times the noise of ``d|v|/dt`` after
-smoothing, capped at half of ``min_acceleration`` so that a true ramp is never cut in pieces.
+accelerating / decelerating: the speed profile is segmented at its significant extrema (see
+``detect_acceleration``); each rise (fall) between them is reported when it lasts at least
+``min_duration`` and its mean rate ``|speed(end) - speed(start)| / duration`` is at least
+``min_acceleration``.
 """
 
 from __future__ import annotations
@@ -24,8 +23,8 @@ from features.detectors.common import close_gaps, margin_score, runs
 from features.detectors.signals import Signals
 from features.io import Feature
 
-NOISE_SIGMAS = 2.0  # [1]
-FLOOR_MIN = 0.01  # [1] of min_acceleration: a plateau's numerical ripple is not a rise
+K_PROMINENCE = 4.0  # [1] speed extrema must stand out by this many speed-noise sigmas
+K_EDGE = 2.5  # [1] rise/fall edges: this many speed-noise sigmas from the extreme values
 
 
 def detect_speed_below(s: Signals, config: DetectionConfig) -> list[Feature]:
@@ -62,46 +61,89 @@ def speed_rate_noise(s: Signals) -> float:
     """Noise of d|v|/dt after smoothing [m/s^2] (SG second-derivative gain)."""
     from scipy.signal import savgol_coeffs
 
-    n = int(round(s.window_v / s.dt)) | 1
-    n = max(n, 5)
+    n = max(5, int(round(s.window_v / s.dt)) | 1)
     c = savgol_coeffs(n, 2, deriv=2, delta=s.dt)
     return float(s.sigma_p * np.linalg.norm(c))
 
 
+def speed_extrema(v: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:
+    """Significant extrema of a speed profile (N,): indices and kinds (+1 max, -1 min).
+
+    ``scipy.signal.find_peaks`` with ``prominence`` on ``v`` and ``-v`` finds the peaks and
+    valleys that stand out of the noise; of each run of equal kind only the most extreme is kept,
+    so maxima and minima alternate. The ends of the profile are added as the opposite kind of
+    their neighbour.
+    """
+    from scipy.signal import find_peaks
+
+    peaks, _ = find_peaks(np.concatenate([[-np.inf], v, [-np.inf]]), prominence=prominence)
+    valleys, _ = find_peaks(np.concatenate([[-np.inf], -v, [-np.inf]]), prominence=prominence)
+    ext = np.concatenate([peaks, valleys]) - 1
+    kind = np.concatenate([np.ones(len(peaks)), -np.ones(len(valleys))])
+    order = np.argsort(ext, kind="stable")
+    ext, kind = ext[order], kind[order]
+    if len(ext) == 0:
+        return ext, kind
+    group = np.concatenate([[0], np.cumsum(kind[1:] != kind[:-1])])
+    best = np.lexsort((-v[ext] * kind, group))
+    first = best[np.concatenate([[True], group[best][1:] != group[best][:-1]])]
+    return ext[first], kind[first]
+
+
 def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
+    """Rises and falls of the speed between its significant extrema (a change-point
+    segmentation of the speed profile, robust to the noise of the pointwise derivative).
+
+    Between a significant minimum and the next maximum the speed rises. The rise starts where
+    the speed last leaves ``min + eps`` and ends where it first reaches ``max - eps``
+    (``eps = K_EDGE`` speed-noise sigmas: on a noisy plateau the maximum itself is wherever the
+    noise peaked), extended at both ends by the time the mean slope takes to cover ``eps``.
+    The prominence that makes an extremum significant is ``max(K_PROMINENCE sigma_v,
+    0.5 min_acceleration min_duration)``: smaller swings cannot be a valid interval anyway.
+    Intervals inside oscillation (a shake) or across an invalid gap are dropped.
+    """
     ac = config.acceleration
-    floor = min(NOISE_SIGMAS * speed_rate_noise(s), 0.5 * ac.min_acceleration)
-    floor = max(floor, FLOOR_MIN * ac.min_acceleration)
-    bridge = max(1, int(0.25 * s.window_v / s.dt))
+    v = s.speed
+    sigma = max(s.speed_noise, 1e-6)
+    prominence = max(K_PROMINENCE * sigma, 0.5 * ac.min_acceleration * ac.min_duration)
+    ext, kind = speed_extrema(v, prominence)
+    eps = K_EDGE * sigma
+    bad = np.concatenate([[0], np.cumsum(~s.valid | s.oscillating)])
     out = []
-    for kind, sign in (("accelerating", 1.0), ("decelerating", -1.0)):
-        mask = (sign * s.speed_rate > floor) & s.valid & ~s.oscillating
-        mask = close_gaps(mask, bridge) & s.valid
-        for a, b in zip(*runs(mask), strict=True):
-            duration = s.t[b - 1] - s.t[a]
-            if duration < ac.min_duration - 0.5 * s.dt or b - a < 2:
-                continue
-            rate = (s.speed[b - 1] - s.speed[a]) / duration
-            if sign * rate < ac.min_acceleration:
-                continue
-            s_a = margin_score(
-                sign * rate, ac.min_acceleration, max(0.1 * ac.min_acceleration, floor)
+    for e0, e1, k0 in zip(ext[:-1], ext[1:], kind[:-1], strict=True):
+        rising = k0 < 0
+        seg = v[e0 : e1 + 1] if rising else -v[e0 : e1 + 1]
+        lo, hi = seg[0], seg[-1]
+        if hi - lo < 2.0 * eps + 1e-12:
+            continue
+        a = e0 + int(np.flatnonzero(seg <= lo + eps)[-1])
+        b = e0 + int(np.flatnonzero(seg >= hi - eps)[0])
+        if b <= a or bad[b + 1] - bad[a] > 0:
+            continue
+        slope = (seg[b - e0] - seg[a - e0]) / (s.t[b] - s.t[a])
+        pad = eps / max(slope, 1e-9)
+        t0 = max(s.t[e0], s.t[a] - pad)
+        t1 = min(s.t[e1], s.t[b] + pad)
+        duration = t1 - t0
+        rate = (hi - lo) / duration
+        if duration < ac.min_duration - 0.5 * s.dt or rate < ac.min_acceleration:
+            continue
+        s_a = margin_score(rate, ac.min_acceleration, max(0.1 * ac.min_acceleration, sigma / 0.3))
+        s_t = margin_score(duration, ac.min_duration, max(0.5 * s.window_v, 0.05))
+        out.append(
+            Feature(
+                id="",
+                kind="accelerating" if rising else "decelerating",
+                t_start=float(t0),
+                t_end=float(t1),
+                score=float(np.sqrt(s_a * s_t)),
+                fields={"acceleration": float(rate if rising else -rate)},
             )
-            s_t = margin_score(duration, ac.min_duration, max(0.5 * s.window_v, 0.05))
-            out.append(
-                Feature(
-                    id="",
-                    kind=kind,
-                    t_start=float(s.t[a]),
-                    t_end=float(s.t[b - 1]),
-                    score=float(np.sqrt(s_a * s_t)),
-                    fields={"acceleration": float(rate)},
-                )
-            )
+        )
     return out
 
 
-K_BAND = 3.0  # [1] band slack in noise sigmas for constant speed
+K_BAND = 1.0  # [1] band slack in noise sigmas for constant speed (unbiased band edges)
 
 
 def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
@@ -116,10 +158,10 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     v_rest = config.motion.v_rest
     margin = config.truth.optional_margin
     step = decimation(s.dt, BAND_RATE)
-    t, v = s.t[::step], s.speed[::step]
+    t, v = s.t[::step], s.speed_b[::step]
     dt = s.dt * step
     moving = (v >= v_rest) & s.valid[::step] & ~s.oscillating[::step]
-    slack = K_BAND * s.speed_noise
+    slack = K_BAND * s.speed_noise_b
     min_len = max(2, int(np.ceil(cs.min_duration * (1 - margin) / dt)) + 1)
     tol = cs.tolerance
 
@@ -151,7 +193,7 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
         m = float(seg.mean())
         dev = float(np.max(np.abs(seg - m)) / m)
         s_b = margin_score(tol - dev, 0.0, max(slack / m, 0.02))
-        s_t = margin_score(duration, cs.min_duration, max(s.window_v, 0.1))
+        s_t = margin_score(duration, cs.min_duration, max(s.window_b, 0.1))
         out.append(
             Feature(
                 id="",
