@@ -219,7 +219,14 @@ class Checker:
             "t_end": constraint.t_end,
             "samples": int(inside.sum()),
         }
-        figures = getattr(self, f"_judge_{constraint.kind}")(constraint, motion, inside)
+        judge = getattr(self, f"_judge_{constraint.kind}", None)
+        if judge is None:
+            raise InputError(
+                f"no checker for kind '{constraint.kind}'; expected one of "
+                + ", ".join(k[len("_judge_") :] for k in dir(self) if k.startswith("_judge_")),
+                f"constraint {constraint.id}",
+            )
+        figures = judge(constraint, motion, inside)
         out.update({k: _finite(v) if isinstance(v, float) else v for k, v in figures.items()})
         return out
 

@@ -233,3 +233,31 @@ def test_bad_joint_trajectories_are_input_errors(robot):
         checker.evaluate(np.arange(3.0), np.zeros((3, 6)))
     with pytest.raises(InputError, match="increasing"):
         checker.evaluate(np.array([0.0, 1.0, 1.0]), np.zeros((3, 7)))
+
+
+def test_a_moved_waypoint_shows_in_the_error(robot, trajectory):
+    """At t = 1 s the object is at its crest x0 + A; moving the waypoint 5 cm costs 5 cm."""
+    crest = P0 + [A, 0.0, 0.0]
+    spec = _spec(
+        [
+            Waypoint(
+                id="as_demonstrated",
+                t_start=0.95,
+                t_end=1.05,
+                position=tuple(crest),
+                tolerance=0.01,
+            ),  # fmt: skip
+            Waypoint(
+                id="moved",
+                t_start=0.95,
+                t_end=1.05,
+                position=tuple(crest + [0, 0.05, 0]),
+                tolerance=0.01,
+            ),  # fmt: skip
+        ]
+    )
+    same, moved = Checker(robot, spec).evaluate(*trajectory)["constraints"]
+    expected = A * (1 - math.cos(W * 0.05))
+    assert same["held"] and same["waypoint_error"] == pytest.approx(expected, abs=1e-6)
+    assert not moved["held"]
+    assert moved["waypoint_error"] == pytest.approx(math.hypot(0.05, expected), abs=1e-6)
