@@ -651,3 +651,97 @@ def write_replay_html(
     with atomic_open(out, "w") as f:
         f.write(scene.static_html())
     return out
+
+
+# ----- a reconstruction folder, served live --------------------------------------------------
+def _resolve(folder: Path, name: Any) -> Path | None:
+    """A path recorded in metrics.json: absolute, or relative to the folder, or to the cwd."""
+    if not name:
+        return None
+    path = Path(str(name)).expanduser()
+    if path.is_absolute():
+        return path
+    return folder / path if (folder / path).exists() else path
+
+
+def scene_from_folder(
+    folder: str | os.PathLike,
+    robot: str | None = None,
+    spec: str | os.PathLike | None = None,
+    demo: str | os.PathLike | None = None,
+    surfaces: str | os.PathLike | None = None,
+    config: ViewerConfig = ViewerConfig(),
+) -> ReplayScene:
+    """The replay scene of a ``reconstruct`` output folder (INTERFACES section 5).
+
+    Reads ``optimized.csv``, ``cloned.csv`` (when present) and ``metrics.json`` (robot, ee frame,
+    grasp, base; and ``spec``, ``demo``, ``surfaces`` paths when it records them). ``robot``,
+    ``spec``, ``demo`` and ``surfaces`` override what the folder records.
+    """
+    from perception.fileio import read_json
+    from perception.trajectory import Trajectory
+    from reconstruction.io import read_joint_csv
+    from robots.registry import load_robot
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(
+            "expected a reconstruction folder (from `tacit reconstruct --out`)", str(folder)
+        )
+    optimized = folder / "optimized.csv"
+    if not optimized.is_file():
+        raise InputError("no optimized.csv here: not a reconstruction folder", str(folder))
+    metrics = read_json(folder / "metrics.json") if (folder / "metrics.json").is_file() else {}
+    name = robot or metrics.get("robot") or "panda"
+    loaded = load_robot(name, ee_frame=None if robot else metrics.get("ee_frame"))
+    names = loaded.joint_names
+    t, q, _ = read_joint_csv(optimized, names)
+    t_cl = q_cl = None
+    if (folder / "cloned.csv").is_file():
+        t_cl, q_cl, _ = read_joint_csv(folder / "cloned.csv", names)
+    spec_path = Path(spec) if spec else _resolve(folder, metrics.get("spec"))
+    if spec_path is None and (folder / "spec.json").is_file():
+        spec_path = folder / "spec.json"
+    demo_path = Path(demo) if demo else _resolve(folder, metrics.get("demo"))
+    surfaces_path = Path(surfaces) if surfaces else _resolve(folder, metrics.get("surfaces"))
+    return build_replay_scene(
+        loaded,
+        t,
+        q,
+        q_cl,
+        spec=spec_path,
+        demo=None if demo_path is None else Trajectory.read(demo_path),
+        surfaces=surfaces_path,
+        grasp=None if robot else metrics.get("grasp"),
+        base=None if robot else metrics.get("base"),
+        t_cloned=t_cl,
+        config=config,
+    )
+
+
+class LiveServer:
+    """Meshcat's tornado + ZMQ bridge in this process, holding a built scene: every browser
+    that connects gets the whole scene (the ZMQ socket also accepts further meshcat commands)."""
+
+    def __init__(self, scene: ReplayScene, host: str = "127.0.0.1", port: int | None = None):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            from meshcat.servers.zmqserver import ZMQWebSocketBridge
+        try:
+            self.bridge = ZMQWebSocketBridge(host=host, port=port)
+        except OSError as err:
+            raise InputError(f"cannot listen on {host}:{port} ({err.strerror})", "--port") from err
+        self.bridge.tree = scene.recorder.tree
+        self.web_url: str = self.bridge.web_url
+
+    def run(self) -> None:
+        """Serve until the loop is stopped (``stop``) or interrupted (Ctrl-C)."""
+        self.bridge.run()
+
+    def stop(self) -> None:
+        """Stop ``run`` (safe from another thread or a signal handler)."""
+        self.bridge.ioloop.add_callback(self.bridge.ioloop.stop)
+
+    def close(self) -> None:
+        self.bridge.zmq_stream.close()
+        self.bridge.zmq_socket.close(linger=0)

@@ -294,3 +294,88 @@ def test_pose_matrix_reads_the_metrics_layout():
     np.testing.assert_allclose(matrix[:3, :3], pin.utils.rotate("z", 0.5), atol=1e-12)
     with pytest.raises(InputError, match="7 numbers"):
         viewer.pose_matrix([1, 2, 3])
+
+
+@pytest.fixture(scope="module")
+def folder(robot, tmp_path_factory):
+    """A reconstruction folder as `tacit reconstruct` writes it, plus the spec and demo files."""
+    from perception.fileio import write_json
+    from reconstruction.io import write_joint_csv
+    from reconstruction.metrics import pose7
+
+    out = tmp_path_factory.mktemp("reconstruction")
+    t, q_opt, t_cl, q_cl = joint_paths(robot)
+    demo, surfaces, spec = task(robot, t, q_opt)
+    write_joint_csv(out / "optimized.csv", t, q_opt, robot.joint_names)
+    write_joint_csv(out / "cloned.csv", t_cl, q_cl, robot.joint_names)
+    write_json(out / "spec.json", spec)
+    write_json(out / "surfaces.json", {"surfaces": surfaces})
+    demo.write(out / "demo.csv")
+    metrics = {
+        "robot": "panda",
+        "ee_frame": robot.ee_frame,
+        "grasp": pose7(robot.grasp),
+        "base": pose7(robot.base),
+        "spec": "spec.json",
+        "demo": "demo.csv",
+        "surfaces": "surfaces.json",
+    }
+    write_json(out / "metrics.json", metrics)
+    return out
+
+
+def test_scene_from_folder_reads_what_reconstruct_writes(robot, folder, scene):
+    loaded = viewer.scene_from_folder(folder)
+    assert loaded.n_frames == scene.n_frames
+    assert set(objects(loaded)) == set(objects(scene))  # base and grasp from metrics.json
+    for name in ("optimized", "cloned"):  # joint CSVs hold 10 decimals: FK agrees to ~1e-9 m
+        np.testing.assert_allclose(loaded.object_paths[name], scene.object_paths[name], atol=1e-6)
+    with pytest.raises(InputError, match="no optimized.csv"):
+        viewer.scene_from_folder(folder.parent)
+
+
+def test_tacit_view_serves_the_scene_until_interrupted(folder):
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    from tornado.ioloop import IOLoop
+    from tornado.websocket import websocket_connect
+
+    expected = len(viewer.scene_from_folder(folder).recorder.packed())
+    cmd = [sys.executable, "-m", "tacit", "view", str(folder)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = None
+        for _ in range(5):
+            line = proc.stdout.readline()
+            found = re.search(r"open (http://\S+)", line)
+            if found:
+                url = found.group(1)
+                break
+        assert url, f"no URL printed; stderr: {proc.stderr.read() if proc.poll() else ''}"
+        page = urllib.request.urlopen(url, timeout=10).read().decode()
+        assert "MeshCat.Viewer" in page
+
+        async def receive() -> list[bytes]:
+            ws = await websocket_connect(url.replace("http://", "ws://").replace("/static/", "/"))
+            got = []
+            while len(got) < expected:
+                message = await ws.read_message()
+                assert message is not None, f"closed after {len(got)} of {expected} messages"
+                got.append(message)
+            ws.close()
+            return got
+
+        messages = IOLoop.current().run_sync(receive, timeout=30)
+        kinds = [umsgpack.unpackb(m)["type"] for m in messages]
+        assert kinds.count("set_animation") == 1 and kinds.count("set_object") > 30
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            rc = proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise
+    assert rc == 0, proc.stderr.read()
