@@ -359,9 +359,10 @@ def _rename_joints(xml: str, names: dict[str, str]) -> str:
 
 
 def _build_full(
-    xml: str, urdf: Path, tcp: tuple | None, ee: str | None
+    xml: str, urdf: Path, tcp: tuple | None, ee: str | None, preset: dict[str, float]
 ) -> tuple[pin.Model, str, dict[str, float]]:
-    """Full model (+ TCP frame), the ee frame, and the joints to lock: those off the ee chain."""
+    """Full model (+ TCP frame), the ee frame, and the joints to lock: those off the ee chain,
+    at their ``preset`` value if any, else at 0 clipped into their limits."""
     try:
         full = pin.buildModelFromXML(xml)
     except (RuntimeError, ValueError) as err:
@@ -379,7 +380,8 @@ def _build_full(
     for jid in range(1, full.njoints):
         if jid not in chain:
             idx = full.joints[jid].idx_q
-            value = np.clip(0.0, full.lowerPositionLimit[idx], full.upperPositionLimit[idx])
+            value = preset.get(full.names[jid], 0.0)
+            value = np.clip(value, full.lowerPositionLimit[idx], full.upperPositionLimit[idx])
             locked[full.names[jid]] = float(value)
     return full, ee, locked
 
@@ -404,7 +406,8 @@ def load_robot(
         ``object2ee``; default :func:`top_grasp`.
 
     Joints that are not on the chain from the base to the ee frame (fingers, grippers) are
-    locked at their neutral position clipped into their limits.
+    locked: at their home position when the registry has one (an ee frame up the arm locks the
+    wrist where home has it), else at 0 clipped into their limits.
     """
     key = str(name_or_urdf)
     spec = REGISTRY.get(key.lower())
@@ -430,12 +433,19 @@ def load_robot(
         )
 
     xml = _continuous_to_revolute(_read_urdf(urdf))
-    full, ee, locked = _build_full(xml, urdf, tcp, ee)
+    home: dict[str, float] = {}  # joint name -> home position [rad]
+    if spec is not None:  # the registry's home is given for the default ee chain
+        full, _, _ = _build_full(xml, urdf, tcp, spec.ee_frame, {})
+        arm = [full.names[j] for j in sorted(_chain_joints(full, spec.ee_frame))]
+        if len(arm) != len(spec.home):
+            raise InputError(f"home of '{spec.name}' has {len(spec.home)} joints, arm {len(arm)}")
+        home = dict(zip(arm, spec.home, strict=True))
+    full, ee, locked = _build_full(xml, urdf, tcp, ee, home)
     clashes = _link_names(xml) & (set(locked) | _fixed_joint_names(xml))
     renamed = {name: f"{name}_joint" for name in clashes}
     if clashes and locked:  # Pinocchio's reduction trips over joints named like links
         xml = _rename_joints(xml, renamed)
-        full, ee, locked = _build_full(xml, urdf, tcp, ee)
+        full, ee, locked = _build_full(xml, urdf, tcp, ee, home)
     original = {new: old for old, new in renamed.items()}
     lock_ids, q_ref = _lock_list(full, locked)
     model = pin.buildReducedModel(full, lock_ids, q_ref) if lock_ids else full
@@ -445,13 +455,11 @@ def load_robot(
     vel = np.asarray(model.velocityLimit, dtype=float)
     model.velocityLimit = np.where(vel > 0.0, vel, _DEFAULT_VELOCITY)
 
-    if spec is not None:
-        q_home = np.asarray(spec.home, dtype=float)
-        if q_home.shape != (model.nq,):
-            raise InputError(f"home of '{spec.name}' has {q_home.size} joints, model {model.nq}")
-    else:  # mid-range of finite limits
-        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-        q_home = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    # home: the registry's where it has one, else mid-range of finite limits
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    names = [model.names[j] for j in range(1, model.njoints)]
+    q_home = np.array([home.get(n, m) for n, m in zip(names, mid, strict=True)])
 
     return Robot(
         name=model.name,

@@ -138,6 +138,18 @@ def test_any_urdf_by_path_locks_joints_off_the_ee_chain(tmp_path):
         load_robot(str(robot_only))
 
 
+def test_an_ee_frame_up_the_arm_locks_the_wrist_at_home():
+    full = load_robot("panda")
+    robot = load_robot("panda", ee_frame="panda_link6")
+    assert robot.nq == 6 and robot.joint_names == full.joint_names[:6]
+    np.testing.assert_allclose(robot.q_home, full.q_home[:6])
+    assert robot.locked_joints["panda_joint7"] == pytest.approx(full.q_home[6])
+    # the link6 frame is where the full model puts it at home
+    np.testing.assert_allclose(
+        robot.ee_placements(robot.q_home), full.frame_placements(full.q_home, "panda_link6")
+    )
+
+
 def test_continuous_joints_become_revolute_within_two_pi():
     robot = load_robot("kinova")
     raw = pin.buildModelFromUrdf(str(robots_dir() / REGISTRY["kinova"].urdf))
