@@ -405,13 +405,15 @@ def metrics_document(
     """The ``metrics.json`` document (INTERFACES section 5).
 
     ``methods`` maps a method name (``"optimized"``, ``"cloned"``) to ``(t (N,) [s], q (N, nq)
-    [rad], solve_time [s] or None)``. Top level: ``robot``, ``ee_frame``, ``grasp`` (object pose in
+    [rad], solve_time [s] or None)``. Top level: ``robot`` (registered name or URDF path),
+    ``ee_frame``, ``grasp`` (object pose in
     the ee frame) and ``base`` (robot base in the world) as ``[x, y, z, qx, qy, qz, qw]``, then one
     entry per method.
     """
     checker = Checker(robot, spec, config)
     doc: dict[str, Any] = {
-        "robot": robot.name,
+        # a registered name, or the URDF's path, so that other tools can load the same robot
+        "robot": robot.source or robot.name,
         "ee_frame": robot.ee_frame,
         "grasp": pose7(robot.grasp),
         "base": pose7(robot.base),

@@ -152,6 +152,7 @@ class Robot:
     urdf: Path
     package_dirs: tuple[str, ...]
     locked_joints: dict[str, float] = field(default_factory=dict)  # name -> value [rad|m]
+    source: str = ""  # what load_robot was given: a registered name, or the URDF's path
     _urdf_xml: str = field(default="", repr=False)  # as loaded (continuous joints converted)
     _locked_in_xml: dict[str, float] = field(default_factory=dict, repr=False)
     _tcp: tuple | None = field(default=None, repr=False)
@@ -471,6 +472,7 @@ def load_robot(
         urdf=urdf,
         package_dirs=package_dirs,
         locked_joints={original.get(k, k): v for k, v in locked.items()},
+        source=spec.name if spec is not None else str(urdf),
         _locked_in_xml=locked,
         _urdf_xml=xml,
         _tcp=tcp,

@@ -227,6 +227,16 @@ def test_metrics_document_keys_and_json(robot, trajectory):
     assert "v" in table and "speed_limit" in table and "held" in table
 
 
+def test_a_urdf_robot_is_named_by_its_path(robot, trajectory):
+    from robots.registry import load_robot as load
+
+    by_path = load(str(robot.urdf))
+    t, q = trajectory
+    doc = metrics_document(by_path, _spec([]), {"optimized": (t, q, None)})
+    assert doc["robot"] == str(robot.urdf) and doc["ee_frame"] == "panda_hand_tcp"
+    assert load(doc["robot"], ee_frame=doc["ee_frame"]).nq == robot.nq
+
+
 def test_bad_joint_trajectories_are_input_errors(robot):
     checker = Checker(robot, _spec([]))
     with pytest.raises(InputError, match=r"\(3, 7\)"):
