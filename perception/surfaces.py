@@ -205,8 +205,11 @@ class Surface:
         missing = [k for k in ("id", "normal", "point", "axes", "extent") if k not in data]
         if missing:
             raise InputError(f"missing field(s) {', '.join(missing)}", where)
-        if not isinstance(data["id"], str) or not data["id"]:
-            raise InputError("expected a non-empty string", f"{where}.id")
+        ident = data["id"]
+        if isinstance(ident, int) and not isinstance(ident, bool):
+            ident = str(ident)  # the features schema allows integer ids
+        if not isinstance(ident, str) or not ident:
+            raise InputError(f"expected a non-empty string, got {ident!r}", f"{where}.id")
         normal = _numbers(data["normal"], (3,), f"{where}.normal")
         point = _numbers(data["point"], (3,), f"{where}.point")
         axes = _numbers(data["axes"], (2, 3), f"{where}.axes")
@@ -229,7 +232,7 @@ class Surface:
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
             raise InputError(f"expected a non-negative integer, got {count!r}", f"{where}.points")
         return cls(
-            data["id"],
+            ident,
             _unit(normal),
             point,
             _unit(axes),

@@ -91,22 +91,37 @@ def angle(a, b):
     return math.acos(min(1.0, abs(float(np.dot(a, b)))))
 
 
-def check_plane(surface, centre, axes, half, label):
-    """Normal (free side = axes[0] x axes[1]) within 1 deg, offset within 5 mm, corners within 2
-    cm of the true rectangle's."""
+def check_plane(surface, centre, axes, half, label, normal=None):
+    """Normal (free side: ``normal``, else axes[0] x axes[1]) within 1 deg, offset within 5 mm,
+    extent lengths within 2 cm, centre within 1 cm, axes along the rectangle's edges within 3 deg
+    and corners within 3 cm.
+
+    The SVD axes are the patch's principal directions, which random sampling turns a little:
+    for a 0.7 x 0.9 m rectangle of about 6000 voxels the spread of the in-plane covariance's
+    off-diagonal term (sqrt(var_u var_v / N) = 7e-4 m^2) over its eigenvalue gap (0.027 m^2)
+    is 1.5 deg (1 sigma), i.e. up to 1.5 cm at the corners; hence 3 deg and 3 cm.
+    """
     axes = np.asarray(axes, float)
-    normal = np.cross(axes[0], axes[1])
+    half = np.asarray(half, float)
+    normal = np.cross(axes[0], axes[1]) if normal is None else np.asarray(normal, float)
     err = math.degrees(math.acos(min(1.0, float(surface.normal @ normal))))
     assert err < math.degrees(NORMAL_TOL), f"{label}: normal off by {err:.3f} deg"
     offset = float(surface.signed_distance(np.asarray(centre)[None])[0])
     assert abs(offset) < OFFSET_TOL, f"{label}: true centre {offset * 1e3:.2f} mm off the plane"
-    (u0, u1), (v0, v1) = np.array([[-half[0], half[0]], [-half[1], half[1]]])
+    # match the found axes to the true edges by length (longest first)
+    order = np.argsort(-half)
+    np.testing.assert_allclose(
+        np.sort(surface.size)[::-1], 2 * half[order], atol=EXTENT_TOL, err_msg=label
+    )
+    for k in range(2):
+        turn = math.degrees(angle(surface.axes[k], axes[order[k]]))
+        assert turn < 3.0, f"{label}: axis {k} off the rectangle's edge by {turn:.2f} deg"
+    shift = np.linalg.norm(surface.point - np.asarray(centre))
+    assert shift < 0.01, f"{label}: centre off by {shift * 1e3:.1f} mm"
+    (u0, u1), (v0, v1) = np.stack([-half, half], axis=1)
     truth = np.asarray(centre) + np.array([[u0, v0], [u1, v0], [u1, v1], [u0, v1]]) @ axes
-    found = surface.corners()
-    gaps = np.linalg.norm(truth[:, None, :] - found[None, :, :], axis=2).min(axis=1)
-    assert gaps.max() < EXTENT_TOL, f"{label}: corners off by {np.round(gaps * 1e3, 1)} mm"
-    sizes = np.sort(surface.size)
-    np.testing.assert_allclose(sizes, np.sort(2 * np.asarray(half)), atol=EXTENT_TOL, err_msg=label)
+    gaps = np.linalg.norm(truth[:, None, :] - surface.corners()[None, :, :], axis=2).min(axis=1)
+    assert gaps.max() < 0.03, f"{label}: corners off by {np.round(gaps * 1e3, 1)} mm"
 
 
 def test_table_board_clutter_outliers():
@@ -123,6 +138,21 @@ def test_table_board_clutter_outliers():
     for s in surfaces:
         np.testing.assert_allclose(np.cross(s.axes[0], s.axes[1]), s.normal, atol=1e-9)
         np.testing.assert_allclose(s.axes @ s.axes.T, np.eye(2), atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_generators_scenes(seed):
+    """The scenes of ``tacit simulate`` (table, board, boxes, 1 % outliers) against their truth."""
+    from perception.synthetic.scene import Scene, board, table
+    from perception.synthetic.tasks import BOXES
+
+    scene = Scene([table(), board()], BOXES)
+    found = extract_surfaces(scene.point_cloud(np.random.default_rng(seed), sigma=0.002))
+    truth = scene.surfaces()
+    assert len(found) == len(truth), [s.to_dict() for s in found]
+    for surface, true in zip(found, truth, strict=True):
+        half = np.asarray(true["extent"])[:, 1]
+        check_plane(surface, true["point"], true["axes"], half, true["id"], true["normal"])
 
 
 @pytest.mark.parametrize("sigma", [0.0005, 0.005])
@@ -494,3 +524,26 @@ def test_cli_writes_surfaces_and_a_table(tmp_path):
     )
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.strip().splitlines()[-1].endswith("or it holds no points")
+
+
+def test_cli_rgbd_with_a_camera_pose(tmp_path, capsys):
+    """--camera-pose moves the cloud: a pure 1 m lift raises every plane point by 1 m."""
+    color, depth, intr = (
+        TUM / "TUM_color.png",
+        TUM / "TUM_depth.png",
+        TUM / "camera_primesense.json",
+    )
+    out = tmp_path / "s.json"
+    args = ["--rgbd", color, depth, "--intrinsics", intr, "--depth-scale", "5000", "--max-planes"]
+    assert cli(*args, "2", "--camera-pose", "0,0,1,0,0,0,1", "--out", out) == 0
+    assert capsys.readouterr().out.splitlines()[1].startswith("surface-0")
+    lifted = read_surfaces(out)
+    camera = tum_surfaces()[:2]
+    for a, b in zip(lifted, camera, strict=True):
+        assert a.points == b.points
+        assert angle(a.normal, b.normal) < math.radians(0.5)
+        assert abs(b.signed_distance((a.point - [0, 0, 1])[None])[0]) < 0.005
+    data = json.loads(out.read_text())
+    data["surfaces"][0]["id"] = 7  # the features schema allows integer ids
+    out.write_text(json.dumps(data))
+    assert read_surfaces(out)[0].id == "7"
