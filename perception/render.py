@@ -1,0 +1,472 @@
+"""A virtual camera that films a demonstration, so that tests run from pixels to features.
+
+The scene (default world of INTERFACES: robot base at the origin, table top z = 0):
+
+- a textured table top, the plane z = 0;
+- the world tag lying flat on the table (its frame's z up), at ``world_tag2world``;
+- the object: a white card in the object's x-y plane facing +z with the object tag printed in its
+  middle, so the object frame is the tag frame (INTERFACES section 6). Its back is plain grey.
+
+A fixed camera looks at the workspace from in front of it (from +x, towards the robot) and from
+above, 50 degrees down, so that the object tag, facing up most of the time, stays in view; its
+distance is chosen so that the whole demonstration and the world tag fit in the image.
+
+Each frame: the table and the world tag (static, warped once), the object card warped with
+``cv2.warpPerspective`` into its bounding box, averaged over sub-frames across the exposure
+(motion blur), a slow change of lighting (gain and gradient), defocus blur, lens distortion (a
+remap), sensor noise and video compression. ``level`` scales the nuisances. Everything is seeded.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from perception.camera import Camera
+from perception.errors import InputError
+from perception.pose import DualQuaternion
+from perception.tags import FAMILIES, tag_object_points
+from perception.trajectory import Trajectory
+
+VIDEO_NAME = "video.mp4"
+CAMERA_NAME = "camera.json"
+
+
+@dataclass(frozen=True)
+class Nuisance:
+    """Image degradations of one ``level``."""
+
+    noise: float  # [grey levels of 255] sensor noise sigma
+    exposure: float  # [frame periods] shutter open time (motion blur)
+    lighting: float  # [fraction] amplitude of the gain and gradient changes
+    defocus: float  # [px] Gaussian blur sigma
+    sub_frames: int  # samples across the exposure
+
+
+LEVELS = {
+    "none": Nuisance(noise=0.0, exposure=0.0, lighting=0.0, defocus=0.0, sub_frames=1),
+    "low": Nuisance(noise=1.5, exposure=0.25, lighting=0.10, defocus=0.4, sub_frames=3),
+    "default": Nuisance(noise=3.0, exposure=0.5, lighting=0.20, defocus=0.6, sub_frames=5),
+    "high": Nuisance(noise=6.0, exposure=1.0, lighting=0.35, defocus=0.9, sub_frames=7),
+}
+DEFAULT_DIST = (-0.06, 0.02, 0.0, 0.0, 0.0)  # mild barrel distortion of the default camera
+ELEVATION = math.radians(50.0)  # camera pitch below the horizon
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """What a rendering wrote and what ``tacit track`` needs to read it back.
+
+    truth: object2world poses at the frame times (video time, from 0 s); ``t_offset`` [s] is the
+    input trajectory's time of frame 0. camera2world: the camera pose (1).
+    """
+
+    video: Path
+    camera_file: Path
+    camera: Camera
+    camera2world: DualQuaternion
+    world_tag2world: DualQuaternion
+    object_tag_id: int
+    object_tag_size: float
+    world_tag_id: int
+    world_tag_size: float
+    family: str
+    fps: float
+    n_frames: int
+    t_offset: float
+    truth: Trajectory = field(repr=False)
+
+    @property
+    def world_pose(self) -> str:
+        """``x,y,z,qx,qy,qz,qw`` of the world tag in the world, as ``--world-pose`` takes it."""
+        values = np.concatenate([self.world_tag2world.position[0], self.world_tag2world.quat[0]])
+        return ",".join(f"{v:.9g}" for v in values)
+
+    def track_args(self, out: str | os.PathLike) -> list[str]:
+        """Arguments of the ``tacit track`` command that recovers the trajectory into ``out``."""
+        return [
+            "track",
+            str(self.video),
+            "--camera",
+            str(self.camera_file),
+            "--tag-size",
+            f"{self.object_tag_size:g}",
+            "--object-tag",
+            str(self.object_tag_id),
+            "--world-tag",
+            str(self.world_tag_id),
+            "--world-tag-size",
+            f"{self.world_tag_size:g}",
+            "--world-pose",
+            self.world_pose,
+            "--out",
+            str(out),
+        ]
+
+    def command(self, out: str | os.PathLike) -> str:
+        return "tacit " + " ".join(self.track_args(out))
+
+
+# ----- scene pieces ----------------------------------------------------------------------------
+def _tag_patch(family: str, tag_id: int, cell_px: int, quiet_cells: int) -> np.ndarray:
+    """Float image of a tag with ``quiet_cells`` of white around its 8-cell black square."""
+    import cv2
+
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, FAMILIES[family]))
+    cells = dictionary.markerSize + 2
+    try:
+        marker = cv2.aruco.generateImageMarker(dictionary, int(tag_id), cells * cell_px)
+    except cv2.error as err:
+        raise InputError(f"tag id {tag_id} does not exist in family {family}") from err
+    pad = quiet_cells * cell_px
+    patch = cv2.copyMakeBorder(marker, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
+    # printed paper is not pure black and white
+    return 20.0 + patch.astype(np.float32) * ((235.0 - 20.0) / 255.0)
+
+
+def _table_texture(rng: np.random.Generator, size: int) -> np.ndarray:
+    """A wood-like grey texture (size, size): low-frequency blotches plus grain along x."""
+    import cv2
+
+    tex = np.full((size, size), 125.0, np.float32)
+    for cells, amp in ((4, 25.0), (16, 12.0), (64, 6.0)):
+        low = rng.normal(0.0, 1.0, (cells, cells)).astype(np.float32)
+        tex += amp * cv2.resize(low, (size, size), interpolation=cv2.INTER_CUBIC)
+    grain = rng.normal(0.0, 1.0, (size // 2, 8)).astype(np.float32)
+    tex += 10.0 * cv2.resize(grain, (size, size), interpolation=cv2.INTER_CUBIC)
+    return np.clip(tex, 40.0, 210.0)
+
+
+def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """camera2world (4, 4) for an OpenCV camera (x right, y down, z forward) at ``eye``."""
+    z = target - eye
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, z, eye
+    return m
+
+
+def _frame_camera(points: np.ndarray, camera: Camera, margin: float = 0.12) -> np.ndarray:
+    """camera2world (4, 4) 50 deg down from +x that keeps ``points`` (N, 3) inside the image."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    target = 0.5 * (lo + hi)
+    direction = np.array([-math.cos(ELEVATION), 0.0, -math.sin(ELEVATION)])
+
+    def fits(dist: float) -> bool:
+        m = _look_at(target - dist * direction, target)
+        pc = (points - m[:3, 3]) @ m[:3, :3]
+        if np.any(pc[:, 2] < 0.1):
+            return False
+        u = camera.fx * pc[:, 0] / pc[:, 2] + camera.cx
+        v = camera.fy * pc[:, 1] / pc[:, 2] + camera.cy
+        mu, mv = margin * camera.width, margin * camera.height
+        return bool(
+            np.all((u > mu) & (u < camera.width - mu) & (v > mv) & (v < camera.height - mv))
+        )
+
+    lo_d, hi_d = 0.35, 0.35
+    while not fits(hi_d):
+        hi_d *= 1.5
+        if hi_d > 50.0:
+            raise InputError("cannot frame the trajectory with the camera (is it finite?)")
+    if fits(lo_d):
+        return _look_at(target - lo_d * direction, target)
+    for _ in range(40):
+        mid = 0.5 * (lo_d + hi_d)
+        lo_d, hi_d = (lo_d, mid) if fits(mid) else (mid, hi_d)
+    return _look_at(target - hi_d * direction, target)
+
+
+def _homography(quad_px: np.ndarray, patch_shape: tuple[int, int]) -> np.ndarray:
+    """Homography from patch pixels (corners at pixel edges) to the image quad (4, 2)."""
+    import cv2
+
+    h, w = patch_shape
+    src = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]])
+    return cv2.getPerspectiveTransform(src.astype(np.float32), quad_px.astype(np.float32))
+
+
+def _distortion_maps(camera: Camera, pad: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Maps from distorted output pixels to the padded ideal (undistorted) render."""
+    import cv2
+
+    if not np.any(camera.dist_coeffs):
+        return None
+    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height))
+    pts = np.stack([u.ravel(), v.ravel()], axis=-1).reshape(-1, 1, 2)
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    ideal = cv2.undistortPoints(
+        pts, camera.matrix, camera.dist_coeffs, None, None, camera.matrix, criteria
+    )
+    ideal = ideal.reshape(camera.height, camera.width, 2) + pad
+    return ideal[..., 0].astype(np.float32), ideal[..., 1].astype(np.float32)
+
+
+def _open_writer(out_dir: Path, fps: float, size: tuple[int, int]):
+    """An mp4v ``video.mp4`` writer, or MJPG ``video.avi`` if this OpenCV cannot write mp4v."""
+    import cv2
+
+    for name, fourcc in ((VIDEO_NAME, "mp4v"), ("video.avi", "MJPG")):
+        path = out_dir / name
+        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), fps, size)
+        if writer.isOpened():
+            return writer, path
+        writer.release()
+    raise InputError("this OpenCV build cannot write mp4v or MJPG video", str(out_dir))
+
+
+# ----- rendering -------------------------------------------------------------------------------
+class _Scene:
+    """Static parts of the rendering, built once per video."""
+
+    def __init__(
+        self,
+        camera: Camera,
+        camera2world: np.ndarray,
+        family: str,
+        object_tag_id: int,
+        object_tag_size: float,
+        world_tag_id: int,
+        world_tag_size: float,
+        world_tag2world: np.ndarray,
+        rng: np.random.Generator,
+    ):
+        import cv2
+
+        self.camera = camera
+        self.world2camera = np.linalg.inv(camera2world)
+        # render the ideal image with a border so that barrel distortion finds pixels to fetch
+        self.pad = int(0.12 * max(camera.width, camera.height)) if np.any(camera.dist) else 0
+        self.size = (camera.width + 2 * self.pad, camera.height + 2 * self.pad)
+        self.K = camera.matrix.copy()
+        self.K[0, 2] += self.pad
+        self.K[1, 2] += self.pad
+        self.maps = _distortion_maps(camera, self.pad)
+
+        # table: a 5 m x 5 m texture around the workspace
+        tex = _table_texture(rng, 2048)
+        x0, y0, extent = -2.0, -2.5, 5.0
+        px = extent / tex.shape[0]
+        tex_to_world = np.array([[px, 0.0, x0 + 0.5 * px], [0.0, px, y0 + 0.5 * px], [0, 0, 1]])
+        self.background = self._warp_plane(
+            tex, np.eye(4), tex_to_world, border=cv2.BORDER_REPLICATE
+        )
+
+        # world tag flat on the table
+        cell = world_tag_size / 8.0
+        patch = _tag_patch(family, world_tag_id, 16, quiet_cells=2)
+        half = 0.5 * world_tag_size + 2 * cell
+        self._composite(self.background, patch, world_tag2world, half)
+
+        # object card: tag with a 2-cell white quiet zone; grey back
+        self.object_cell = object_tag_size / 8.0
+        self.object_half = 0.5 * object_tag_size + 2 * self.object_cell
+        self.object_patch = _tag_patch(family, object_tag_id, 16, quiet_cells=2)
+        self.back_patch = np.full((8, 8), 110.0, np.float32)
+
+    def _warp_plane(self, image, plane2world, tex_to_plane, border):
+        import cv2
+
+        m = self.world2camera @ plane2world
+        h_img = self.K @ np.column_stack([m[:3, 0], m[:3, 1], m[:3, 3]]) @ tex_to_plane
+        return cv2.warpPerspective(
+            image, h_img, self.size, flags=cv2.INTER_LINEAR, borderMode=border
+        ).astype(np.float32)
+
+    def _quad(self, card2world: np.ndarray, half: float) -> np.ndarray | None:
+        """Image corners (4, 2) of a square card of half edge ``half`` [m], TL TR BR BL."""
+        m = self.world2camera @ card2world
+        corners = tag_object_points(2.0 * half) @ m[:3, :3].T + m[:3, 3]
+        if np.any(corners[:, 2] < 0.05):
+            return None
+        uv = corners[:, :2] / corners[:, 2:] * [self.K[0, 0], self.K[1, 1]] + self.K[:2, 2]
+        return uv
+
+    def _composite(
+        self, image: np.ndarray, patch: np.ndarray, card2world: np.ndarray, half: float
+    ) -> None:
+        """Paint ``patch`` on the square card into ``image`` (in place), anti-aliased."""
+        import cv2
+
+        m = self.world2camera @ card2world
+        facing = float(np.dot(m[:3, 2], -m[:3, 3])) > 0.0  # card normal towards the camera
+        quad = self._quad(card2world, half)
+        if quad is None:
+            return
+        if not facing:
+            patch = self.back_patch
+        h_img, w_img = image.shape
+        x0, y0 = np.floor(quad.min(axis=0)).astype(int) - 2
+        x1, y1 = np.ceil(quad.max(axis=0)).astype(int) + 2
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w_img), min(y1, h_img)
+        if x1 <= x0 or y1 <= y0:
+            return
+        # resample the patch to about one patch pixel per image pixel first (box filter)
+        side = max(4, int(np.ceil(np.linalg.norm(quad - np.roll(quad, 1, axis=0), axis=-1).max())))
+        if side < patch.shape[0]:
+            patch = cv2.resize(patch, (side, side), interpolation=cv2.INTER_AREA)
+        shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
+        hom = shift @ _homography(quad, patch.shape)
+        roi = (x1 - x0, y1 - y0)
+        color = cv2.warpPerspective(patch, hom, roi, flags=cv2.INTER_LINEAR)
+        alpha = cv2.warpPerspective(
+            np.ones_like(patch), hom, roi, flags=cv2.INTER_LINEAR, borderValue=0.0
+        )
+        view = image[y0:y1, x0:x1]
+        view *= 1.0 - alpha
+        view += alpha * color
+
+    def frame(self, object2world: np.ndarray) -> np.ndarray:
+        """The ideal (padded, undistorted, unlit) image with the object at poses (S, 4, 4),
+        averaged over the S sub-frames of the exposure."""
+        acc = None
+        for pose in object2world:
+            image = self.background.copy()
+            self._composite(image, self.object_patch, pose, self.object_half)
+            acc = image if acc is None else acc + image
+        return acc / len(object2world)
+
+    def finish(
+        self, ideal: np.ndarray, t: float, nuisance: Nuisance, rng: np.random.Generator, phase
+    ) -> np.ndarray:
+        """Lighting, defocus, distortion and noise: the uint8 BGR frame."""
+        import cv2
+
+        image = ideal
+        if nuisance.lighting > 0.0:
+            a = nuisance.lighting
+            h, w = image.shape
+            gain = 1.0 + 0.6 * a * math.sin(2.0 * math.pi * t / 7.0 + phase[0])
+            angle = 2.0 * math.pi * t / 11.0 + phase[1]
+            ys, xs = np.ogrid[-0.5 : 0.5 : h * 1j, -0.5 : 0.5 : w * 1j]
+            gradient = 1.0 + a * (math.cos(angle) * xs + math.sin(angle) * ys)
+            image = image * (gain * gradient).astype(np.float32)
+        if nuisance.defocus > 0.0:
+            image = cv2.GaussianBlur(image, (0, 0), nuisance.defocus)
+        if self.maps is not None:
+            image = cv2.remap(image, self.maps[0], self.maps[1], cv2.INTER_LINEAR)
+        elif self.pad:
+            image = image[self.pad : -self.pad, self.pad : -self.pad]
+        if nuisance.noise > 0.0:
+            image = image + rng.normal(0.0, nuisance.noise, image.shape).astype(np.float32)
+        gray = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+        return cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
+
+
+def default_world_tag2world(traj: Trajectory) -> DualQuaternion:
+    """The world tag flat on the table 12 cm to the side (-y) of the demonstration."""
+    p = traj.position
+    position = [float(np.mean(p[:, 0])), float(np.min(p[:, 1]) - 0.12), 0.0]
+    return DualQuaternion.from_pq(position, [0.0, 0.0, 0.0, 1.0])
+
+
+def render_video(
+    traj: Trajectory,
+    out_dir: Path,
+    *,
+    camera: Camera | None = None,
+    object_tag_id: int = 0,
+    object_tag_size: float = 0.04,
+    world_tag_id: int = 1,
+    world_tag_size: float = 0.10,
+    world_tag2world: DualQuaternion | None = None,
+    seed: int = 0,
+    fps: float | None = None,
+    level: str = "default",
+    family: str = "tag36h11",
+) -> RenderResult:
+    """Film ``traj`` (object2world poses) and write ``video.mp4`` and ``camera.json``.
+
+    Parameters
+    ----------
+    traj : the demonstration, object2world; the object frame is the object tag's frame.
+    out_dir : folder for ``video.mp4`` (``video.avi`` where mp4v is missing) and ``camera.json``.
+    camera : intrinsics (default: 640x480, 60 deg horizontal FOV, mild barrel distortion).
+    object_tag_size, world_tag_size : black square edges [m].
+    world_tag2world : the world tag's pose on the table (default: beside the demonstration).
+    fps : video rate [Hz] (default: the trajectory's median rate).
+    level : nuisance level, one of ``none``, ``low``, ``default``, ``high``.
+
+    Returns
+    -------
+    RenderResult with the files, the camera, the tags and the ground truth at the frame times.
+    """
+    from perception.progress import progress
+
+    if level not in LEVELS:
+        raise InputError(f"unknown noise level {level!r}: expected one of {', '.join(LEVELS)}")
+    if object_tag_id == world_tag_id:
+        raise InputError("the object tag and the world tag need different ids")
+    if len(traj) < 2:
+        raise InputError("fewer than 2 samples to render", traj.source)
+    nuisance = LEVELS[level]
+    rng = np.random.default_rng(seed)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if camera is None:
+        camera = Camera(**{**Camera.from_fov(640, 480, 60.0).to_dict(), "dist": DEFAULT_DIST})
+    world_tag2world = world_tag2world or default_world_tag2world(traj)
+    fps = float(fps or traj.rate)
+
+    # frame times and the poses across each frame's exposure
+    n_frames = int(math.floor(traj.duration * fps + 1e-9)) + 1
+    t_frames = traj.t[0] + np.arange(n_frames) / fps
+    s = nuisance.sub_frames
+    offsets = (np.arange(s) - (s - 1) / 2.0) / max(s - 1, 1) * nuisance.exposure / fps
+    position, quat = traj.sample((t_frames[:, None] + offsets[None, :]).ravel())
+    sub_poses = DualQuaternion.from_pq(position, quat).as_matrix().reshape(n_frames, s, 4, 4)
+    truth_p, truth_q = traj.sample(t_frames)
+
+    world_tag_m = world_tag2world.as_matrix()[0]
+    half_w = 0.5 * world_tag_size
+    world_corners = tag_object_points(2.0 * half_w) @ world_tag_m[:3, :3].T + world_tag_m[:3, 3]
+    card = 0.5 * object_tag_size * 1.5
+    cam0 = Camera(**{**camera.to_dict(), "dist": (0.0,) * 5})
+    frame_pts = np.concatenate([traj.position + d for d in (np.zeros(3), [0, 0, card])])
+    camera2world = _frame_camera(np.concatenate([frame_pts, world_corners]), cam0)
+
+    scene = _Scene(
+        camera,
+        camera2world,
+        family,
+        object_tag_id,
+        object_tag_size,
+        world_tag_id,
+        world_tag_size,
+        world_tag_m,
+        rng,
+    )
+    camera_file = out_dir / CAMERA_NAME
+    writer, video = _open_writer(out_dir, fps, camera.size)
+    phase = rng.uniform(0.0, 2.0 * math.pi, 2)
+    try:
+        for k in progress(range(n_frames), "render", total=n_frames):
+            ideal = scene.frame(sub_poses[k])
+            writer.write(scene.finish(ideal, k / fps, nuisance, rng, phase))
+    finally:
+        writer.release()
+    camera.write(camera_file)
+    truth = Trajectory(t_frames - t_frames[0], truth_p, truth_q, source=f"{traj.source} (frames)")
+    return RenderResult(
+        video=video,
+        camera_file=camera_file,
+        camera=camera,
+        camera2world=DualQuaternion.from_matrix(camera2world),
+        world_tag2world=world_tag2world,
+        object_tag_id=object_tag_id,
+        object_tag_size=object_tag_size,
+        world_tag_id=world_tag_id,
+        world_tag_size=world_tag_size,
+        family=family,
+        fps=fps,
+        n_frames=n_frames,
+        t_offset=float(t_frames[0]),
+        truth=truth,
+    )

@@ -1,0 +1,88 @@
+"""``tacit track``: AprilTag video or image folder -> demonstration CSV (INTERFACES section 6)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "track",
+        help="track an AprilTag through a video into a demonstration CSV",
+        description=(
+            "Track the object's AprilTag through a video file or an image folder (name order) "
+            "and write its pose trajectory (t,x,y,z,qx,qy,qz,qw). With a world tag, poses are in "
+            "the world tag's frame, or in the world when --world-pose places that tag; without "
+            "one, in the camera frame. Frames without the object tag are left out (gaps)."
+        ),
+    )
+    p.add_argument("source", metavar="VIDEO_OR_FOLDER", help="video file or folder of images")
+    p.add_argument("--camera", required=True, help="camera.json or OpenCV calibration YAML")
+    p.add_argument(
+        "--tag-size",
+        required=True,
+        type=float,
+        metavar="M",
+        help="object tag black square edge [m]",
+    )
+    p.add_argument("--object-tag", required=True, type=int, metavar="ID", help="object tag id")
+    p.add_argument("--world-tag", type=int, metavar="ID", help="id of a tag fixed in the world")
+    p.add_argument(
+        "--world-tag-size",
+        type=float,
+        metavar="M",
+        help="world tag black square edge [m] (default: --tag-size)",
+    )
+    p.add_argument(
+        "--world-pose",
+        metavar="x,y,z,qx,qy,qz,qw",
+        help="pose of the world tag in the world (default: the world is its frame)",
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        metavar="F",
+        help="frame rate [Hz]: needed for an image folder; overrides video timestamps",
+    )
+    p.add_argument(
+        "--family",
+        default="tag36h11",
+        choices=["tag36h11", "tag36h10", "tag25h9", "tag16h5"],
+        help="tag family",
+    )
+    p.add_argument(
+        "--refine",
+        default="apriltag",
+        choices=["apriltag", "subpix", "contour", "none"],
+        help="corner refinement (default: apriltag, the most accurate)",
+    )
+    p.add_argument(
+        "--tool-offset", metavar="x,y,z", help="reference point in the object (tag) frame [m]"
+    )
+    p.add_argument("--out", required=True, metavar="demo.csv", help="output CSV (or .npz)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from perception.camera import Camera
+    from perception.tags import DetectorConfig
+    from perception.track import TrackConfig, parse_floats, track
+
+    config = TrackConfig(
+        tag_size=args.tag_size,
+        object_tag=args.object_tag,
+        world_tag=args.world_tag,
+        world_tag_size=args.world_tag_size,
+        world_pose=parse_floats(args.world_pose, 7, "--world-pose") if args.world_pose else None,
+        fps=args.fps,
+        tool_offset=parse_floats(args.tool_offset, 3, "--tool-offset")
+        if args.tool_offset
+        else None,
+        detector=DetectorConfig(family=args.family, refine=args.refine),
+    )
+    camera = Camera.read(args.camera)
+    result = track(args.source, camera, config)
+    result.trajectory.write(args.out)
+    sys.stdout.write(result.summary() + f"\nwrote {args.out}\n")
+    return 0
