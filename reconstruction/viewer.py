@@ -7,8 +7,8 @@ The scene (all in the meshcat tree under ``/meshcat``):
 - ``<arm>/object``: the grasped object, a small box held at ``grasp`` (object pose in the ee frame);
 - ``task/demo_path``: the demonstrated object path (grey line), ``task/optimized_path``,
   ``task/cloned_path``: the object paths of the two replays from forward kinematics;
-- ``task/constraints/<id>``: the stretch of the demonstrated path inside each constraint's time
-  interval, coloured by kind (``KIND_COLORS``);
+- ``task/constraints/<kind>/<id>``: the stretch of the demonstrated path inside each
+  constraint's time interval, coloured by kind (``KIND_COLORS``; the page has a legend);
 - ``task/waypoints/<id>``: a sphere per waypoint, radius its tolerance;
 - ``task/surfaces/<id>``: a thin box per surface with its extent (``surfaces.json``) and per
   ``surface_contact`` plane of the spec that no listed surface explains;
@@ -27,6 +27,7 @@ tornado/ZMQ bridge.
 from __future__ import annotations
 
 import base64
+import html
 import json
 import math
 import os
@@ -202,6 +203,7 @@ class SceneRecorder:
         self.commands: list[dict] = []  # lowered commands, in the order they were sent
         self.tree = SceneTree()
         self.web_url = None
+        self.legend: list[tuple[str, tuple[float, float, float]]] = []  # shown by the page
 
     # the ViewerWindow interface that meshcat.Visualizer and pinocchio use
     def send(self, command: Any) -> None:
@@ -451,7 +453,7 @@ def _add_task(
         if path_xyz is not None and path_t is not None:
             inside = (path_t >= t0 - 1e-6) & (path_t <= t1 + 1e-6)  # spec times are rounded
             if inside.sum() >= 2:
-                task[f"constraints/{cid}"].set_object(_line(path_xyz[inside], color))
+                task[f"constraints/{kind}/{cid}"].set_object(_line(path_xyz[inside], color))
         if kind == "waypoint" and "position" in c:
             radius = max(float(c.get("tolerance", 0.0)), config.waypoint_min_radius)
             material = mg.MeshLambertMaterial(color=_hex(color), transparent=True, opacity=0.6)
@@ -556,8 +558,18 @@ def build_replay_scene(
         scene.n_frames[name] = len(ti)
         scene.arms[name] = vis[name].path.lower()
     scene.object_paths = {name: xyz for name, (_, xyz) in replay_paths.items()}
-    _add_task(vis, _spec_dict(spec), demo, _surface_list(surfaces), replay_paths, config)
+    spec_doc = _spec_dict(spec)
+    _add_task(vis, spec_doc, demo, _surface_list(surfaces), replay_paths, config)
     _set_camera(vis, config)
+    recorder.legend = [("optimized (solid)", config.optimized_path_color)]
+    if "cloned" in arms:
+        recorder.legend.append(("cloned (translucent)", config.cloned_path_color))
+    if demo is not None:
+        recorder.legend.append(("demonstration", config.demo_path_color))
+    kinds = dict.fromkeys(str(c.get("kind")) for c in (spec_doc or {}).get("constraints", []))
+    recorder.legend += [(kind, KIND_COLORS.get(kind, OTHER_KIND_COLOR)) for kind in kinds]
+    if surfaces is not None and "surface_contact" not in kinds:
+        recorder.legend.append(("surface", KIND_COLORS["surface_contact"]))
     vis.set_animation(anim, play=True, repetitions=config.repetitions)
     return scene
 
@@ -568,10 +580,15 @@ def build_replay_scene(
 _PAGE = """<!DOCTYPE html>
 <html>
 <head><meta charset="utf-8"><title>{title}</title>
-<style>body {{margin: 0;}} #meshcat-pane {{width: 100vw; height: 100vh; overflow: hidden;}}</style>
+<style>body {{margin: 0;}} #meshcat-pane {{width: 100vw; height: 100vh; overflow: hidden;}}
+#tacit-legend {{position: absolute; left: 8px; top: 8px; padding: 4px 8px; font: 12px sans-serif;
+  background: rgba(255, 255, 255, 0.75); border-radius: 4px; pointer-events: none;}}
+#tacit-legend span {{display: inline-block; width: 18px; height: 4px; margin-right: 6px;
+  vertical-align: middle;}}</style>
 </head>
 <body>
 <div id="meshcat-pane"></div>
+<div id="tacit-legend">{legend}</div>
 <pre id="tacit-scene" hidden></pre>
 <script>
 {bundle}
@@ -620,7 +637,11 @@ def static_html(recorder: SceneRecorder, title: str = "tacit replay") -> str:
     if "</script" in bundle.lower():  # would end the inline script early
         raise RuntimeError(f"{MESHCAT_BUNDLE} cannot be inlined: it contains </script>")
     commands = json.dumps([base64.b64encode(m).decode("ascii") for m in recorder.packed()])
-    return _PAGE.format(title=title, bundle=bundle, commands=commands)
+    legend = "<br>".join(
+        f'<span style="background:#{_hex(rgb):06x}"></span>{html.escape(label)}'
+        for label, rgb in recorder.legend
+    )
+    return _PAGE.format(title=html.escape(title), bundle=bundle, commands=commands, legend=legend)
 
 
 def write_replay_html(

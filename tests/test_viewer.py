@@ -125,10 +125,10 @@ def test_scene_holds_both_arms_the_object_and_the_task(robot, scene):
         "/meshcat/task/demo_path",
         "/meshcat/task/optimized_path",
         "/meshcat/task/cloned_path",
-        "/meshcat/task/constraints/wp1",
-        "/meshcat/task/constraints/slide",
-        "/meshcat/task/constraints/wallc",
-        "/meshcat/task/constraints/slow",
+        "/meshcat/task/constraints/waypoint/wp1",
+        "/meshcat/task/constraints/surface_contact/slide",
+        "/meshcat/task/constraints/surface_contact/wallc",
+        "/meshcat/task/constraints/speed_limit/slow",
         "/meshcat/task/waypoints/wp1",
         "/meshcat/task/surfaces/table",
         "/meshcat/task/surfaces/wallc",
@@ -160,7 +160,7 @@ def test_paths_waypoints_and_surfaces_are_where_the_task_says(robot, scene):
     # each constraint colours the demo samples inside its interval (spec time = demo t - t0)
     for c in spec["constraints"]:
         inside = (t >= c["t_start"] - 1e-6) & (t <= c["t_end"] + 1e-6)
-        line = objs[f"/meshcat/task/constraints/{c['id']}"]
+        line = objs[f"/meshcat/task/constraints/{c['kind']}/{c['id']}"]
         np.testing.assert_allclose(vertices(line), demo.position[inside], atol=1e-6)
         assert line["materials"][0]["color"] == viewer._hex(viewer.KIND_COLORS[c["kind"]])
     # the waypoint: a sphere of radius its tolerance at its position

@@ -107,6 +107,8 @@ def rendered(chromium, tmp_path_factory):
     found = re.search(r'<pre id="tacit-scene"[^>]*>(.*?)</pre>', dom, re.S)
     assert found, f"the page's probe is not in the DOM; chromium said: {err[-2000:]}"
     probe = json.loads(html_lib.unescape(found.group(1)))
+    legend = re.search(r'<div id="tacit-legend">(.*?)</div>', dom, re.S)
+    probe["legend"] = html_lib.unescape(re.sub(r"<[^>]+>", " ", legend.group(1))) if legend else ""
     return scene, rgb, probe
 
 
@@ -127,8 +129,9 @@ def _project(points: np.ndarray, camera: np.ndarray) -> np.ndarray:
 
 def _foreground(rgb: np.ndarray) -> np.ndarray:
     """Pixels unlike the background, (H, W) bool. The background is meshcat's vertical
-    gradient: per row, the median of the 30 leftmost pixels (nothing is drawn there)."""
-    background = np.median(rgb[:, :30], axis=1, keepdims=True)
+    gradient: per row, the median of the 30 rightmost pixels (nothing is drawn there below
+    meshcat's control bar; the page's legend is at the top left)."""
+    background = np.median(rgb[:, -30:], axis=1, keepdims=True)
     return np.abs(rgb - background).sum(axis=2) > 60.0
 
 
@@ -163,7 +166,7 @@ def test_browser_scene_holds_the_expected_objects(rendered):
         ("/meshcat/cloned/object/<object>", "Mesh"),
         ("/meshcat/task/optimized_path/<object>", "Line"),
         ("/meshcat/task/cloned_path/<object>", "Line"),
-        ("/meshcat/task/constraints/wp1/<object>", "Line"),
+        ("/meshcat/task/constraints/waypoint/wp1/<object>", "Line"),
         ("/meshcat/task/waypoints/wp1/<object>", "Mesh"),
         ("/meshcat/task/surfaces/table/<object>", "Mesh"),
     ]:
@@ -173,3 +176,5 @@ def test_browser_scene_holds_the_expected_objects(rendered):
     # WebGL drew triangles, more than once (the animation runs), over the animation's length
     assert probe["frames"] > 1 and probe["triangles"] > 10_000, probe
     assert probe["animation_duration"] == pytest.approx(scene.duration, abs=1e-6)
+    for label in ("optimized", "cloned", "waypoint"):
+        assert label in probe["legend"], probe["legend"]
