@@ -51,10 +51,14 @@ def detect(
     traj: Trajectory,
     surfaces: Sequence[Any] | None = None,
     config: DetectionConfig | None = None,
+    rate: float | None = None,
 ) -> list[Feature]:
-    """Features of every kind in ``traj`` (object2world poses); ``surfaces`` as in section 2."""
+    """Features of every kind in ``traj`` (object2world poses); ``surfaces`` as in section 2.
+
+    ``rate`` [Hz]: resampling rate (default: the demo's median rate).
+    """
     config = config or DetectionConfig()
-    return detect_signals(prepare(traj, config), surfaces, config)
+    return detect_signals(prepare(traj, config, rate), surfaces, config)
 
 
 def parameters(config: DetectionConfig, s: Signals | None = None) -> dict[str, Any]:

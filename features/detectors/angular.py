@@ -11,10 +11,12 @@ lasts ``min_duration``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from features.config import DetectionConfig
-from features.detectors.band import decimation, greedy_intervals, window_starts
+from features.detectors.band import decimation, greedy_intervals
 from features.detectors.common import margin_score
 from features.detectors.signals import Signals
 from features.detectors.speed import BAND_RATE
@@ -37,33 +39,37 @@ def detect_constant_angular_velocity(s: Signals, config: DetectionConfig) -> lis
     tol = c.rate_tolerance
     min_len = max(2, int(np.ceil(c.min_duration * (1 - margin) / dt)) + 1)
 
+    bad = np.concatenate([[0], np.cumsum(~turning)])
+    csum_r = np.concatenate([[0.0], np.cumsum(rate)])
+    csum_w = np.concatenate([np.zeros((1, 3)), np.cumsum(omega, axis=0)])
+
     def check(block: np.ndarray) -> np.ndarray:
+        a, b = block[:, 0], block[:, -1] + 1
         r = rate[block]
-        m = r.mean(axis=1)
-        w = omega[block].sum(axis=1)
+        m = (csum_r[b] - csum_r[a]) / (b - a)
+        w = csum_w[b] - csum_w[a]
         w /= np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), 1e-12)
         cos = np.einsum("klj,kj->kl", unit[block], w)
         return (
-            turning[block].all(axis=1)
+            (bad[b] == bad[a])
             & (r.max(axis=1) <= (1 + tol) * m + slack)
             & (r.min(axis=1) >= (1 - tol) * m - slack)
             & (cos >= cos_allowed[block]).all(axis=1)
         )
 
     def ok(i: int, j: int) -> bool:
-        if not turning[i : j + 1].all():
+        if bad[j + 1] != bad[i]:
             return False
         r = rate[i : j + 1]
-        m = r.mean()
+        m = (csum_r[j + 1] - csum_r[i]) / (j + 1 - i)
         if r.max() > (1 + tol) * m + slack or r.min() < (1 - tol) * m - slack:
             return False
-        w = omega[i : j + 1].sum(axis=0)
-        w /= max(np.linalg.norm(w), 1e-12)
-        return bool(np.all(unit[i : j + 1] @ w >= cos_allowed[i : j + 1]))
+        w = csum_w[j + 1] - csum_w[i]
+        norm = math.sqrt(w @ w)
+        return norm > 1e-12 and bool(np.all(unit[i : j + 1] @ w >= cos_allowed[i : j + 1] * norm))
 
-    starts = window_starts(len(t), min_len, check, turning)
     out = []
-    for a, b in greedy_intervals(len(t), starts, ok, min_len):
+    for a, b in greedy_intervals(len(t), min_len, check, ok, turning):
         duration = t[b] - t[a]
         r = rate[a : b + 1]
         m = float(r.mean())

@@ -20,35 +20,46 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
-CHUNK = 4096  # windows evaluated per vectorised block (bounds memory to ~CHUNK * min_len * 4)
-REFINE_STEPS = 8  # [1] later starts tried by the start refinement
+FIRST_CHUNK = 16  # windows evaluated in the first block of a start search (then x4 per block)
+MAX_CHUNK = 2048  # bounds memory to ~MAX_CHUNK * min_len * 4 floats
+REFINE_STEPS = 6  # [1] later starts tried by the start refinement
 
 
-def window_starts(
-    n: int, min_len: int, check: Callable[[np.ndarray], np.ndarray], can_start: np.ndarray
-) -> np.ndarray:
-    """(n,) bool: the window ``[i, i + min_len)`` satisfies the criterion and may start at i.
-
-    ``check(windows)`` gets an index array (k, min_len) of window sample indices and returns
-    (k,) bool.
-    """
-    ok = np.zeros(n, dtype=bool)
-    if n < min_len:
-        return ok
-    idx = sliding_window_view(np.arange(n), min_len)
-    for lo in range(0, len(idx), CHUNK):
-        block = idx[lo : lo + CHUNK]
-        ok[lo : lo + len(block)] = check(block)
-    return ok & can_start
+def _windows(starts: np.ndarray, min_len: int) -> np.ndarray:
+    """Index array (k, min_len) of the windows beginning at ``starts``."""
+    return starts[:, None] + np.arange(min_len)[None, :]
 
 
 def greedy_intervals(
-    n: int, starts_ok: np.ndarray, ok: Callable[[int, int], bool], min_len: int
+    n: int,
+    min_len: int,
+    check: Callable[[np.ndarray], np.ndarray],
+    ok: Callable[[int, int], bool],
+    can_start: np.ndarray,
 ) -> list[tuple[int, int]]:
-    """Left-maximal inclusive intervals ``[i, j]`` (see the module docstring)."""
-    candidates = np.flatnonzero(starts_ok)
+    """Left-maximal inclusive intervals ``[i, j]`` (see the module docstring).
+
+    ``check(windows)`` evaluates the criterion on an index array (k, min_len) of windows and
+    returns (k,) bool; ``ok(i, j)`` evaluates it on one interval. Start windows are evaluated
+    lazily, in growing blocks from the current position, so the windows inside found intervals
+    or where ``can_start`` is False are never evaluated.
+    """
+    if n < min_len:
+        return []
+    starts = np.flatnonzero(np.asarray(can_start, bool)[: n - min_len + 1])
+
+    def next_start(k: int) -> int:
+        """Index into ``starts`` of the first passing window at or after position k, or -1."""
+        size = FIRST_CHUNK
+        while k < len(starts):
+            block = starts[k : k + size]
+            passing = np.flatnonzero(check(_windows(block, min_len)))
+            if len(passing):
+                return k + int(passing[0])
+            k += len(block)
+            size = min(4 * size, MAX_CHUNK)
+        return -1
 
     def extend(i: int) -> int:
         lo, step = i + min_len - 1, 1
@@ -67,21 +78,29 @@ def greedy_intervals(
 
     out: list[tuple[int, int]] = []
     k = 0
-    while k < len(candidates):
-        i = int(candidates[k])
+    while True:
+        k = next_start(k)
+        if k < 0:
+            break
+        i = int(starts[k])
         j = extend(i)
         # start refinement: when a slightly later start (within half a window) allows a much
-        # longer interval, the earliest start only caught a ramp sample at the band's edge
-        later = candidates[(candidates > i) & (candidates <= i + min_len // 2)]
-        if len(later):
-            picks = later[np.linspace(0, len(later) - 1, min(REFINE_STEPS, len(later))).astype(int)]
-            ends = np.array([extend(int(p)) for p in picks])
-            gain = (ends - picks) - (j - i)
-            best = int(np.argmax(gain))
-            if gain[best] >= max(2, min_len // 4):
-                i, j = int(picks[best]), int(ends[best])
+        # longer interval, the earliest start only caught a ramp sample at the band's edge. Not
+        # needed when the interval ended because the motion itself ended (can_start False).
+        if j + 1 < n and can_start[j + 1]:
+            later = starts[k + 1 : int(np.searchsorted(starts, i + min_len // 2, "right"))]
+            if len(later):
+                later = later[check(_windows(later, min_len))]
+            if len(later):
+                pick = np.linspace(0, len(later) - 1, min(REFINE_STEPS, len(later))).astype(int)
+                picks = later[pick]
+                ends = np.array([extend(int(p)) for p in picks])
+                gain = (ends - picks) - (j - i)
+                best = int(np.argmax(gain))
+                if gain[best] >= max(2, min_len // 4):
+                    i, j = int(picks[best]), int(ends[best])
         out.append((i, j))
-        k = int(np.searchsorted(candidates, j + 1))
+        k = int(np.searchsorted(starts, j + 1))
     return out
 
 

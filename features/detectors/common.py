@@ -8,6 +8,8 @@ splitting at invalid samples (long tracking gaps), all without per-sample Python
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 Runs = tuple[np.ndarray, np.ndarray]
@@ -118,12 +120,14 @@ def clip01(x: np.ndarray | float) -> np.ndarray:
     return np.clip(np.nan_to_num(np.asarray(x, dtype=float), nan=0.0), 0.0, 1.0)
 
 
-def margin_score(value: np.ndarray, threshold: float, scale: float) -> np.ndarray:
+def margin_score(value: float, threshold: float, scale: float) -> float:
     """Confidence that ``value`` clears ``threshold``: 0.5 at the threshold, -> 1 far beyond it.
 
     A logistic in ``(value - threshold) / scale``; ``scale`` is the uncertainty of ``value``
     (its noise), so a feature whose defining figure is many noise sigmas past its threshold
     scores near 1.
     """
-    z = (np.asarray(value, dtype=float) - threshold) / max(float(scale), 1e-12)
-    return clip01(1.0 / (1.0 + np.exp(-np.clip(z, -50.0, 50.0))))
+    z = (float(value) - float(threshold)) / max(float(scale), 1e-12)
+    if not math.isfinite(z):
+        return 1.0 if z > 0 else 0.0
+    return 1.0 / (1.0 + math.exp(-min(max(z, -50.0), 50.0)))

@@ -10,10 +10,12 @@ break the interval, while fast samples are held to the definition.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from features.config import DetectionConfig
-from features.detectors.band import decimation, greedy_intervals, window_starts
+from features.detectors.band import decimation, greedy_intervals
 from features.detectors.common import margin_score
 from features.detectors.signals import Signals
 from features.detectors.speed import BAND_RATE
@@ -37,24 +39,25 @@ def detect_constant_direction(s: Signals, config: DetectionConfig) -> list[Featu
     )
     min_len = max(2, int(np.ceil(cd.min_duration * (1 - margin) / dt)) + 1)
 
+    bad = np.concatenate([[0], np.cumsum(~moving)])
+    csum = np.concatenate([np.zeros((1, 3)), np.cumsum(unit, axis=0)])
+
     def check(block: np.ndarray) -> np.ndarray:
-        u = unit[block]  # (k, L, 3)
-        m = u.sum(axis=1)
-        m /= np.maximum(np.linalg.norm(m, axis=-1, keepdims=True), 1e-12)
-        cos = np.einsum("klj,kj->kl", u, m)
-        return moving[block].all(axis=1) & (cos >= cos_allowed[block]).all(axis=1)
+        a, b = block[:, 0], block[:, -1] + 1
+        m = csum[b] - csum[a]
+        norm = np.maximum(np.linalg.norm(m, axis=-1), 1e-12)
+        cos = np.einsum("klj,kj->kl", unit[block], m / norm[:, None])
+        return (bad[b] == bad[a]) & (cos >= cos_allowed[block]).all(axis=1)
 
     def ok(i: int, j: int) -> bool:
-        if not moving[i : j + 1].all():
+        if bad[j + 1] != bad[i]:
             return False
-        u = unit[i : j + 1]
-        m = u.sum(axis=0)
-        m /= max(np.linalg.norm(m), 1e-12)
-        return bool(np.all(u @ m >= cos_allowed[i : j + 1]))
+        m = csum[j + 1] - csum[i]
+        norm = math.sqrt(m @ m)
+        return norm > 1e-12 and bool(np.all(unit[i : j + 1] @ m >= cos_allowed[i : j + 1] * norm))
 
-    starts = window_starts(len(t), min_len, check, moving)
     out = []
-    for a, b in greedy_intervals(len(t), starts, ok, min_len):
+    for a, b in greedy_intervals(len(t), min_len, check, ok, moving):
         duration = t[b] - t[a]
         if duration < cd.min_duration - 0.5 * dt:
             continue

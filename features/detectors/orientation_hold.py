@@ -10,11 +10,13 @@ speed of noise at rest would invent centimetres of travel.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from features.config import DetectionConfig
-from features.detectors.band import decimation, greedy_intervals, window_starts
+from features.detectors.band import decimation, greedy_intervals
 from features.detectors.common import margin_score
 from features.detectors.signals import Signals
 from features.detectors.speed import BAND_RATE
@@ -38,24 +40,25 @@ def detect_orientation_hold(s: Signals, config: DetectionConfig) -> list[Feature
     travel = travel_full[np.arange(0, len(s.t), step)]
     min_len = max(2, int(np.ceil(oh.min_duration * (1 - margin) / dt)) + 1)
 
+    bad = np.concatenate([[0], np.cumsum(~valid)])
+    csum = np.concatenate([np.zeros((1, 4)), np.cumsum(quat, axis=0)])
+
     def check(block: np.ndarray) -> np.ndarray:
-        q = quat[block]
-        m = q.sum(axis=1)
+        a, b = block[:, 0], block[:, -1] + 1
+        m = csum[b] - csum[a]
         m /= np.linalg.norm(m, axis=-1, keepdims=True)
-        cos = np.abs(np.einsum("klj,kj->kl", q, m))
-        return valid[block].all(axis=1) & (cos >= cos_half).all(axis=1)
+        cos = np.abs(np.einsum("klj,kj->kl", quat[block], m))
+        return (bad[b] == bad[a]) & (cos >= cos_half).all(axis=1)
 
     def ok(i: int, j: int) -> bool:
-        if not valid[i : j + 1].all():
+        if bad[j + 1] != bad[i]:
             return False
-        q = quat[i : j + 1]
-        m = q.sum(axis=0)
-        m /= np.linalg.norm(m)
-        return bool(np.all(np.abs(q @ m) >= cos_half))
+        m = csum[j + 1] - csum[i]
+        norm = math.sqrt(m @ m)
+        return norm > 1e-12 and bool(np.all(np.abs(quat[i : j + 1] @ m) >= cos_half * norm))
 
-    starts = window_starts(len(t), min_len, check, valid)
     out = []
-    for a, b in greedy_intervals(len(t), starts, ok, min_len):
+    for a, b in greedy_intervals(len(t), min_len, check, ok, valid):
         duration = t[b] - t[a]
         dist = travel[b] - travel[a]
         if duration < oh.min_duration - 0.5 * dt or dist < oh.min_travel:

@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import savgol_filter
-from scipy.spatial.transform import Rotation
 
 from features.config import DetectionConfig
 from perception.errors import InputError
@@ -45,7 +44,7 @@ MIN_WINDOW = 0.1  # [s] shortest smoothing window (and at least 5 samples)
 MAX_WINDOW = 1.0  # [s] longest smoothing window
 OSC_SIGMAS = 2.5  # [1] raw-minus-smoothed rms beyond this many noise sigmas is oscillation
 OSC_MIN = 0.003  # [m] ... and beyond this (model error of the smoothing on fast reaches)
-MAX_GAP = 0.5  # [s] tracking gaps longer than this split features (shorter: interpolated)
+MAX_GAP = 1.0  # [s] tracking gaps longer than this split features (shorter: interpolated)
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,16 +125,37 @@ def estimate_noise(traj: Trajectory) -> tuple[float, float]:
     w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]  # weight of the previous sample
     gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
     res_p = (traj.position[1:-1] - (w * traj.position[:-2] + (1 - w) * traj.position[2:])) / gain
-    rot = traj.rotation
-    # rotation residual: R_i against the geodesic interpolation of its neighbours
-    step = (rot[:-2].inv() * rot[2:]).as_rotvec()
-    mid = rot[:-2] * Rotation.from_rotvec(step * (1.0 - w))
-    res_r = (mid.inv() * rot[1:-1]).as_rotvec() / gain
+    # rotation residual: R_i against the interpolation of its neighbours (nlerp: the steps are
+    # small), as a rotation vector 2 vec(conj(q_mid) q_i)
+    q = make_continuous(traj.quat)
+    q_mid = w * q[:-2] + (1.0 - w) * q[2:]
+    q_mid /= np.linalg.norm(q_mid, axis=-1, keepdims=True)
+    d = quat_multiply(quat_conjugate(q_mid), q[1:-1])
+    res_r = 2.0 * d[:, :3] * np.sign(d[:, 3:4] + 1e-300) / gain
 
     def mad(x: np.ndarray) -> float:
         return float(1.4826 * np.median(np.abs(x - np.median(x, axis=0))))
 
     return mad(res_p), mad(res_r)
+
+
+def resample(traj: Trajectory, rate: float | None, max_gap: float) -> Trajectory:
+    """Uniform samples at ``rate`` [Hz] (default: the median rate), as ``Trajectory.resample``
+    but with normalised linear quaternion interpolation between neighbouring samples (exact on
+    the geodesic; between tracker frames the steps are small, and nlerp is 10x faster than
+    SciPy's Slerp on long demos). Samples inside gaps longer than ``max_gap`` are invalid."""
+    rate = traj.rate if rate is None else float(rate)
+    n = int(math.floor(traj.duration * rate + 1e-9)) + 1
+    times = traj.t[0] + np.arange(n) / rate
+    idx = np.clip(np.searchsorted(traj.t, times, side="right"), 1, len(traj) - 1)
+    t0, t1 = traj.t[idx - 1], traj.t[idx]
+    w = np.clip((times - t0) / (t1 - t0), 0.0, 1.0)[:, None]
+    position = (1.0 - w) * traj.position[idx - 1] + w * traj.position[idx]
+    q = make_continuous(traj.quat)
+    quat = (1.0 - w) * q[idx - 1] + w * q[idx]
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    valid = (t1 - t0) <= max_gap + 1e-9
+    return Trajectory(times, position, quat, valid, traj.source)
 
 
 def _savgol(x: np.ndarray, m: int, deriv: int, dt: float) -> np.ndarray:
@@ -144,13 +164,20 @@ def _savgol(x: np.ndarray, m: int, deriv: int, dt: float) -> np.ndarray:
     return savgol_filter(x, win, min(2, win - 1), deriv=deriv, delta=dt, axis=0, mode="interp")
 
 
-def prepare(traj: Trajectory, config: DetectionConfig | None = None) -> Signals:
-    """Preprocess, estimate the noise and smooth adaptively (see the module docstring)."""
+def prepare(
+    traj: Trajectory, config: DetectionConfig | None = None, rate: float | None = None
+) -> Signals:
+    """Preprocess, estimate the noise and smooth adaptively (see the module docstring).
+
+    ``rate`` [Hz]: the uniform resampling rate, by default the demo's median sampling rate.
+    """
     config = config or DetectionConfig()
+    if rate is not None and not (math.isfinite(rate) and rate > 0):
+        raise InputError(f"expected a positive rate in Hz, got {rate!r}", "rate")
     clean = traj.continuous().reject_glitches()
     if len(clean) < 2:
         raise InputError("fewer than 2 valid frames", traj.source)
-    uniform = clean.resample(None, MAX_GAP)
+    uniform = resample(clean, rate, MAX_GAP)
     if len(uniform) < 5:
         raise InputError(
             f"too short: {len(uniform)} samples after resampling, need at least 5", traj.source

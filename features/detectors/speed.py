@@ -152,7 +152,7 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     The band is widened by ``K_BAND`` speed-noise sigmas (``features.detectors.band``); the
     search runs at most at ``BAND_RATE`` Hz, as the ground truth does.
     """
-    from features.detectors.band import decimation, greedy_intervals, window_starts
+    from features.detectors.band import decimation, greedy_intervals
 
     cs = config.constant_speed
     v_rest = config.motion.v_rest
@@ -165,27 +165,28 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     min_len = max(2, int(np.ceil(cs.min_duration * (1 - margin) / dt)) + 1)
     tol = cs.tolerance
 
+    bad = np.concatenate([[0], np.cumsum(~moving)])
+    csum = np.concatenate([[0.0], np.cumsum(v)])
+
     def check(block: np.ndarray) -> np.ndarray:
         seg = v[block]
-        m = seg.mean(axis=1)
+        a, b = block[:, 0], block[:, -1] + 1
+        m = (csum[b] - csum[a]) / (b - a)
         return (
-            moving[block].all(axis=1)
+            (bad[b] == bad[a])
             & (seg.max(axis=1) <= (1 + tol) * m + slack)
             & (seg.min(axis=1) >= (1 - tol) * m - slack)
         )
 
     def ok(i: int, j: int) -> bool:
+        if bad[j + 1] != bad[i]:
+            return False
         seg = v[i : j + 1]
-        m = seg.mean()
-        return bool(
-            moving[i : j + 1].all()
-            and seg.max() <= (1 + tol) * m + slack
-            and seg.min() >= (1 - tol) * m - slack
-        )
+        m = (csum[j + 1] - csum[i]) / (j + 1 - i)
+        return bool(seg.max() <= (1 + tol) * m + slack and seg.min() >= (1 - tol) * m - slack)
 
-    starts = window_starts(len(t), min_len, check, moving)
     out = []
-    for a, b in greedy_intervals(len(t), starts, ok, min_len):
+    for a, b in greedy_intervals(len(t), min_len, check, ok, moving):
         duration = t[b] - t[a]
         if duration < cs.min_duration - 0.5 * dt:
             continue

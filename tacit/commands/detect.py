@@ -1,0 +1,146 @@
+"""``tacit detect``: every feature kind of a demonstration -> features.json."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+from perception.errors import InputError
+
+DESCRIPTION = """\
+Detect the implicit task features of one demonstration (INTERFACES section 3): intermediary
+points, surface proximity (with --scene), speed below a threshold, constant speed, accelerating /
+decelerating, constant angular velocity, constant direction, shaking and orientation holds. The
+trajectory is cleaned (glitches, gaps) and resampled; smoothing windows and noise margins adapt
+to the tracker noise estimated on the demo itself. Every feature gets a score in [0, 1] and
+approved: null; judge them with `tacit approve`.
+
+Thresholds: defaults of the contract, overridden by --config FILE (TOML or YAML, tables named
+after the detectors, e.g. [speed_below] threshold = 0.05) and then by flags.
+"""
+
+
+def _floats(text: str, count: int, flag: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError as err:
+        raise InputError(f"expected {count} comma-separated numbers, got {text!r}", flag) from err
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise InputError(f"expected {count} comma-separated finite numbers, got {text!r}", flag)
+    return values
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "detect",
+        help="detect task features in a demonstration -> features.json",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("demo", metavar="DEMO.csv", help="demonstration trajectory (CSV or .npz)")
+    p.add_argument("--out", required=True, metavar="FILE", help="features.json to write")
+    p.add_argument(
+        "--scene", metavar="SCENE", help="point cloud (PLY/PCD/XYZ) or surfaces.json of the scene"
+    )
+    p.add_argument("--config", metavar="FILE", help="detector settings (TOML or YAML)")
+    p.add_argument(
+        "--speed-below", type=float, metavar="V", help="speed_below threshold [m/s] (0.1)"
+    )
+    p.add_argument("--v-rest", type=float, metavar="V", help="'moving' threshold [m/s] (0.02)")
+    p.add_argument(
+        "--rate", type=float, metavar="HZ", help="resampling rate (default: the demo's own)"
+    )
+    p.add_argument(
+        "--tool-offset",
+        metavar="x,y,z",
+        help="reference point in the object frame [m], e.g. a glass rim (default 0,0,0)",
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="also draw the profiles and the 3D path")
+    p.set_defaults(run=run)
+
+
+def _positive(value: float | None, flag: str) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise InputError(f"expected a positive number, got {value!r}", flag)
+
+
+def run(args: argparse.Namespace) -> int:
+    from features.config import DetectionConfig
+    from features.detect import detect_signals, parameters
+    from features.detectors.signals import prepare
+    from features.io import surface_to_dict, write_features
+    from perception.trajectory import Trajectory
+
+    _positive(args.speed_below, "--speed-below")
+    _positive(args.v_rest, "--v-rest")
+    _positive(args.rate, "--rate")
+    out = Path(args.out)
+    if out.suffix.lower() != ".json":
+        raise InputError(f"expected a .json output file, got {str(out)!r}", "--out")
+    if args.plot and Path(args.plot).suffix.lower() != ".png":
+        raise InputError(f"expected a .png file, got {args.plot!r}", "--plot")
+    config = DetectionConfig.load(args.config) if args.config else DetectionConfig()
+    config = config.with_overrides(
+        speed_below__threshold=args.speed_below, motion__v_rest=args.v_rest
+    )
+    traj = Trajectory.read(args.demo)
+    if args.tool_offset:
+        traj = traj.with_tool_offset(_floats(args.tool_offset, 3, "--tool-offset"))
+    surfaces = []
+    if args.scene:
+        from perception.surfaces import load_scene
+
+        surfaces = load_scene(args.scene)
+    signals = prepare(traj, config, args.rate)
+    features = detect_signals(signals, surfaces, config)
+    demo = os.path.relpath(Path(args.demo).resolve(), out.resolve().parent)
+    params = parameters(config, signals)
+    if args.tool_offset:
+        params["tool_offset"] = _floats(args.tool_offset, 3, "--tool-offset")
+    write_features(
+        out, features, demo=demo, parameters=params, surfaces=[surface_to_dict(s) for s in surfaces]
+    )
+    print(summary(features, signals, len(surfaces)))
+    if args.plot:
+        from features.plot import plot_features
+
+        plot_features(args.plot, signals, features, surfaces)
+        print(f"wrote the plot to {args.plot}")
+    print(f"wrote {len(features)} feature(s) to {out}")
+    return 0
+
+
+def summary(features, signals, n_surfaces: int) -> str:
+    """One line per feature: id, interval, score and its defining figure."""
+    lines = [
+        f"demo: {signals.t[-1] - signals.t[0]:.1f} s at {signals.rate:.0f} Hz, position noise "
+        f"{1000 * signals.sigma_p:.2f} mm, orientation noise "
+        f"{math.degrees(signals.sigma_r):.2f} deg, smoothing {signals.window_v:.2f} s; "
+        f"{n_surfaces} surface(s)",
+        f"{'id':<30} {'t_start':>8} {'t_end':>8} {'score':>6}  figure",
+    ]
+    keys = {
+        "intermediary_point": ("position", "m"),
+        "surface_proximity": ("distance", "m"),
+        "speed_below": ("max_speed", "m/s"),
+        "constant_speed": ("speed", "m/s"),
+        "constant_angular_velocity": ("rate", "rad/s"),
+        "accelerating": ("acceleration", "m/s^2"),
+        "decelerating": ("acceleration", "m/s^2"),
+        "constant_direction": ("direction", ""),
+        "shaking": ("frequency", "Hz"),
+        "orientation_hold": ("max_angle", "rad"),
+    }
+    for f in features:
+        key, unit = keys[f.kind]
+        value = f.get(key)
+        if isinstance(value, list):
+            text = "[" + ", ".join(f"{v:+.3f}" for v in value) + "]"
+        else:
+            text = f"{value:.3f}"
+        lines.append(
+            f"{f.id:<30} {f.t_start:>8.2f} {f.t_end:>8.2f} {f.score:>6.2f}  {key} {text} {unit}"
+        )
+    return "\n".join(lines)
