@@ -53,9 +53,9 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--refine",
-        default="apriltag",
-        choices=["apriltag", "subpix", "contour", "none"],
-        help="corner refinement (default: apriltag, the most accurate)",
+        default="ecc",
+        choices=["ecc", "apriltag", "subpix", "contour", "none"],
+        help="corner refinement (default: ecc, the AprilTag quad fit then whole-tag alignment)",
     )
     p.add_argument(
         "--tool-offset", metavar="x,y,z", help="reference point in the object (tag) frame [m]"
