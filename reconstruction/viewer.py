@@ -84,7 +84,7 @@ class ViewerConfig:
     surface_margin: float = 0.05  # [m] around the in-plane path, for a plane with no extent
     waypoint_min_radius: float = 0.01  # [m] sphere radius when the tolerance is smaller
     marker_radius: float = 0.012  # [m] start and goal spheres
-    camera_position: tuple[float, float, float] = (1.3, -1.1, 0.9)  # [m] world, looks at origin
+    camera_position: tuple[float, float, float] = (1.05, -0.9, 0.7)  # [m] world, looks at origin
     repetitions: int = 1000  # animation loops before it stops
 
 
