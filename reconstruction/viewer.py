@@ -310,6 +310,9 @@ def _add_arm(
         )
     if len(t) != len(q):
         raise InputError(f"{len(t)} times but {len(q)} joint configurations", name)
+    if not np.all(np.isfinite(q)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(q), axis=1))[0])
+        raise InputError(f"joint positions are not finite at sample {row}", name)
     geom = parts.visual_model
     if ghost and config.ghost_meshes == "collision" and parts.collision_model is not None:
         geom = parts.collision_model
@@ -539,6 +542,10 @@ def build_replay_scene(
     if q_cloned is not None:
         tc = np.asarray(t if t_cloned is None else t_cloned, float)
         arms["cloned"] = (tc, np.asarray(q_cloned, float))
+    if isinstance(demo, str | os.PathLike):
+        from perception.trajectory import Trajectory
+
+        demo = Trajectory.read(demo)
     for name, (ti, _) in arms.items():
         if ti.ndim != 1 or len(ti) < 2 or not np.all(np.diff(ti) > 0):
             raise InputError("expected at least 2 strictly increasing times", f"{name} t")

@@ -285,6 +285,10 @@ def test_bad_replays_are_input_errors(robot, tmp_path):
         viewer.write_replay_html(tmp_path, robot, t[::-1], q_opt)
     with pytest.raises(InputError, match="3 times but"):
         viewer.write_replay_html(tmp_path, robot, t[:3], q_opt)
+    bad = q_opt.copy()
+    bad[4, 2] = np.nan
+    with pytest.raises(InputError, match="not finite at sample 4"):
+        viewer.write_replay_html(tmp_path, robot, t, bad)
     assert not (tmp_path / "replay.html").exists()
 
 
