@@ -4,24 +4,33 @@ Method, in the order ``extract_surfaces`` applies it:
 
 1. drop non-finite points; voxel-downsample (``voxel_size``) so that point counts measure area
    rather than sensor density, and big clouds stay fast;
-2. repeated RANSAC (Open3D ``segment_plane``, seeded) on the points not yet explained. The inlier
-   distance is adaptive by default: a first coarse RANSAC (``coarse_threshold``) on the whole
-   cloud finds the dominant plane, its residuals give a robust noise estimate
-   ``sigma = 1.4826 * MAD``, and the threshold is ``clip(3 sigma, min, max)``;
+2. repeated RANSAC (Open3D ``segment_plane``) on the points not yet explained, repeatably: a
+   seeded subsample, a fixed seed and no early stop (see ``_ransac``), then least-squares
+   refinement on all points. The inlier distance is adaptive by default: a first coarse RANSAC
+   (``coarse_threshold``) on the whole cloud finds the dominant plane, its residuals give a
+   robust noise estimate ``sigma = 1.4826 * MAD``, and the threshold is ``clip(3 sigma, min,
+   max)``; each plane's inlier slab then narrows to 3 sigma of its own residuals (a depth
+   sensor's noise grows with range), never wider than that threshold;
 3. each plane's inliers are split into connected patches by a 2D occupancy grid on their in-plane
    coordinates (cell ``cluster_gap / 2``, 8-connected, ``scipy.ndimage.label``): two patches of
    one plane further apart than ``cluster_gap`` are two surfaces;
 4. per patch, the paper's SVD: ``M = U S V^T`` of the centred patch points; the columns of ``V``
    are the axes, the first two span the plane (largest spread first), the third is the normal.
+   The in-plane SVD axes are principal directions: well defined for an elongated patch, noisy
+   for a nearly square one (about 1.5 deg for a 0.7 x 0.9 m table) and arbitrary for a square
+   (whose rectangle along the diagonals is twice its area). ``axes="min_area"`` instead takes
+   the edges of the smallest enclosing rectangle (rotating calipers on the convex hull; the
+   normal is still the SVD's), which recovers a rectangular table's edges to a few tenths of a
+   degree; the default stays the paper's (INTERFACES section 2).
    The extent along the axes is robust: the ``extent_percentile`` and ``100 - extent_percentile``
    percentiles (0.5 / 99.5 by default) of the in-plane coordinates, so a few stray inliers do
    not stretch it, widened by ``1 / (1 - 2 p / 100)`` (what those percentiles miss of a uniformly
    sampled rectangle). ``point`` is the centre of that rectangle, so the extent is symmetric;
 5. patches with fewer than ``min_points`` points or less than ``min_area`` area are dropped; the
    area is the smaller of the occupied grid area (cells times cell area, so sparse scatter counts
-   little) and the extent rectangle's area (both over-estimate the true area). The grid is opened
-   (3x3 erosion then dilation) first, which removes the thin lines that perpendicular faces
-   leave in a plane's inlier slab;
+   little) and the smallest enclosing rectangle's (both over-estimate the true area). The grid
+   is opened (3x3 erosion then dilation) first, which removes the thin lines that
+   perpendicular faces leave in a plane's inlier slab;
 6. the normal is turned to the free side (see ``_orient``): towards the sensor when its position
    is known (``viewpoint``; an RGB-D camera; an organised PCD's VIEWPOINT), unless the sensor
    lies in the plane itself; else ``+z`` for a plane within ``horizontal_angle`` of horizontal
@@ -29,8 +38,9 @@ Method, in the order ``extract_surfaces`` applies it:
    towards the side that holds most of the rest of the scene (a wall faces the room);
 7. surfaces are listed largest first by inlier count, ids ``surface-0``, ``surface-1``, ...
 
-``points`` is the inlier count in the voxel-downsampled cloud (about area / voxel_size^2), so the
-primary surface is the one with the most visible area, not the one nearest the sensor.
+``points`` counts the original cloud's points in the surface's voxels: the paper's "surface with
+the maximum number of visible points" is the primary one. (Fitting uses the voxel centroids, so
+that dense near-sensor regions do not outweigh the rest of a patch.)
 ``axes[0] x axes[1] = normal`` (right-handed).
 
 ``surfaces.json``::
@@ -83,6 +93,7 @@ class SurfaceConfig:
     max_planes: int = 8  # [1] most surfaces returned
     cluster_gap: float = 0.04  # [m] patches of one plane further apart than this are separate
     extent_percentile: float = 0.5  # [%] robust extent: this and 100 - this percentile
+    axes: str = "svd"  # "svd": principal directions (the paper); "min_area": tightest rectangle
     horizontal_angle: float = math.radians(30.0)  # [rad] a normal this close to z is horizontal
     viewpoint: tuple[float, float, float] | None = None  # [m] sensor position, if known
     seed: int = 0  # RANSAC seed (o3d.utility.random.seed), for repeatable results
@@ -102,6 +113,7 @@ class SurfaceConfig:
             "cluster_gap": self.cluster_gap > 0,
             "extent_percentile": 0 <= self.extent_percentile < 50,
             "horizontal_angle": 0 <= self.horizontal_angle <= math.pi / 2,
+            "axes": self.axes in ("svd", "min_area"),
         }
         for name, ok in checks.items():
             if not ok:
@@ -309,13 +321,18 @@ def _o3d_cloud(points: np.ndarray):
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points)))
 
 
-def _ransac(points: np.ndarray, threshold: float, config: SurfaceConfig) -> np.ndarray:
+def _ransac(
+    points: np.ndarray, threshold: float, config: SurfaceConfig, narrow: bool = True
+) -> np.ndarray:
     """Indices of the inliers of the best plane of ``points``, repeatably.
 
     Open3D's ``segment_plane`` finds the hypothesis on at most ``ransac_sample`` points (a seeded
     subsample). Its early stop depends on thread timing, so it runs with ``probability=1.0``
     (all iterations) and a fixed seed: the same input gives the same planes. The hypothesis is
-    then refined on all points: least-squares plane of the inliers, inliers again (twice).
+    then refined on all points: least-squares plane of the inliers, inliers again (three
+    times); with the adaptive threshold, the inlier slab narrows to 3 sigma of this plane's own
+    residuals (robust MAD), so that a near, precise plane does not swallow the bottoms of the
+    objects on it while a far, noisy one keeps its points.
     """
     import open3d as o3d
 
@@ -335,11 +352,18 @@ def _ransac(points: np.ndarray, threshold: float, config: SurfaceConfig) -> np.n
     if not np.isfinite(scale) or scale == 0:
         return np.zeros(0, dtype=np.int64)
     inliers = np.flatnonzero(np.abs(points @ normal + offset) < threshold * scale)
-    for _ in range(2):
-        if len(inliers) < 3:
+    slab = threshold
+    for _ in range(3):
+        if len(inliers) < 10:
             break
         centroid, vt = _fit_plane(points[inliers])
-        inliers = np.flatnonzero(np.abs((points - centroid) @ vt[2]) < threshold)
+        residuals = (points - centroid) @ vt[2]
+        if narrow and config.distance_threshold is None:
+            # this plane's own noise (a depth sensor's grows with range): 3 sigma, never wider
+            # than the cloud-wide threshold that found it
+            sigma = 1.4826 * float(np.median(np.abs(residuals[inliers])))
+            slab = float(np.clip(3.0 * sigma, config.min_threshold, threshold))
+        inliers = np.flatnonzero(np.abs(residuals) < slab)
     return inliers
 
 
@@ -365,7 +389,7 @@ def _adaptive_threshold(points: np.ndarray, config: SurfaceConfig) -> tuple[floa
     """(threshold [m], noise sigma [m] or None) from the dominant plane's residuals."""
     if config.distance_threshold is not None:
         return config.distance_threshold, None
-    inliers = _ransac(points, config.coarse_threshold, config)
+    inliers = _ransac(points, config.coarse_threshold, config, narrow=False)
     if len(inliers) < 10:
         return config.coarse_threshold, None
     centroid, vt = _fit_plane(points[inliers])
@@ -440,23 +464,68 @@ def _orient(
     return 1.0 if above >= below else -1.0
 
 
-def _surface(patch: _Patch, scene: np.ndarray, threshold: float, config: SurfaceConfig) -> Surface:
-    centroid, vt = _fit_plane(patch.points)
-    axes, normal = vt[:2].copy(), vt[2].copy()
-    # deterministic signs: axes[0]'s largest component positive, then orient the normal and keep
-    # the frame right-handed (axes[0] x axes[1] = normal)
-    axes[0] *= 1.0 if axes[0][np.argmax(np.abs(axes[0]))] > 0 else -1.0
-    normal *= _orient(normal, centroid, scene, threshold, config)
-    axes[1] = np.cross(normal, axes[0])
-    uv = (patch.points - centroid) @ axes.T
+def _min_area_angle(uv: np.ndarray) -> float:
+    """[rad] direction of an edge of the smallest rectangle around ``uv`` (N, 2): rotating
+    calipers on the convex hull (one of the rectangle's edges lies on a hull edge)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = uv[ConvexHull(uv).vertices]
+    except (QhullError, ValueError):
+        return 0.0
+    edges = np.roll(hull, -1, axis=0) - hull
+    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), 0.5 * np.pi))
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    u = hull[:, 0] * c + hull[:, 1] * s  # (angles, vertices)
+    v = -hull[:, 0] * s + hull[:, 1] * c
+    areas = np.ptp(u, axis=1) * np.ptp(v, axis=1)
+    return float(angles[np.argmin(areas)])
+
+
+def _extent(
+    points: np.ndarray, centroid: np.ndarray, axes: np.ndarray, config: SurfaceConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """(centre point (3,), symmetric extent (2, 2)) of ``points`` along ``axes``, robustly."""
+    uv = (points - centroid) @ axes.T
     p = config.extent_percentile
     lo, hi = np.percentile(uv, [p, 100.0 - p], axis=0)
-    centre = 0.5 * (lo + hi)
     # the p and 100 - p percentiles of a uniform spread cover 1 - 2p/100 of its width
     half = 0.5 * (hi - lo) / (1.0 - 2.0 * p / 100.0)
-    point = centroid + centre @ axes
-    extent = np.stack([-half, half], axis=1)
-    return Surface("", normal, point, axes, extent, patch.count)
+    return centroid + 0.5 * (lo + hi) @ axes, np.stack([-half, half], axis=1)
+
+
+def _signed_frame(first: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """(2, 3) right-handed in-plane axes: ``first`` with its largest component made positive
+    (a deterministic sign), then ``normal x first``."""
+    first = first * (1.0 if first[np.argmax(np.abs(first))] > 0 else -1.0)
+    return np.stack([first, np.cross(normal, first)])
+
+
+def _surface(
+    patch: _Patch, scene: np.ndarray, threshold: float, config: SurfaceConfig
+) -> tuple[Surface, float]:
+    """(surface, tightest rectangle area [m^2]) of one patch."""
+    centroid, vt = _fit_plane(patch.points)
+    normal = vt[2] * _orient(vt[2], centroid, scene, threshold, config)
+    svd_axes = _signed_frame(vt[0], normal)
+    # the smallest enclosing rectangle: its area filters small surfaces whatever the axes (the
+    # SVD axes of a square are arbitrary, and a square's rectangle along its diagonals is twice
+    # its area), and its edges are the axes when config.axes == "min_area"
+    angle = _min_area_angle((patch.points - centroid) @ svd_axes.T)
+    first = math.cos(angle) * svd_axes[0] + math.sin(angle) * svd_axes[1]
+    tight = _signed_frame(first, normal)
+    tight_point, tight_extent = _extent(patch.points, centroid, tight, config)
+    sizes = tight_extent[:, 1] - tight_extent[:, 0]
+    if sizes[1] > sizes[0]:  # longest side first, as the SVD orders its axes
+        tight = _signed_frame(tight[1], normal)
+        tight_point, tight_extent = _extent(patch.points, centroid, tight, config)
+    tight_area = float(np.prod(sizes))
+    if config.axes == "min_area":
+        axes, point, extent = tight, tight_point, tight_extent
+    else:
+        axes = svd_axes
+        point, extent = _extent(patch.points, centroid, axes, config)
+    return Surface("", normal, point, axes, extent, patch.count), tight_area
 
 
 def extract_surfaces(cloud: Any, config: SurfaceConfig | None = None) -> list[Surface]:
@@ -496,10 +565,10 @@ def extract(cloud: Any, config: SurfaceConfig | None = None) -> Extraction:
         if len(inliers) < config.ransac_n or remaining_weights[inliers].sum() < config.min_points:
             break
         for patch in _patches(remaining[inliers], remaining_weights[inliers], cell, config):
-            surface = _surface(patch, points, state.threshold, config)
+            surface, rectangle = _surface(patch, points, state.threshold, config)
             # both over-estimate the true area (grid: partly covered boundary cells; rectangle:
             # non-rectangular shapes), so the smaller is the tighter figure
-            if min(patch.area, surface.area) >= config.min_area:
+            if min(patch.area, rectangle) >= config.min_area:
                 found.append(surface)
         keep = np.ones(len(remaining), dtype=bool)
         keep[inliers] = False

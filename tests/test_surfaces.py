@@ -155,6 +155,44 @@ def test_the_generators_scenes(seed):
         check_plane(surface, true["point"], true["axes"], half, true["id"], true["normal"])
 
 
+def test_min_area_axes_follow_the_edges():
+    """axes="min_area": a rectangle's edges to 0.5 deg and its corners to 1 cm, also for a square
+    turned 30 deg (whose SVD axes are arbitrary); with either axes an 8 cm box top (0.0064 m^2)
+    falls under min_area = 0.01 m^2 and the square's area is right."""
+    from perception.synthetic.scene import Scene, board, table
+    from perception.synthetic.tasks import BOXES
+
+    scene = Scene([table(), board()], BOXES)
+    config = SurfaceConfig(axes="min_area")
+    found = extract_surfaces(scene.point_cloud(np.random.default_rng(3), sigma=0.002), config)
+    truth = scene.surfaces()
+    assert len(found) == 2
+    for surface, true in zip(found, truth, strict=True):
+        axes, half = np.asarray(true["axes"]), np.asarray(true["extent"])[:, 1]
+        order = np.argsort(-half)
+        for k in range(2):
+            assert angle(surface.axes[k], axes[order[k]]) < math.radians(0.5), true["id"]
+        corners = (
+            np.asarray(true["point"]) + np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half @ axes
+        )
+        gaps = np.linalg.norm(corners[:, None] - surface.corners()[None], axis=2).min(axis=1)
+        assert gaps.max() < 0.01, (true["id"], gaps)
+    rng = np.random.default_rng(9)
+    turn = math.radians(30)
+    square = {
+        "centre": [0.5, 0.0, 0.0],
+        "axes": [[math.cos(turn), math.sin(turn), 0], [-math.sin(turn), math.cos(turn), 0]],
+        "half": (0.25, 0.25),
+    }
+    points = rectangle(rng, sigma=0.001, **square)
+    tight = extract_surfaces(points, config)[0]
+    assert min(angle(tight.axes[0], square["axes"][k]) for k in range(2)) < math.radians(0.5)
+    assert tight.area == pytest.approx(0.25, abs=0.01)
+    svd = extract_surfaces(points)[0]
+    assert svd.points == tight.points
+    np.testing.assert_allclose(svd.normal, tight.normal, atol=1e-12)
+
+
 @pytest.mark.parametrize("sigma", [0.0005, 0.005])
 def test_adaptive_threshold_follows_the_noise(sigma):
     surfaces = extract_surfaces(table_scene(seed=1, sigma=sigma, board=False))

@@ -70,6 +70,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     cfg.add_argument(
         "--cluster-gap", type=float, metavar="M", help="gap that separates patches [0.04 m]"
     )
+    cfg.add_argument(
+        "--axes",
+        choices=("svd", "min-area"),
+        help="in-plane axes: principal directions (svd, the paper) or the edges of the tightest "
+        "rectangle (min-area) [svd]",
+    )
     cfg.add_argument("--viewpoint", metavar="x,y,z", help="sensor position in the cloud's frame")
     cfg.add_argument("--seed", type=int, metavar="N", help="RANSAC seed [0]")
     p.set_defaults(run=run)
@@ -88,6 +94,7 @@ def _config(args: argparse.Namespace):
         "max_planes": args.max_planes,
         "cluster_gap": args.cluster_gap,
         "seed": args.seed,
+        "axes": None if args.axes is None else args.axes.replace("-", "_"),
     }
     if args.viewpoint is not None:
         overrides["viewpoint"] = tuple(_floats(args.viewpoint, 3, "--viewpoint"))
