@@ -375,14 +375,17 @@ def _fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _spacing(points: np.ndarray) -> float:
-    """[m] median nearest-neighbour distance (on at most 20000 points)."""
+    """[m] median nearest-neighbour distance (of at most 20000 seeded sample points to the
+    whole cloud, so that sampling does not inflate it)."""
+    from scipy.spatial import cKDTree
+
     if len(points) < 2:
         return 0.0
     sample = points
     if len(points) > 20000:
         sample = points[np.random.default_rng(0).choice(len(points), 20000, replace=False)]
-    distances = np.asarray(_o3d_cloud(sample).compute_nearest_neighbor_distance())
-    return float(np.median(distances))
+    distances, _ = cKDTree(points).query(sample, k=2)
+    return float(np.median(distances[:, 1]))
 
 
 def _adaptive_threshold(points: np.ndarray, config: SurfaceConfig) -> tuple[float, float | None]:
