@@ -38,6 +38,7 @@ from perception.camera import Camera
 from perception.errors import InputError
 from perception.pose import DualQuaternion
 from perception.tags import (
+    Detection,
     DetectorConfig,
     PoseCandidates,
     Rectifier,
@@ -68,6 +69,8 @@ class TrackConfig:
     reseed_gap: float = 0.5  # [s] a longer gap starts a new stretch (new anchor)
     world_inlier_angle: float = math.radians(5.0)  # [rad] world tag rotation inlier radius
     world_frames: int = 60  # about this many views of the world tag are aligned and used
+    search_margin: float = 1.0  # [tag edges] search window around the last object detection
+    search_frames: int = 3  # the window is used this many frames after the last detection
 
     def __post_init__(self) -> None:
         if not (self.tag_size > 0 and math.isfinite(self.tag_size)):
@@ -102,7 +105,8 @@ class TrackResult:
     trajectory: Trajectory
     frames: int
     object_frames: int
-    world_frames: int
+    world_frames: int  # frames where the world tag was looked for and seen
+    world_checked: int  # frames where it was looked for (about ``world_frames`` of them)
     world_inliers: int
     world_tag2camera: DualQuaternion | None
     errors: np.ndarray
@@ -122,8 +126,8 @@ class TrackResult:
         ]
         if self.world_tag2camera is not None:
             lines.append(
-                f"world tag: {self.world_frames} frames, pose from {self.world_inliers} "
-                "consistent views"
+                f"world tag: seen in {self.world_frames} of {self.world_checked} frames looked "
+                f"at, pose from {self.world_inliers} consistent views"
             )
         return "\n".join(lines)
 
@@ -274,6 +278,28 @@ def resolve_ambiguity(
 
 
 # ----- tracking --------------------------------------------------------------------------------
+def _window(corners: np.ndarray, shape: tuple, margin: float) -> tuple[int, int, int, int]:
+    """Search window around a tag: its bounding box grown by ``margin`` edge lengths."""
+    grow = max(margin * perimeter(corners) / 4.0, 16.0)
+    x0, y0 = np.maximum(np.floor(corners.min(axis=0) - grow), 0).astype(int)
+    x1, y1 = np.minimum(np.ceil(corners.max(axis=0) + grow), [shape[1], shape[0]]).astype(int)
+    return int(x0), int(y0), int(x1), int(y1)
+
+
+def _detect_in(detector: TagDetector, frame: np.ndarray, window, tag_id: int) -> list[Detection]:
+    """Detections of ``tag_id`` inside ``window`` of ``frame``, in frame pixels."""
+    x0, y0, x1, y1 = window
+    found = detector.detect(frame[y0:y1, x0:x1], align={tag_id})
+    return [Detection(d.id, d.corners + [x0, y0]) for d in found if d.id == tag_id]
+
+
+def _merge(detections: dict[int, Detection], found: list[Detection]) -> None:
+    """Add ``found`` to ``detections``; of two detections with one id, keep the larger."""
+    for d in found:
+        if d.id not in detections or perimeter(d.corners) > perimeter(detections[d.id].corners):
+            detections[d.id] = d
+
+
 def parse_floats(text: str, n: int, flag: str) -> tuple[float, ...]:
     """``"x,y,z"`` -> floats; wrong count or text raises InputError naming the flag."""
     try:
@@ -295,9 +321,11 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
     ideal = rectifier.camera  # intrinsics of the rectified frames (no distortion)
     world_size = config.world_tag_size or config.tag_size
     t_obj, obj, world = [], [], []
-    n_frames, shape, world_seen = 0, (0, 0), 0
+    n_frames, shape, world_checked, world_seen = 0, (0, 0), 0, 0
     # the static world tag needs no more than ~world_frames aligned views
     world_stride = max(1, (frames.total or 0) // config.world_frames)
+    object_roi = world_roi = None  # search windows (x0, y0, x1, y1) in the rectified frame
+    last_seen = -1
     for t, image in progress(frames, f"track {Path(source).name}", total=frames.total):
         n_frames += 1
         shape = image.shape[:2]
@@ -307,25 +335,36 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
                 f"{camera.width}x{camera.height}",
                 str(source),
             )
-        align = {config.object_tag}
-        want_world = config.world_tag is not None and world_seen % world_stride == 0
-        if want_world:
-            align.add(config.world_tag)
-        detections = {}
-        for d in detector.detect(rectifier.apply(image), align=align):
-            if d.id not in detections or perimeter(d.corners) > perimeter(detections[d.id].corners):
-                detections[d.id] = d
+        frame = rectifier.apply(image)
+        want_world = config.world_tag is not None and (n_frames - 1) % world_stride == 0
+        # the object near where it was a moment ago; the whole frame when that fails
+        detections: dict[int, Detection] = {}
+        if object_roi is not None and n_frames - 1 - last_seen <= config.search_frames:
+            _merge(detections, _detect_in(detector, frame, object_roi, config.object_tag))
+        whole = config.object_tag not in detections
+        if whole:
+            align = {config.object_tag, config.world_tag} if want_world else {config.object_tag}
+            _merge(detections, detector.detect(frame, align=align))
+        if want_world and not whole and world_roi is not None:
+            _merge(detections, _detect_in(detector, frame, world_roi, config.world_tag))
+        elif want_world and not whole:
+            _merge(detections, detector.detect(frame, align={config.world_tag}))
         d = detections.get(config.object_tag)
         if d is not None:
             c = tag_pose_candidates(d.corners, config.tag_size, ideal)
             if c.error[0] <= config.max_reprojection_error:
                 t_obj.append(t)
                 obj.append(c)
-        if config.world_tag is not None and config.world_tag in detections:
-            if want_world:
+                object_roi = _window(d.corners, frame.shape, config.search_margin)
+                last_seen = n_frames - 1
+        if want_world:
+            world_checked += 1
+            if config.world_tag in detections:
                 corners = detections[config.world_tag].corners
                 world.append(tag_pose_candidates(corners, world_size, ideal))
-            world_seen += 1
+                world_seen += 1
+                if world_roi is None:  # the camera and the world tag do not move
+                    world_roi = _window(corners, frame.shape, config.search_margin)
     if not obj:
         raise InputError(
             f"object tag id {config.object_tag} ({config.detector.family}) never seen in "
@@ -374,6 +413,7 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
         frames=n_frames,
         object_frames=len(obj),
         world_frames=world_seen,
+        world_checked=world_checked,
         world_inliers=inliers,
         world_tag2camera=world_tag2camera,
         errors=errors,
