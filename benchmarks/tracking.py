@@ -1,0 +1,171 @@
+"""Tracking speed and accuracy on rendered videos, on one core.
+
+Prints two tables:
+
+1. accuracy of ``track`` against the renderer's ground truth at 640x480 for each nuisance level
+   (object2world position and rotation RMS, frames with the object tag);
+2. frames per second of the whole ``track`` (decode, rectify, detect, align, pose) at 640x480
+   and 1280x720, with the detection step alone beside the same frames through pupil-apriltags
+   (the upstream AprilTag 3 C library; benchmark only, never a dependency) when it is installed,
+   and both detectors' corner error against the truth.
+
+Run: ``.venv/bin/python benchmarks/tracking.py`` (about two minutes).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("TACIT_QUIET", "1")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
+
+from perception.camera import Camera  # noqa: E402
+from perception.pose import rotation_angle_between  # noqa: E402
+from perception.render import DEFAULT_DIST, render_video  # noqa: E402
+from perception.tags import (  # noqa: E402
+    APRILTAG_PIXEL_OFFSET,
+    Rectifier,
+    TagDetector,
+    project_tag_corners,
+)
+from perception.track import TrackConfig, track  # noqa: E402
+from perception.trajectory import Trajectory  # noqa: E402
+
+FPS = 30.0
+
+
+def demo_path(duration: float) -> Trajectory:
+    """Lift, carry and turn across the workspace (cosine-eased), 30 Hz."""
+    t = np.arange(0.0, duration, 1.0 / FPS)
+    s = 0.5 - 0.5 * np.cos(np.pi * t / duration)
+    p0, p1 = np.array([0.4, -0.15, 0.05]), np.array([0.62, 0.15, 0.25])
+    position = p0 + s[:, None] * (p1 - p0)
+    position[:, 2] += 0.05 * np.sin(2.0 * np.pi * t / duration)
+    key = Rotation.from_euler("xyz", [[0, 0, 0], [25, -15, 90]], degrees=True)
+    return Trajectory(t, position, Slerp([0.0, 1.0], key)(s).as_quat(), source="demo_path")
+
+
+def accuracy(video, traj: Trajectory) -> tuple[float, float, float]:
+    config = TrackConfig(
+        tag_size=video.object_tag_size,
+        object_tag=video.object_tag_id,
+        world_tag=video.world_tag_id,
+        world_tag_size=video.world_tag_size,
+        world_pose=tuple(float(v) for v in video.world_pose.split(",")),
+    )
+    est = track(video.video, video.camera, config).trajectory
+    k = np.round(est.t * video.fps).astype(int)
+    dp = np.linalg.norm(est.position - video.truth.position[k], axis=-1)
+    da = rotation_angle_between(est.quat, video.truth.quat[k])
+    return (
+        1000.0 * math.sqrt(np.mean(dp**2)),
+        math.degrees(math.sqrt(np.mean(da**2))),
+        100.0 * len(est) / video.n_frames,
+    )
+
+
+def frames_of(path: Path, rect: Rectifier) -> list[np.ndarray]:
+    cap = cv2.VideoCapture(str(path))
+    out = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            return out
+        out.append(rect.apply(cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)))
+
+
+def best_time(fn, repeats: int = 2) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def corner_rms(found: list, truth: list) -> float:
+    err = [f - t for f, t in zip(found, truth, strict=True) if f is not None]
+    return float(np.sqrt(np.mean(np.sum(np.square(err), axis=-1)))) if err else math.nan
+
+
+def main() -> int:
+    cv2.setNumThreads(1)
+    tmp = Path(tempfile.mkdtemp(prefix="tacit-bench-"))
+    traj = demo_path(5.0)
+
+    print("accuracy at 640x480, 5 s at 30 fps, tag 4 cm (object2world against ground truth)")
+    print(
+        f"{'level':8s} {'position RMS [mm]':>18s} {'rotation RMS [deg]':>19s} {'frames [%]':>11s}"
+    )
+    for level in ("none", "low", "default", "high"):
+        video = render_video(traj, tmp / level, seed=1, fps=FPS, level=level)
+        pos, rot, rate = accuracy(video, traj)
+        print(f"{level:8s} {pos:18.2f} {rot:19.2f} {rate:11.1f}")
+
+    try:
+        from pupil_apriltags import Detector as PupilDetector
+    except ImportError as err:
+        PupilDetector = None
+        print(f"\npupil-apriltags not available ({err}); no side-by-side column")
+
+    print("\nspeed on one core (cv2.setNumThreads(1)), 3 s clip, level default")
+    header = f"{'size':10s} {'track fps':>10s} {'detect fps':>11s} {'corner RMS px':>14s}"
+    if PupilDetector is not None:
+        header += f" {'pupil fps':>10s} {'pupil RMS px':>13s} {'ratio':>6s}"
+    print(header)
+    short = demo_path(3.0)
+    for width, height in ((640, 480), (1280, 720)):
+        camera = Camera(**{**Camera.from_fov(width, height, 60.0).to_dict(), "dist": DEFAULT_DIST})
+        video = render_video(short, tmp / f"{width}", camera=camera, seed=2, fps=FPS)
+        config = TrackConfig(tag_size=video.object_tag_size, object_tag=video.object_tag_id)
+        n = video.n_frames
+        t_track = best_time(lambda v=video, c=config: track(v.video, v.camera, c))
+        rect = Rectifier(video.camera)
+        frames = frames_of(video.video, rect)
+        object2camera = (video.camera2world.inverse() * video.truth.poses).as_matrix()
+        truth = [project_tag_corners(m, video.object_tag_size, rect.camera) for m in object2camera]
+        detector = TagDetector()
+        ours: list = []
+
+        def detect_ours(frames=frames, ours=ours, detector=detector, tag=video.object_tag_id):
+            ours.clear()
+            for gray in frames:
+                d = detector.find(gray, tag)
+                ours.append(None if d is None else d.corners)
+
+        t_ours = best_time(detect_ours)
+        row = (
+            f"{width}x{height:<5d} {n / t_track:10.1f} {n / t_ours:11.1f} "
+            f"{corner_rms(ours, truth):14.3f}"
+        )
+        if PupilDetector is not None:
+            pupil = PupilDetector(families="tag36h11", nthreads=1, quad_decimate=1.0)
+            theirs: list = []
+
+            def detect_pupil(frames=frames, theirs=theirs, pupil=pupil, tag=video.object_tag_id):
+                theirs.clear()
+                for gray in frames:
+                    found = [d for d in pupil.detect(gray) if d.tag_id == tag]
+                    # upstream corner order is ours reversed and rolled by two; pixel centres +0.5
+                    theirs.append(
+                        np.roll(found[0].corners, 2, axis=0)[::-1] - APRILTAG_PIXEL_OFFSET
+                        if found
+                        else None
+                    )
+
+            t_pupil = best_time(detect_pupil)
+            row += f" {n / t_pupil:10.1f} {corner_rms(theirs, truth):13.3f} {t_pupil / t_ours:6.2f}"
+        print(row)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
