@@ -43,12 +43,13 @@ from scipy.spatial.transform import Rotation
 
 from perception.errors import InputError
 from perception.fileio import atomic_open
+from perception.pose import make_continuous
 
 with warnings.catch_warnings():  # meshcat 0.3 imports pyzmq's deprecated tornado ioloop shim
     warnings.simplefilter("ignore", DeprecationWarning)
     import meshcat
     import meshcat.geometry as mg
-    from meshcat.animation import Animation
+    from meshcat.animation import Animation, AnimationClip
     from meshcat.servers.tree import SceneTree, find_node, walk
     from pinocchio.visualize import MeshcatVisualizer
 
@@ -342,12 +343,41 @@ def _add_arm(
     ]
     keys = np.append(t - t[0], duration) * fps  # hold the last pose until the common end
     index = np.append(np.arange(len(t)), len(t) - 1)
-    for key, i in zip(keys, index, strict=True):
-        frame = anim.at_frame(vis, float(key))
-        for g, node in enumerate(nodes):
-            frame[node.path.lower()].set_transform(placements[i, g])
-        frame[obj.path.lower()].set_transform(object2base[i])
+    for g, node in enumerate(nodes):
+        anim.clips[node.path] = _clip(keys, placements[index, g], fps)
+    anim.clips[obj.path] = _clip(keys, object2base[index], fps)
     return object2world
+
+
+class _FlatTrack:
+    """A meshcat animation track in three.js's flat form (``times``, ``values`` as Float32Array,
+    what three.js keeps anyway) instead of one ``{time, value}`` map per key: the same JSON
+    track for ``THREE.AnimationClip.parse``, built and packed without per-key Python objects."""
+
+    def __init__(self, name: str, jstype: str, times: np.ndarray, values: np.ndarray):
+        self.name, self.jstype = name, jstype
+        self.times = np.ascontiguousarray(times, dtype="<f4")
+        self.values = np.ascontiguousarray(values, dtype="<f4").reshape(-1)
+
+    def lower(self) -> dict:
+        return {
+            "name": "." + self.name,
+            "type": self.jstype,
+            "times": umsgpack.Ext(0x17, self.times.tobytes()),  # 0x17: Float32Array
+            "values": umsgpack.Ext(0x17, self.values.tobytes()),
+        }
+
+
+def _clip(keys: np.ndarray, poses: np.ndarray, fps: float) -> AnimationClip:
+    """Position and quaternion tracks of poses (K, 4, 4) at key times ``keys`` (K,) [frames]."""
+    clip = AnimationClip(fps=fps)
+    # x, y, z, w as three.js wants; hemisphere-continuous, so that no key flips sign
+    quat = make_continuous(Rotation.from_matrix(poses[:, :3, :3]).as_quat())
+    clip.tracks = {
+        "position": _FlatTrack("position", "vector3", keys, poses[:, :3, 3]),
+        "quaternion": _FlatTrack("quaternion", "quaternion", keys, quat),
+    }
+    return clip
 
 
 def _line(points: np.ndarray, color: tuple[float, float, float]) -> mg.Line:
@@ -623,10 +653,15 @@ function tacitProbe() {{
     for (var name in node.children) visit(node.children[name], path + "/" + name);
   }}
   visit(viewer.scene_tree, "");
-  var info = viewer.renderer.info;
+  var info = viewer.renderer.info, held = {{}}, root = viewer.scene_tree.children.meshcat;
+  ["optimized", "cloned"].forEach(function (arm) {{
+    var node = root && root.children[arm];
+    if (node && node.children.object) held[arm] = node.children.object.object.position.toArray();
+  }});
+  var action = viewer.animator.actions[0];
   var probe = {{nodes: nodes, triangles: info.render.triangles, calls: info.render.calls,
                frames: info.render.frame, animation_duration: viewer.animator.duration,
-               animation_time: viewer.animator.time}};
+               animation_time: action ? action.time : null, object_positions: held}};
   document.getElementById("tacit-scene").textContent = JSON.stringify(probe);
 }}
 setInterval(tacitProbe, 250);

@@ -97,6 +97,12 @@ def vertices(obj: dict) -> np.ndarray:
     return np.frombuffer(getattr(array, "data", array), dtype=np.float32).reshape(-1, 3)
 
 
+def floats(ext) -> np.ndarray:
+    """A Float32Array on the wire (msgpack extension 0x17) as numpy."""
+    assert ext.type == 0x17
+    return np.frombuffer(ext.data, dtype="<f4").astype(float)
+
+
 def object_matrix(scene, path: str) -> np.ndarray:
     last = [
         c for c in scene.recorder.commands if c["type"] == "set_transform" and c["path"] == path
@@ -201,35 +207,34 @@ def test_animation_replays_every_sample_at_its_own_time(robot, scene):
         arm_clips = {p: c for p, c in clips.items() if p.startswith(f"/meshcat/{name}/")}
         assert len(arm_clips) == (n_visual if name == "optimized" else n_ghost) + 1
         for path, clip in arm_clips.items():
+            assert [tr["name"] for tr in clip["tracks"]] == [".position", ".quaternion"]
             for track in clip["tracks"]:
-                keys = np.array([k["time"] for k in track["keys"]]) / fps
+                keys = floats(track["times"]) / fps
                 # one key per sample, at the sample's time, and a hold until the common end
                 assert len(keys) == len(times) + 1, path
-                np.testing.assert_allclose(keys[:-1], times, atol=1e-9, err_msg=path)
-                assert keys[-1] == pytest.approx(duration, abs=1e-9)
+                np.testing.assert_allclose(keys[:-1], times, atol=1e-5, err_msg=path)
+                assert keys[-1] == pytest.approx(duration, abs=1e-5)
+                width = 3 if track["type"] == "vector3" else 4
+                assert floats(track["values"]).shape == (width * len(keys),), path
     assert scene.n_frames == {"optimized": len(t), "cloned": len(t_cl)}
     # the object is carried at the grasp: its keyed positions in the base frame are the FK ones
-    track = next(
-        tr for tr in clips["/meshcat/optimized/object"]["tracks"] if tr["name"] == ".position"
-    )
-    keyed = np.array([k["value"] for k in track["keys"]])[:-1]
+    position, _ = clips["/meshcat/optimized/object"]["tracks"]
+    keyed = floats(position["values"]).reshape(-1, 3)[:-1]
     object2base = np.linalg.inv(robot.base.homogeneous) @ robot.object_placements(q_opt)
-    np.testing.assert_allclose(keyed, object2base[:, :3, 3], atol=1e-12)
-    # the link poses: the keyed quaternion of link 4 matches Pinocchio's (q and -q alike)
+    np.testing.assert_allclose(keyed, object2base[:, :3, 3], atol=1e-6)
+    # the link poses: the keyed quaternions of link 4 match Pinocchio's (q and -q alike)
     geom = robot.visual_model.getGeometryId("panda_link4_0")
-    track = next(
-        tr
-        for tr in clips["/meshcat/optimized/visuals/panda_link4_0"]["tracks"]
-        if tr["name"] == ".quaternion"
-    )
+    _, quaternion = clips["/meshcat/optimized/visuals/panda_link4_0"]["tracks"]
+    keyed = floats(quaternion["values"]).reshape(-1, 4)
+    assert np.all(np.sum(keyed[1:] * keyed[:-1], axis=1) > 0), "a key flips hemisphere"
     model, data = robot.model, robot.model.createData()
     gdata = robot.visual_model.createData()
-    for i in (0, len(t) // 2, len(t) - 1):
+    for i in range(len(t)):
         pin.forwardKinematics(model, data, q_opt[i])
         pin.updateGeometryPlacements(model, data, robot.visual_model, gdata)
         expected = pin.Quaternion(gdata.oMg[geom].rotation).coeffs()  # x, y, z, w
-        dot = abs(np.dot(track["keys"][i]["value"], expected))
-        assert dot == pytest.approx(1.0, abs=1e-9), f"sample {i}"
+        dot = abs(np.dot(keyed[i], expected))
+        assert dot == pytest.approx(1.0, abs=1e-6), f"sample {i}"
 
 
 def child_pids() -> set[int]:

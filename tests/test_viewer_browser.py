@@ -176,5 +176,12 @@ def test_browser_scene_holds_the_expected_objects(rendered):
     # WebGL drew triangles, more than once (the animation runs), over the animation's length
     assert probe["frames"] > 1 and probe["triangles"] > 10_000, probe
     assert probe["animation_duration"] == pytest.approx(scene.duration, abs=1e-6)
+    # the animation runs at real timing: the held object is where FK puts it at the clip's time
+    when = probe["animation_time"]
+    assert 0.0 < when <= scene.duration + 1e-6, probe["animation_time"]
+    for arm, xyz in scene.object_paths.items():  # world = base frame here (base at the origin)
+        times = np.arange(len(xyz)) * 0.05
+        expected = [np.interp(when, times, xyz[:, k]) for k in range(3)]
+        np.testing.assert_allclose(probe["object_positions"][arm], expected, atol=2e-4)
     for label in ("optimized", "cloned", "waypoint"):
         assert label in probe["legend"], probe["legend"]
