@@ -55,6 +55,7 @@ LEVELS = {
 }
 DEFAULT_DIST = (-0.06, 0.02, 0.0, 0.0, 0.0)  # mild barrel distortion of the default camera
 ELEVATION = math.radians(50.0)  # camera pitch below the horizon
+DEFAULT_FPS = 30.0  # [Hz] a common camera rate
 
 
 @dataclass(frozen=True)
@@ -249,6 +250,8 @@ class _Scene:
         self.K[0, 2] += self.pad
         self.K[1, 2] += self.pad
         self.maps = _distortion_maps(camera, self.pad)
+        self.object_patch = None
+        self._resized: dict[int, np.ndarray] = {}
 
         # table: a 5 m x 5 m texture around the workspace
         tex = _table_texture(rng, 2048)
@@ -270,6 +273,9 @@ class _Scene:
         self.object_half = 0.5 * object_tag_size + 2 * self.object_cell
         self.object_patch = _tag_patch(family, object_tag_id, 16, quiet_cells=2)
         self.back_patch = np.full((8, 8), 110.0, np.float32)
+        w, h = self.size
+        self._xs = np.linspace(-0.5, 0.5, w, dtype=np.float32)[None, :]
+        self._ys = np.linspace(-0.5, 0.5, h, dtype=np.float32)[:, None]
 
     def _warp_plane(self, image, plane2world, tex_to_plane, border):
         import cv2
@@ -290,9 +296,15 @@ class _Scene:
         return uv
 
     def _composite(
-        self, image: np.ndarray, patch: np.ndarray, card2world: np.ndarray, half: float
+        self,
+        image: np.ndarray,
+        patch: np.ndarray,
+        card2world: np.ndarray,
+        half: float,
+        offset: tuple[int, int] = (0, 0),
     ) -> None:
-        """Paint ``patch`` on the square card into ``image`` (in place), anti-aliased."""
+        """Paint ``patch`` on the square card into ``image`` (in place), anti-aliased;
+        ``image`` is the part of the frame whose top-left pixel is ``offset``."""
         import cv2
 
         m = self.world2camera @ card2world
@@ -300,6 +312,7 @@ class _Scene:
         quad = self._quad(card2world, half)
         if quad is None:
             return
+        quad = quad - np.asarray(offset, dtype=float)
         if not facing:
             patch = self.back_patch
         h_img, w_img = image.shape
@@ -311,7 +324,14 @@ class _Scene:
         # resample the patch to about one patch pixel per image pixel first (box filter)
         side = max(4, int(np.ceil(np.linalg.norm(quad - np.roll(quad, 1, axis=0), axis=-1).max())))
         if side < patch.shape[0]:
-            patch = cv2.resize(patch, (side, side), interpolation=cv2.INTER_AREA)
+            if patch is self.object_patch:  # resized copies of the moving card, reused
+                if side not in self._resized:
+                    self._resized[side] = cv2.resize(
+                        patch, (side, side), interpolation=cv2.INTER_AREA
+                    )
+                patch = self._resized[side]
+            else:
+                patch = cv2.resize(patch, (side, side), interpolation=cv2.INTER_AREA)
         shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
         hom = shift @ _homography(quad, patch.shape)
         roi = (x1 - x0, y1 - y0)
@@ -326,12 +346,28 @@ class _Scene:
     def frame(self, object2world: np.ndarray) -> np.ndarray:
         """The ideal (padded, undistorted, unlit) image with the object at poses (S, 4, 4),
         averaged over the S sub-frames of the exposure."""
-        acc = None
+        image = self.background.copy()
+        if len(object2world) == 1:
+            self._composite(image, self.object_patch, object2world[0], self.object_half)
+            return image
+        # average the sub-frames only where the object can be: the union of its quads
+        quads = [self._quad(pose, self.object_half) for pose in object2world]
+        quads = [q for q in quads if q is not None]
+        if not quads:
+            return image
+        pts = np.concatenate(quads)
+        h, w = image.shape
+        x0, y0 = np.maximum(np.floor(pts.min(axis=0)).astype(int) - 3, 0)
+        x1, y1 = np.minimum(np.ceil(pts.max(axis=0)).astype(int) + 3, [w, h])
+        if x1 <= x0 or y1 <= y0:
+            return image
+        acc = np.zeros((y1 - y0, x1 - x0), np.float32)
         for pose in object2world:
-            image = self.background.copy()
-            self._composite(image, self.object_patch, pose, self.object_half)
-            acc = image if acc is None else acc + image
-        return acc / len(object2world)
+            part = self.background[y0:y1, x0:x1].copy()
+            self._composite(part, self.object_patch, pose, self.object_half, offset=(x0, y0))
+            acc += part
+        image[y0:y1, x0:x1] = acc / len(object2world)
+        return image
 
     def finish(
         self, ideal: np.ndarray, t: float, nuisance: Nuisance, rng: np.random.Generator, phase
@@ -342,12 +378,10 @@ class _Scene:
         image = ideal
         if nuisance.lighting > 0.0:
             a = nuisance.lighting
-            h, w = image.shape
             gain = 1.0 + 0.6 * a * math.sin(2.0 * math.pi * t / 7.0 + phase[0])
             angle = 2.0 * math.pi * t / 11.0 + phase[1]
-            ys, xs = np.ogrid[-0.5 : 0.5 : h * 1j, -0.5 : 0.5 : w * 1j]
-            gradient = 1.0 + a * (math.cos(angle) * xs + math.sin(angle) * ys)
-            image = image * (gain * gradient).astype(np.float32)
+            cx, cy = gain * a * math.cos(angle), gain * a * math.sin(angle)
+            image = image * (gain + cx * self._xs + cy * self._ys)
         if nuisance.defocus > 0.0:
             image = cv2.GaussianBlur(image, (0, 0), nuisance.defocus)
         if self.maps is not None:
@@ -355,7 +389,8 @@ class _Scene:
         elif self.pad:
             image = image[self.pad : -self.pad, self.pad : -self.pad]
         if nuisance.noise > 0.0:
-            image = image + rng.normal(0.0, nuisance.noise, image.shape).astype(np.float32)
+            noise = rng.standard_normal(image.shape, dtype=np.float32)
+            image = image + np.float32(nuisance.noise) * noise
         gray = np.clip(image + 0.5, 0, 255).astype(np.uint8)
         return cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
 
@@ -391,7 +426,7 @@ def render_video(
     camera : intrinsics (default: 640x480, 60 deg horizontal FOV, mild barrel distortion).
     object_tag_size, world_tag_size : black square edges [m].
     world_tag2world : the world tag's pose on the table (default: beside the demonstration).
-    fps : video rate [Hz] (default: the trajectory's median rate).
+    fps : video rate [Hz] (default: 30, or the trajectory's median rate when lower).
     level : nuisance level, one of ``none``, ``low``, ``default``, ``high``.
 
     Returns
@@ -413,7 +448,9 @@ def render_video(
     if camera is None:
         camera = Camera(**{**Camera.from_fov(640, 480, 60.0).to_dict(), "dist": DEFAULT_DIST})
     world_tag2world = world_tag2world or default_world_tag2world(traj)
-    fps = float(fps or traj.rate)
+    fps = float(fps or min(DEFAULT_FPS, traj.rate))
+    if not (fps > 0 and math.isfinite(fps)):
+        raise InputError(f"fps: expected a positive video rate in Hz, got {fps}")
 
     # frame times and the poses across each frame's exposure
     n_frames = int(math.floor(traj.duration * fps + 1e-9)) + 1
