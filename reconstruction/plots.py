@@ -83,9 +83,9 @@ def _bands(ax: Any, spec: dict | None) -> None:
         ax.axvspan(t0, t1, color=color, alpha=0.15, lw=0, label=None if kind in seen else kind)
         seen.add(kind)
         if kind == "speed_limit" and "max_speed" in c:
-            ax.hlines(c["max_speed"], t0, t1, colors=[color], linestyles="--", lw=1.2)
+            ax.hlines(c["max_speed"], t0, t1, colors=[color], linestyles="--", lw=1.6, zorder=5)
         if kind == "constant_speed" and "speed" in c:
-            ax.hlines(c["speed"], t0, t1, colors=[color], linestyles=":", lw=1.2)
+            ax.hlines(c["speed"], t0, t1, colors=[color], linestyles=":", lw=1.6, zorder=5)
 
 
 def plot_speed(
@@ -109,23 +109,36 @@ def plot_speed(
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(config.width, config.height), dpi=config.dpi)
+    curves: list[np.ndarray] = []
     try:
         if demo is not None:
             kin = demo.preprocess().kinematics(config.demo_window)
             ok = np.asarray(kin.valid, bool)
             speed = np.where(ok, kin.speed, np.nan)
-            ax.plot(kin.t - kin.t[0], speed, color=METHOD_COLORS["demo"], lw=1.2, label="demo")
+            ax.plot(kin.t - kin.t[0], speed, color=METHOD_COLORS["demo"], lw=3.0, alpha=0.5,
+                    label="demo (smoothed)", zorder=2)  # fmt: skip
+            curves.append(speed)
         t = np.asarray(t, dtype=float)
-        speed = object_speed(robot, t, q_optimized, grasp, base)
-        ax.plot(t, speed, color=METHOD_COLORS["optimized"], lw=1.6, label="optimized")
         if q_cloned is not None:
             tc = t if t_cloned is None else np.asarray(t_cloned, dtype=float)
             speed = object_speed(robot, tc, q_cloned, grasp, base)
-            ax.plot(tc, speed, color=METHOD_COLORS["cloned"], lw=1.0, alpha=0.9, label="cloned")
+            ax.plot(tc, speed, color=METHOD_COLORS["cloned"], lw=0.9, label="cloned", zorder=3)
+            curves.append(speed)
+        speed = object_speed(robot, t, q_optimized, grasp, base)
+        ax.plot(t, speed, color=METHOD_COLORS["optimized"], lw=1.6, label="optimized", zorder=4)
+        curves.append(speed)
         _bands(ax, _spec_dict(spec))
         ax.set_xlabel("time since the demonstration's start [s]")
         ax.set_ylabel("object speed [m/s]")
-        ax.set_ylim(bottom=0.0)
+        # a few tracker glitches in the clone must not flatten everything else
+        top = 1.3 * max(np.nanpercentile(c, 99) for c in curves)
+        peak = max(np.nanmax(c) for c in curves)
+        if peak > 1.5 * top:
+            ax.set_ylim(0.0, top)
+            ax.text(0.01, 0.97, f"clipped: peaks up to {peak:.2f} m/s", transform=ax.transAxes,
+                    va="top", fontsize=8)  # fmt: skip
+        else:
+            ax.set_ylim(bottom=0.0)
         ax.set_title("object speed: demonstration and replays, constraint intervals as bands")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8, ncol=2)
