@@ -82,10 +82,13 @@ class OptimizerOptions:
     rate: float = 20.0  # [Hz] knot rate when ``knots`` is not given (raised for fast shaking)
     knots: int | None = None  # number of knots K; overrides ``rate``
     knots_per_shake: float = 10.0  # [knots / period] minimum sampling of a shaking constraint
-    smoothness_weight: float = 1.0  # [cost] / [(rad/s^2)^2], mean over time and joints
-    velocity_weight: float = 1e-3  # [cost] / [(rad/s)^2]: damps drift in the null space
-    pull_position_weight: float = 100.0  # [cost] / [m^2] at free knots
-    pull_orientation_weight: float = 1.0  # [cost] / [1 - cos(angle)] at free knots
+    # The objective is O(1) for a typical replay (0.1 rad/s^2 RMS acceleration costs 1, so does
+    # a 1 cm mean deviation from the demonstration at the free knots): IPOPT's gradient scaling
+    # then keeps the smoothness term well above its tolerance next to the slack penalty.
+    smoothness_weight: float = 100.0  # [cost] / [(rad/s^2)^2], mean over time and joints
+    velocity_weight: float = 0.1  # [cost] / [(rad/s)^2]: damps drift in the null space
+    pull_position_weight: float = 1e4  # [cost] / [m^2], mean over the free knots
+    pull_orientation_weight: float = 100.0  # [cost] / [1 - cos(angle)] at free knots
     slack_weight: float = 1e4  # [cost] / [constraint unit] (L1, exact penalty)
     margin: float = 0.7  # [-] fraction of each tolerance the optimiser aims for
     speed_margin: float = 0.9  # [-] fraction of a speed limit the optimiser aims for
@@ -102,7 +105,8 @@ class OptimizerOptions:
     shaking_amplitude_tolerance: float = 0.1  # [-] relative amplitude of the fitted sinusoid
     joint_margin: float = 1e-3  # [rad | m] kept from the joint position limits
     velocity_margin: float = 0.95  # [-] fraction of the joint velocity limits used
-    acceleration_limit: float = 10.0  # [rad/s^2] when the robot gives none
+    acceleration_limit: float = 10.0  # [rad/s^2] when the robot gives none (ACCELERATION_LIMITS)
+    moving_speed: float = 0.02  # [m/s] v_rest: a direction is judged only above this speed
     rest_at_ends: bool = True  # zero joint velocity over the first and last knot interval
     max_iter: int = 1000  # IPOPT iterations
     tol: float = 1e-6  # IPOPT tolerance
@@ -134,6 +138,18 @@ class Check:
 
 
 @dataclass(frozen=True, eq=False)
+class _Shake:
+    """A shaking constraint's layout: ``offset`` of its 5 extra variables, knots (n,), the
+    faded sin/cos basis (2, n), unit ``axis`` (3,) and ``amplitude`` [m]."""
+
+    offset: int
+    index: np.ndarray
+    basis: np.ndarray
+    axis: np.ndarray
+    amplitude: float
+
+
+@dataclass(frozen=True, eq=False)
 class Problem:
     """A built transcription, ready to solve: everything ``solve`` needs, nothing solved yet.
 
@@ -156,8 +172,10 @@ class Problem:
     g_ub: np.ndarray
     p: np.ndarray
     slack_ids: tuple[tuple[str, str], ...]
+    slack_max: np.ndarray  # (n_slack,) slack bounds while diagnosing (x_ub holds the bands)
     checks: tuple[Check, ...]
     n_extra: int
+    shakes: tuple  # of _Shake: where each shaking constraint's centre and phase pair live
     options: OptimizerOptions
     free_knots: np.ndarray  # (K,) bool: knots no constraint covers (pulled to the reference)
     source: str = "<spec>"
@@ -177,7 +195,18 @@ class Problem:
             raise ValueError(f"q_init has shape {q_init.shape}, expected {(self.knots, self.nq)}")
         n_slack = len(self.slack_ids)
         x0 = np.concatenate([q_init.reshape(-1), np.zeros(n_slack), np.zeros(self.n_extra)])
-        return np.clip(x0, self.x_lb, self.x_ub)
+        x0 = np.clip(x0, self.x_lb, self.x_ub)
+        if self.shakes:  # centre and phase of each sinusoid fitted to the warm start's path
+            position = np.asarray(self.pose_function(x0)[0]).T  # (K, 3)
+            extra = x0[len(x0) - self.n_extra :]
+            for sh in self.shakes:
+                p = position[sh.index]
+                centre = p.mean(axis=0)
+                ab = np.linalg.lstsq(sh.basis.T, (p - centre) @ sh.axis, rcond=None)[0]
+                norm = np.linalg.norm(ab)
+                ab = sh.amplitude * (ab / norm if norm > 1e-9 else np.array([1.0, 0.0]))
+                extra[sh.offset : sh.offset + 5] = np.r_[centre, ab]
+        return x0
 
     def joint_positions(self, x: np.ndarray) -> np.ndarray:
         """Joint positions (K, nq) from a decision vector."""
@@ -187,13 +216,25 @@ class Problem:
             .reshape(self.knots, self.nq)
         )
 
+    def relaxed_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(x_lb, x_ub)`` with the slacks free up to ``slack_max``: for the diagnosis."""
+        start = self.knots * self.nq
+        x_ub = self.x_ub.copy()
+        x_ub[start : start + len(self.slack_ids)] = self.slack_max
+        return self.x_lb, x_ub
+
     def slacks(self, x: np.ndarray) -> np.ndarray:
         start = self.knots * self.nq
         return np.asarray(x, dtype=float).reshape(-1)[start : start + len(self.slack_ids)]
 
 
 # ----- spec access ------------------------------------------------------------------------------
+# Joint acceleration limits [rad/s^2] (URDFs carry none): the Franka Emika Panda datasheet's
+ACCELERATION_LIMITS = {"panda": (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)}
+
 _MISSING = object()
+_BAND_SAFETY = 0.9  # [-] of the unused tolerance a slack may take while solving
+_DIRECTION_EPS = 1e-3  # [m/s] smoothing of the lateral speed in direction constraints
 
 
 def _get(obj: Any, name: str, default: Any = _MISSING) -> Any:
@@ -266,6 +307,7 @@ class _Builder:
         self.checks: list[Check] = []
         self.slack_ids: list[tuple[str, str]] = []
         self.slack_ub: list[float] = []
+        self.slack_band: list[float] = []
         self.signature: list[Any] = []
 
     def param(self, name: str, value: Any) -> ca.MX:
@@ -356,9 +398,12 @@ def build_problem(
     covered = np.zeros(k_count, bool)
     m = options.margin
 
-    def add_slack(cid: str, kind: str, ub: float = np.inf) -> ca.MX:
+    def add_slack(cid: str, kind: str, band: float, ub: float = np.inf) -> ca.MX:
+        """A slack in the constraint's unit: within ``band`` (the part of the tolerance the
+        margin leaves unused) while solving, up to ``ub`` while diagnosing an infeasible spec."""
         b.slack_ids.append((cid, kind))
         b.slack_ub.append(ub)
+        b.slack_band.append(_BAND_SAFETY * max(float(band), 0.0))
         return s[len(b.slack_ids) - 1]
 
     def position_rows(cid, kind, idx, p_ref, tol, sk):
@@ -376,7 +421,8 @@ def build_problem(
     for name, knot in (("start", 0), ("goal", k_count - 1)):
         p_ref, r_ref = _pose_of(_get(spec, name), name)
         tol_r = options.start_orientation_tolerance
-        sk = add_slack(name, name, ub=math.pi - m * tol_r)
+        band = (1 - m) * min(options.start_tolerance, tol_r)
+        sk = add_slack(name, name, band, ub=math.pi - m * tol_r)
         position_rows(name, name, [knot], b.param(f"{name}_p", p_ref), options.start_tolerance, sk)
         if r_ref is not None:
             orientation_rows(name, name, [knot], b.param(f"{name}_R", r_ref), tol_r, sk)
@@ -384,6 +430,7 @@ def build_problem(
 
     # --- task constraints ------------------------------------------------------------------
     shake_i = 0
+    shakes: list[_Shake] = []
     for ci, c in enumerate(constraints):
         cid = str(_get(c, "id"))
         kind = str(_get(c, "kind"))
@@ -393,7 +440,9 @@ def build_problem(
         idx_arr = _knot_index(t, float(_get(c, "t_start")), float(_get(c, "t_end")), where)
         covered[idx_arr] = True
         idx = [int(k) for k in idx_arr]
-        pairs = idx[:-1]
+        # velocity pairs reach one knot beyond each end: the checker's central difference at
+        # an end knot uses its outside neighbour, and is the mean of the two pairs around it
+        pairs = list(range(max(idx[0] - 1, 0), min(idx[-1], k_count - 2) + 1))
         nxt = [k + 1 for k in pairs]
         sig: tuple = (kind, idx[0], idx[-1])
 
@@ -401,7 +450,8 @@ def build_problem(
             tol = float(_get(c, "tolerance"))
             quat = _get(c, "orientation", None)
             tol_r = float(_get(c, "orientation_tolerance", options.waypoint_orientation_tolerance))
-            sk = add_slack(cid, kind, ub=math.pi - m * tol_r if quat is not None else np.inf)
+            band = (1 - m) * (min(tol, tol_r) if quat is not None else tol)
+            sk = add_slack(cid, kind, band, math.pi - m * tol_r if quat is not None else np.inf)
             p_ref = b.param(f"{cid}_p", _vec(_get(c, "position"), 3, f"{where}.position"))
             position_rows(cid, kind, idx, p_ref, tol, sk)
             if quat is not None:
@@ -411,7 +461,7 @@ def build_problem(
 
         elif kind == "orientation_hold":
             tol = float(_get(c, "tolerance"))
-            sk = add_slack(cid, kind, ub=math.pi - m * tol)
+            sk = add_slack(cid, kind, (1 - m) * tol, ub=math.pi - m * tol)
             r_ref = b.param(f"{cid}_R", _rotation_matrix(_get(c, "orientation"), where))
             orientation_rows(cid, kind, idx, r_ref, tol, sk)
 
@@ -426,7 +476,9 @@ def build_problem(
             order = np.argsort(path[:, 0], kind="stable")
             path = path[order]
             target = np.stack([np.interp(t[idx_arr], path[:, 0], path[:, j]) for j in (1, 2, 3)])
-            sk = add_slack(cid, kind)
+            sk = add_slack(
+                cid, kind, (1 - m) * min(options.offset_tolerance, options.path_tolerance)
+            )
             n_sym = b.param(f"{cid}_n", normal)
             p0_sym = b.param(f"{cid}_p0", point)
             off_sym = b.param(f"{cid}_offset", offset)
@@ -444,7 +496,17 @@ def build_problem(
                     ca.sqrt(ca.sum1(d_plane**2)))  # fmt: skip
 
         elif kind in ("speed_limit", "constant_speed", "direction"):
-            sk = add_slack(cid, kind)
+            if kind == "speed_limit":
+                band = (1 - options.speed_margin) * float(_get(c, "max_speed"))
+            elif kind == "constant_speed":
+                tol = float(_get(c, "tolerance", options.constant_speed_tolerance) or 0.0)
+                tol = tol if tol > 0 else options.constant_speed_tolerance
+                band = (1 - m) * tol * float(_get(c, "speed"))
+            else:
+                tol = float(_get(c, "tolerance", options.direction_tolerance) or 0.0)
+                tol = tol if tol > 0 else options.direction_tolerance
+                band = (math.tan(tol) - math.tan(m * tol)) * options.moving_speed
+            sk = add_slack(cid, kind, band)
             if len(pairs) == 0:
                 b.signature.append(sig)
                 continue
@@ -456,8 +518,6 @@ def build_problem(
                 b.leq(v2 - (options.speed_margin * v_max + sk) ** 2)
                 b.check(cid, kind, "speed excess", "m/s", 0.0, speed - v_max)
             elif kind == "constant_speed":
-                tol = float(_get(c, "tolerance", options.constant_speed_tolerance) or 0.0)
-                tol = tol if tol > 0 else options.constant_speed_tolerance
                 v_ref = b.param(f"{cid}_v", float(_get(c, "speed")))
                 band = m * tol * v_ref
                 b.leq(v2 - (v_ref + band + sk) ** 2)
@@ -465,15 +525,18 @@ def build_problem(
                 b.check(cid, kind, "relative speed error", "", tol,
                         ca.fabs(speed - v_ref) / ca.fmax(v_ref, 1e-9))  # fmt: skip
             else:
-                tol = float(_get(c, "tolerance", options.direction_tolerance) or 0.0)
-                tol = tol if tol > 0 else options.direction_tolerance
                 d_sym = b.param(f"{cid}_dir", _unit(_get(c, "direction"), f"{where}.direction"))
                 v_par = ca.mtimes(d_sym.T, dp) / dt
-                v_perp2 = ca.fmax(v2 - v_par**2, 0.0)
-                b.leq(v_perp2 - (math.tan(m * tol) * v_par + sk) ** 2)
-                b.leq(-v_par - sk)
+                v_perp = dp - ca.mtimes(d_sym, ca.mtimes(d_sym.T, dp))
+                v_perp2 = ca.sum1(v_perp**2) / dt**2
+                # |v_perp| <= tan(tol) v_par, written convex (a smoothed norm minus a linear
+                # term) so that there is no second branch with v_par < 0
+                eps = _DIRECTION_EPS
+                b.leq(ca.sqrt(v_perp2 + eps**2) - eps - math.tan(m * tol) * v_par - sk)
+                # judged only where the object moves (a direction at rest is meaningless)
                 angle = ca.atan2(ca.sqrt(v_perp2 + 1e-12), v_par)
-                b.check(cid, kind, "direction error", "rad", tol, angle)
+                moving = speed >= options.moving_speed
+                b.check(cid, kind, "direction error", "rad", tol, ca.if_else(moving, angle, 0))
 
         elif kind == "angular_velocity":
             axis_tol = float(_get(c, "axis_tolerance", options.axis_tolerance) or 0.0)
@@ -482,12 +545,12 @@ def build_problem(
             rate_tol = rate_tol if rate_tol > 0 else options.rate_tolerance
             rate = float(_get(c, "rate"))
             axis = _unit(_get(c, "axis"), f"{where}.axis")
-            sk = add_slack(cid, kind)
+            radius = abs(rate) * min(rate_tol, math.sin(axis_tol))
+            sk = add_slack(cid, kind, (1 - m) * radius)
             if len(pairs) == 0:
                 b.signature.append(sig)
                 continue
             omega_ref = b.param(f"{cid}_omega", rate * axis)
-            radius = abs(rate) * min(rate_tol, math.sin(axis_tol))
             r0, r1 = rv[:, pairs], rv[:, nxt]
             rows0 = [_rows_of(r0, i) for i in range(3)]
             rows1 = [_rows_of(r1, i) for i in range(3)]
@@ -506,12 +569,19 @@ def build_problem(
             frequency = float(_get(c, "frequency"))
             axis = _unit(_get(c, "axis"), f"{where}.axis")
             tol = options.shaking_tolerance * amplitude
-            sk = add_slack(cid, kind)
+            sk = add_slack(cid, kind, (1 - m) * tol)
             centre = extra[5 * shake_i : 5 * shake_i + 3]
             ab = extra[5 * shake_i + 3 : 5 * shake_i + 5]
             shake_i += 1
-            phase = 2.0 * math.pi * frequency * (t[idx_arr] - t[idx_arr[0]])
-            basis = b.param(f"{cid}_basis", np.stack([np.sin(phase), np.cos(phase)]))  # (2, n)
+            tau = t[idx_arr] - t[idx_arr[0]]
+            phase = 2.0 * math.pi * frequency * tau
+            # faded in and out over a quarter period (smoothstep), as a hand starts shaking
+            fade = 0.25 / frequency
+            env = np.clip(np.minimum(tau, tau[-1] - tau) / fade, 0.0, 1.0)
+            env = env**2 * (3.0 - 2.0 * env)
+            basis_val = env * np.stack([np.sin(phase), np.cos(phase)])  # (2, n)
+            basis = b.param(f"{cid}_basis", basis_val)
+            shakes.append(_Shake(5 * (shake_i - 1), idx_arr, basis_val, axis, amplitude))
             axis_sym = b.param(f"{cid}_axis", axis)
             amp = b.param(f"{cid}_amplitude", amplitude)
             wave = ca.mtimes(axis_sym, ca.mtimes(ab.T, basis))  # (3, n)
@@ -574,10 +644,11 @@ def build_problem(
     check_function = ca.Function("checks", [x, p_all], [ca.vertcat(*b.check_exprs)]).expand()
     pose_function = ca.Function("poses", [x], [pos, rot_h])
 
-    slack_ub = np.asarray(b.slack_ub[: len(b.slack_ids)], float)
+    slack_max = np.asarray(b.slack_ub, float)
+    slack_band = np.asarray(b.slack_band, float)
     # a constraint without rows (an interval shorter than one knot pair) gets a zero slack
     x_lb = np.concatenate([np.tile(q_lo, k_count), np.zeros(n_slack), np.full(n_extra, -np.inf)])
-    x_ub = np.concatenate([np.tile(q_hi, k_count), slack_ub, np.full(n_extra, np.inf)])
+    x_ub = np.concatenate([np.tile(q_hi, k_count), slack_band, np.full(n_extra, np.inf)])
     joint_names = tuple(model.names[j] for j in range(1, model.njoints))
     return Problem(
         solver=solver,
@@ -593,8 +664,10 @@ def build_problem(
         g_ub=np.concatenate(b.row_ub),
         p=np.concatenate(b.p_vals),
         slack_ids=tuple(b.slack_ids),
+        slack_max=slack_max,
         checks=tuple(b.checks),
         n_extra=n_extra,
+        shakes=tuple(shakes),
         options=options,
         free_knots=free,
         source=str(_get(spec, "source", "<spec>")),
@@ -657,10 +730,11 @@ def _ipopt_options(options: OptimizerOptions) -> dict:
         "tol": float(options.tol),
         "acceptable_tol": 1e-4,
         "acceptable_iter": 10,
-        # monotone barrier from a small mu: the warm start is already close, and the adaptive
-        # strategy's extra linear solves per iteration cost more than they save here
-        "mu_strategy": "monotone",
-        "mu_init": 1e-3,
+        # the warm start is close: start the slacks (at zero) and the joints (maybe at a limit)
+        # only 1e-4 inside their bounds, not IPOPT's default 1e-2 that would cost the penalty
+        "bound_push": 1e-4,
+        "bound_frac": 1e-4,
+        "mu_strategy": "adaptive",
         "print_level": 5 if options.verbose else 0,
         "sb": "yes",
     }
@@ -696,7 +770,11 @@ def _joint_limits(robot, model, options) -> tuple[np.ndarray, np.ndarray, np.nda
     v = np.asarray(model.velocityLimit if v is None else v, float)
     v = np.where((v > 0) & np.isfinite(v), v, 10.0) * options.velocity_margin
     a = getattr(robot, "acceleration_limit", None)
+    if a is None:
+        a = ACCELERATION_LIMITS.get(str(getattr(robot, "name", "")))
     a = np.full(model.nq, options.acceleration_limit) if a is None else np.asarray(a, float)
+    if a.shape != (model.nq,):
+        a = np.full(model.nq, options.acceleration_limit)
     return lo, hi, v, a
 
 

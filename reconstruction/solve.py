@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,6 +69,7 @@ class Result:
     objective: float
     slacks: dict[str, float]
     errors: np.ndarray
+    phases: int = 1  # 2 when the first (banded) solve failed and the slacks were freed
 
     @property
     def max_slack(self) -> float:
@@ -127,8 +128,36 @@ class Result:
 
 def solve(problem: Problem, q_init: np.ndarray, show_progress: bool = True) -> Result:
     """Solve ``problem`` from joint positions ``q_init`` (K, nq); never raises on non-convergence
-    (call ``Result.raise_for_status``)."""
+    (call ``Result.raise_for_status``).
+
+    Two phases. First every slack stays within its band (the part of the tolerance the margin
+    leaves unused), so that the solution holds every constraint however the smoothness trades
+    against the L1 penalty. Only if that fails (IPOPT finds no such point) are the slacks freed
+    up to ``problem.slack_max`` and the problem solved again from the same warm start: the
+    constraints whose slacks then stay above their tolerance are the ones that cannot be held.
+    """
     x0 = problem.initial_guess(q_init)
+    first = _run(problem, x0, problem.x_lb, problem.x_ub, show_progress, "optimising")
+    if first.success and first.held:
+        return first
+    x_lb, x_ub = problem.relaxed_bounds()
+    second = _run(problem, x0, x_lb, x_ub, show_progress, "diagnosing")
+    return replace(
+        second,
+        solve_time=first.solve_time + second.solve_time,
+        iterations=first.iterations + second.iterations,
+        phases=2,
+    )
+
+
+def _run(
+    problem: Problem,
+    x0: np.ndarray,
+    x_lb: np.ndarray,
+    x_ub: np.ndarray,
+    show_progress: bool,
+    what: str,
+) -> Result:
     callback = problem.callback
     bar = None
     if callback is not None and show_progress and not os.environ.get("TACIT_QUIET"):
@@ -136,7 +165,7 @@ def solve(problem: Problem, q_init: np.ndarray, show_progress: bool = True) -> R
 
         bar = tqdm(
             total=problem.options.max_iter,
-            desc=f"optimising {problem.knots} knots",
+            desc=f"{what} {problem.knots} knots",
             unit="it",
             leave=False,
             dynamic_ncols=True,
@@ -145,7 +174,7 @@ def solve(problem: Problem, q_init: np.ndarray, show_progress: bool = True) -> R
     start = time.perf_counter()
     try:
         out = problem.solver(
-            x0=x0, p=problem.p, lbx=problem.x_lb, ubx=problem.x_ub, lbg=problem.g_lb,
+            x0=np.clip(x0, x_lb, x_ub), p=problem.p, lbx=x_lb, ubx=x_ub, lbg=problem.g_lb,
             ubg=problem.g_ub,
         )  # fmt: skip
     except RuntimeError as err:

@@ -1,0 +1,49 @@
+"""tacit reconstruct: replay a task spec on a simulated arm, optimised and (with a demo) cloned."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "reconstruct",
+        help="replay a task spec on a simulated arm (trajectory optimiser vs naive cloning)",
+        description=(
+            "Optimise a joint trajectory that keeps every constraint of SPEC (CasADi + IPOPT, "
+            "smooth, pulled weakly toward the demonstration where nothing was approved); with "
+            "--demo also clone the raw demonstration by IK. Writes optimized.csv, cloned.csv, "
+            "metrics.json and replay.html into --out and prints the comparison table. A spec "
+            "that cannot be held exits with code 2, naming the constraint."
+        ),
+    )
+    p.add_argument("spec", type=Path, help="task spec (spec.json or .yaml, from tacit compile)")
+    p.add_argument("--demo", type=Path, help="demonstration CSV (t,x,y,z,qx,qy,qz,qw)")
+    p.add_argument(
+        "--robot", default="panda", help="registered robot name or a URDF path (default panda)"
+    )
+    knots = p.add_mutually_exclusive_group()
+    knots.add_argument("--knots", type=int, help="number of knots K (default: from --rate)")
+    knots.add_argument(
+        "--rate", type=float, default=20.0, help="knot rate [Hz] (default 20, at least 20)"
+    )
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--no-html", action="store_true", help="do not write replay.html")
+    p.add_argument("--verbose", action="store_true", help="show IPOPT's own output")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from perception.errors import InputError
+    from reconstruction.problem import OptimizerOptions
+    from reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
+
+    if args.knots is None and args.rate < 20.0:
+        raise InputError(f"the replay rate must be at least 20 Hz, got {args.rate:g}", "--rate")
+    options = OptimizerOptions(rate=args.rate, knots=args.knots, verbose=args.verbose)
+    config = ReconstructionConfig(optimizer=options, replay_html=not args.no_html)
+    run = reconstruct_files(args.spec, args.out, args.demo, args.robot, config)
+    print(run.table())
+    print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
+    return 0
