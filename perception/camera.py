@@ -252,3 +252,67 @@ def _from_filestorage(fs, where: str) -> Camera:
             raise InputError(f"field '{name}': expected a positive whole number of pixels", where)
         size.append(int(value))
     return Camera.from_matrix(matrix, size[0], size[1], dist)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Result of ``calibrate``: the camera, the RMS reprojection error [px], the views used."""
+
+    camera: Camera
+    rms: float
+    used: tuple[str, ...]
+    rejected: tuple[str, ...]
+
+
+def calibrate(
+    images: Sequence[str | os.PathLike],
+    pattern: tuple[int, int],
+    square: float,
+    fix_k3: bool = True,
+) -> Calibration:
+    """Intrinsics from photos of a chessboard (``cv2.calibrateCamera``).
+
+    pattern: inner corners (columns, rows), e.g. (9, 6); square: the squares' edge [m] (sets
+    only the scale of the board poses, not the intrinsics). k3 is fixed at 0 unless ``fix_k3``
+    is False (wide-angle lenses); a board must be found in at least 3 images.
+    """
+    import cv2
+
+    cols, rows = pattern
+    if cols < 2 or rows < 2:
+        raise InputError(f"--pattern: expected at least 2x2 inner corners, got {cols}x{rows}")
+    if not square > 0:
+        raise InputError(f"--square: expected a positive edge in metres, got {square}")
+    board = np.zeros((rows * cols, 3), np.float32)
+    board[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square
+    obj, img, used, rejected, size = [], [], [], [], None
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+    for path in images:
+        gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if gray is None:
+            raise InputError("cannot read this file as an image", str(path))
+        if size is None:
+            size = gray.shape[::-1]
+        elif gray.shape[::-1] != size:
+            raise InputError(
+                f"image is {gray.shape[1]}x{gray.shape[0]}, the first was {size[0]}x{size[1]}",
+                str(path),
+            )
+        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        found, corners = cv2.findChessboardCorners(gray, (cols, rows), flags=flags)
+        if not found:
+            rejected.append(str(path))
+            continue
+        corners = cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1), criteria)
+        obj.append(board)
+        img.append(corners)
+        used.append(str(path))
+    if len(used) < 3:
+        raise InputError(
+            f"a {cols}x{rows} chessboard was found in {len(used)} of {len(used) + len(rejected)} "
+            "images; calibration needs at least 3"
+        )
+    flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
+    rms, k, dist, _, _ = cv2.calibrateCamera(obj, img, size, None, None, flags=flags)
+    camera = Camera.from_matrix(k, size[0], size[1], np.asarray(dist).reshape(-1)[:N_DIST])
+    return Calibration(camera, float(rms), tuple(used), tuple(rejected))
