@@ -12,8 +12,9 @@ Method, in the order ``extract_surfaces`` applies it:
    max)``; each plane's inlier slab then narrows to 3 sigma of its own residuals (a depth
    sensor's noise grows with range), never wider than that threshold;
 3. each plane's inliers are split into connected patches by a 2D occupancy grid on their in-plane
-   coordinates (cell ``cluster_gap / 2``, 8-connected, ``scipy.ndimage.label``): two patches of
-   one plane further apart than ``cluster_gap`` are two surfaces;
+   coordinates (``_patches``: cells of ``cluster_gap / 3``, or 2.5 point spacings if coarser;
+   holes filled, opened, 8-connected ``scipy.ndimage.label``): two patches of one plane further
+   apart than ``cluster_gap`` are two surfaces;
 4. per patch, the paper's SVD: ``M = U S V^T`` of the centred patch points; the columns of ``V``
    are the axes, the first two span the plane (largest spread first), the third is the normal.
    The in-plane SVD axes are principal directions: well defined for an elongated patch, noisy
@@ -406,9 +407,12 @@ def _patches(
 ) -> list[_Patch]:
     """Split one plane's inliers into connected patches on a 2D occupancy grid.
 
-    The grid is opened (eroded, then dilated, 3x3 cells) before labelling: the thin lines that
-    perpendicular faces leave in a plane's inlier slab (a box side crossing a board) vanish, while
-    solid patches keep their shape. Points in cells removed by the opening belong to no patch.
+    Before labelling, empty cells with at least 5 of 8 occupied neighbours are filled (twice):
+    the holes that sparse sampling leaves inside a patch; this bridges gaps of one cell, so gaps
+    of 2 cells or more (``cluster_gap`` is 3) keep patches apart. Then the grid is opened (3x3):
+    strips under 3 cells wide vanish, such as the thin lines that perpendicular faces leave in a
+    plane's inlier slab (a box side crossing a board), while solid patches keep their shape.
+    Points in cells removed by the opening belong to no patch.
     """
     from scipy import ndimage
 
@@ -423,6 +427,9 @@ def _patches(
     grid = np.zeros(shape, dtype=bool)
     grid[ij[:, 0], ij[:, 1]] = True
     square = np.ones((3, 3), dtype=bool)
+    for _ in range(2):  # fill the holes of sparse sampling: empty cells with 5+ full neighbours
+        neighbours = ndimage.convolve(grid.astype(np.int8), square.astype(np.int8), mode="constant")
+        grid |= neighbours >= 5
     grid = ndimage.binary_opening(np.pad(grid, 1), structure=square)[1:-1, 1:-1]
     labels, count = ndimage.label(grid, structure=square)
     point_labels = labels[ij[:, 0], ij[:, 1]]
@@ -556,9 +563,9 @@ def extract(cloud: Any, config: SurfaceConfig | None = None) -> Extraction:
         return state
     state.spacing = _spacing(points)
     state.threshold, state.noise = _adaptive_threshold(points, config)
-    # grid cells of half the gap separate patches further apart than the gap, and must be coarser
-    # than the point spacing so that one patch does not fall apart into single points
-    cell = max(0.5 * config.cluster_gap, 1.5 * state.spacing)
+    # grid cells of a third of the gap separate patches further apart than the gap (the hole
+    # filling bridges single empty cells), and must be coarse enough for it to fill a sparse patch
+    cell = max(config.cluster_gap / 3.0, 2.5 * state.spacing)
     remaining, remaining_weights = points, weights
     found: list[Surface] = []
     attempts = 0

@@ -208,7 +208,12 @@ def test_two_patches_of_one_plane_are_two_surfaces():
     assert len(surfaces) == 2, [s.to_dict() for s in surfaces]
     check_plane(surfaces[0], label="left", **left)
     check_plane(surfaces[1], label="right", **right)
-    # a gap narrower than a quarter of cluster_gap joins them
+    # a sparsely sampled patch (1000 points on 1 m^2, 16 mm apart) stays one surface
+    sparse = np.column_stack([rng.uniform(0, 1, (1000, 2)), np.zeros(1000)])
+    one = extract_surfaces(sparse, SurfaceConfig(axes="min_area"))
+    assert len(one) == 1 and one[0].points == pytest.approx(1000, abs=30)
+    np.testing.assert_allclose(one[0].size, [1.0, 1.0], atol=EXTENT_TOL)
+    # a gap narrower than cluster_gap joins them
     joined = extract_surfaces(points, SurfaceConfig(cluster_gap=0.5))
     assert len(joined) == 1
 
