@@ -1,0 +1,162 @@
+"""The trajectory optimiser on a small hand-made task, judged by the independent checker."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from features.spec import TaskSpec
+from perception.errors import InputError
+from perception.trajectory import Trajectory
+from reconstruction.metrics import Checker
+from reconstruction.problem import OptimizerOptions, build_problem, knot_times
+from reconstruction.solve import solve
+
+UP = [0.0, 0.0, 0.0, 1.0]  # object upright: the top grasp points the Panda's hand down
+A = [0.45, -0.15, 0.25]  # start
+W = [0.50, 0.00, 0.15]  # waypoint, dwell 2-3 s
+C = [0.50, 0.02, 0.02]  # touch down on the table (z = 0), reference point 2 cm above it
+D = [0.50, 0.18, 0.02]  # end of the slide
+
+
+def hand_spec(waypoint=W, extra=()) -> TaskSpec:
+    """6 s: reach a waypoint, hold it 1 s, go down, slide 16 cm on the table below 0.12 m/s,
+    upright from 2 s on."""
+    path = [[3.8 + 0.1 * k, D[0], C[1] + (D[1] - C[1]) * k / 16, 0.02] for k in range(17)]
+    doc = {
+        "format": "tacit.spec",
+        "version": 1,
+        "duration": 6.0,
+        "start": {"position": A, "orientation": UP},
+        "goal": {"position": D, "orientation": UP},
+        "constraints": [
+            {"id": "wp", "kind": "waypoint", "t_start": 2.0, "t_end": 3.0, "source": [],
+             "position": list(waypoint), "tolerance": 0.01},
+            {"id": "table", "kind": "surface_contact", "t_start": 3.8, "t_end": 5.4,
+             "source": [], "plane": {"normal": [0, 0, 1], "point": [0.5, 0, 0]},
+             "offset": 0.02, "path": path},
+            {"id": "slow", "kind": "speed_limit", "t_start": 3.8, "t_end": 5.4, "source": [],
+             "max_speed": 0.12},
+            {"id": "upright", "kind": "orientation_hold", "t_start": 2.0, "t_end": 6.0,
+             "source": [], "orientation": UP, "tolerance": math.radians(5)},
+            *extra,
+        ],
+    }  # fmt: skip
+    return TaskSpec.from_dict(doc)
+
+
+def hand_demo(seed: int = 0, rate: float = 30.0) -> Trajectory:
+    """The demonstration of ``hand_spec``: smooth reaches, a constant-speed slide, 2 mm noise."""
+    t = np.arange(0.0, 6.0 + 1e-9, 1.0 / rate)
+    keys = [(0.0, A), (0.8, A), (2.0, W), (3.0, W), (3.8, C), (5.4, D), (6.0, D)]
+    kt = np.array([k[0] for k in keys])
+    kp = np.array([k[1] for k in keys], float)
+    seg = np.clip(np.searchsorted(kt, t, side="right") - 1, 0, len(kt) - 2)
+    f = (t - kt[seg]) / (kt[seg + 1] - kt[seg])
+    smooth = f * f * (3.0 - 2.0 * f)
+    f = np.where(seg == 4, f, smooth)  # the slide at constant speed
+    position = kp[seg] + (kp[seg + 1] - kp[seg]) * f[:, None]
+    rng = np.random.default_rng(seed)
+    position = position + rng.normal(0.0, 0.002, position.shape)
+    return Trajectory(t, position, np.tile(UP, (len(t), 1)), source="hand demo")
+
+
+@pytest.fixture(scope="module")
+def robot():
+    from robots.registry import load_robot
+
+    return load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def solved(robot):
+    from reconstruction.cloning import clone
+    from reconstruction.reconstruct import smoothed_reference
+
+    spec = hand_spec()
+    reference = smoothed_reference(hand_demo())
+    problem = build_problem(spec, robot, OptimizerOptions(), reference)
+    warm = clone(robot, Trajectory(problem.t, *reference.sample(problem.t)))
+    result = solve(problem, warm.q, show_progress=False)
+    return spec, problem, result
+
+
+def test_knot_times_rate_knots_and_shaking():
+    spec = hand_spec()
+    t = knot_times(spec, OptimizerOptions(rate=20.0))
+    assert len(t) == 121 and t[0] == 0.0 and t[-1] == pytest.approx(6.0, abs=1e-12)
+    np.testing.assert_allclose(np.diff(t), 0.05, atol=1e-12)
+    assert len(knot_times(spec, OptimizerOptions(knots=50))) == 50
+    shake = {"id": "sh", "kind": "shaking", "t_start": 1.0, "t_end": 2.0, "source": [],
+             "frequency": 4.0, "amplitude": 0.02, "axis": [0, 0, 1]}  # fmt: skip
+    t = knot_times(hand_spec(extra=[shake]), OptimizerOptions(rate=20.0))
+    assert np.diff(t)[0] <= 1.0 / 40.0 + 1e-12  # 10 knots per 4 Hz period
+
+
+def test_options_validated():
+    with pytest.raises(InputError, match="knots"):
+        OptimizerOptions(knots=2)
+    with pytest.raises(InputError, match="rate"):
+        OptimizerOptions(rate=0.0)
+
+
+def test_solution_holds_every_constraint_by_the_independent_checker(solved, robot):
+    spec, problem, result = solved
+    assert result.success, result.status
+    assert result.phases == 1 and result.max_slack <= 1e-3
+    assert result.q.shape == (problem.knots, robot.nq) and result.t.shape == (problem.knots,)
+    figures = Checker(robot, spec).evaluate(result.t, result.q, result.solve_time)
+    by_id = {c["id"]: c for c in figures["constraints"]}
+    assert by_id["wp"]["waypoint_error"] <= 0.01 + 1e-6, by_id["wp"]
+    assert by_id["table"]["surface_distance_error"] <= 0.002 + 1e-6, by_id["table"]
+    assert by_id["table"]["path_error"] <= 0.01 + 1e-6, by_id["table"]
+    assert by_id["slow"]["peak_speed"] <= 0.12 * 1.05, by_id["slow"]
+    assert by_id["upright"]["max_angle"] <= math.radians(5) + 1e-6, by_id["upright"]
+    assert figures["all_held"], figures
+    assert figures["joint_limits"]["violations"] == 0
+    assert figures["velocity_limits"]["violations"] == 0
+    assert figures["start"]["position_error"] <= 0.01 and figures["goal"]["position_error"] <= 0.01
+
+
+def test_optimiser_checks_agree_with_pinocchio(solved, robot):
+    """The problem's own CasADi checks and the Pinocchio checker measure the same numbers."""
+    spec, problem, result = solved
+    own = {(c.constraint_id, c.what): e for c, e in zip(problem.checks, result.errors, strict=True)}
+    figures = Checker(robot, spec).evaluate(result.t, result.q)
+    by_id = {c["id"]: c for c in figures["constraints"]}
+    assert own[("wp", "position error")] == pytest.approx(by_id["wp"]["waypoint_error"], abs=1e-9)
+    assert own[("table", "surface distance error")] == pytest.approx(
+        by_id["table"]["surface_distance_error"], abs=1e-9
+    )
+    assert own[("upright", "orientation error")] == pytest.approx(
+        by_id["upright"]["max_angle"], abs=1e-7
+    )
+
+
+def test_free_knots_are_outside_every_interval(solved):
+    _, problem, _ = solved
+    t = problem.t
+    inside = ((t >= 2.0) & (t <= 6.0)) | ((t >= 3.8) & (t <= 5.4))
+    assert not np.any(problem.free_knots & inside)
+    assert problem.free_knots[(t > 0.1) & (t < 1.9)].all()
+    assert not problem.free_knots[0] and not problem.free_knots[-1]
+
+
+def test_initial_guess_shape_is_checked(solved):
+    _, problem, _ = solved
+    with pytest.raises(ValueError, match="shape"):
+        problem.initial_guess(np.zeros((3, problem.nq)))
+
+
+def test_bad_constraint_fields_name_the_constraint(robot):
+    """A spec that skipped the schema (a plain mapping) is still checked where it is used."""
+    doc = hand_spec().to_dict()
+    doc["constraints"][0]["t_end"] = 1.0  # before t_start
+    with pytest.raises(InputError, match=r"constraints\[0\] \(wp\)"):
+        build_problem(doc, robot, OptimizerOptions(knots=20))
+    doc = hand_spec().to_dict()
+    doc["constraints"][1]["path"] = [[4.0, 0.5, 0.0]]
+    with pytest.raises(InputError, match=r"constraints\[1\] \(table\).path"):
+        build_problem(doc, robot, OptimizerOptions(knots=20))

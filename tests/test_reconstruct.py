@@ -1,0 +1,116 @@
+"""tacit reconstruct end to end: files, metrics, an edited waypoint, an infeasible spec."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from features.spec import save_spec
+from reconstruction.io import read_joint_csv
+from tacit.cli import main
+from tests.test_problem import hand_demo, hand_spec
+
+METHOD_KEYS = {"constraints", "joint_limits", "velocity_limits", "jerk", "duration", "solve_time"}
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("reconstruct")
+    hand_demo().write(root / "demo.csv")
+    save_spec(hand_spec(), root / "spec.json")
+    moved = hand_spec(waypoint=[0.50, 0.05, 0.15])  # the user moved the goal 5 cm along y
+    save_spec(moved, root / "moved.json")
+    far = hand_spec(waypoint=[1.60, 0.00, 0.30])  # beyond the Panda's reach
+    save_spec(far, root / "far.json")
+    return root
+
+
+@pytest.fixture(scope="module")
+def demo_run(files):
+    out = files / "out"
+    code = main([
+        "reconstruct", str(files / "spec.json"), "--demo", str(files / "demo.csv"),
+        "--out", str(out),
+    ])  # fmt: skip
+    assert code == 0
+    return out
+
+
+def test_writes_every_file_with_the_contract_keys(demo_run):
+    for name in ("optimized.csv", "cloned.csv", "metrics.json", "replay.html"):
+        assert (demo_run / name).is_file(), name
+    metrics = json.loads((demo_run / "metrics.json").read_text())
+    assert metrics["robot"] == "panda" and metrics["ee_frame"] == "panda_hand_tcp"
+    assert len(metrics["grasp"]) == 7 and len(metrics["base"]) == 7
+    np.testing.assert_allclose(metrics["base"], [0, 0, 0, 0, 0, 0, 1], atol=1e-12)
+    for method in ("optimized", "cloned"):
+        assert METHOD_KEYS <= set(metrics[method]), method
+        assert [c["id"] for c in metrics[method]["constraints"]] == ["wp", "table", "slow",
+                                                                     "upright"]  # fmt: skip
+    t, q, names = read_joint_csv(demo_run / "optimized.csv")
+    assert names == [f"panda_joint{i}" for i in range(1, 8)]
+    assert q.shape == (121, 7) and t[0] == 0.0 and t[-1] == pytest.approx(6.0, abs=1e-6)
+    assert np.min(1.0 / np.diff(t)) >= 20.0 - 1e-6  # the replay's own rate, at least 20 Hz
+
+
+def test_optimised_holds_everything_and_beats_the_clone(demo_run):
+    metrics = json.loads((demo_run / "metrics.json").read_text())
+    opt, cloned = metrics["optimized"], metrics["cloned"]
+    assert opt["all_held"], opt
+    assert opt["solve_time"] > 0.0
+    assert opt["jerk"] < 0.1 * cloned["jerk"]  # the clone replays 2 mm noise
+    by_id = {c["id"]: c for c in cloned["constraints"]}
+    assert not by_id["slow"]["held"]  # noise at 30 Hz makes the raw speed exceed the limit
+
+
+def test_edited_waypoint_is_followed_by_the_optimiser_not_by_cloning(files):
+    out = files / "out_moved"
+    code = main([
+        "reconstruct", str(files / "moved.json"), "--demo", str(files / "demo.csv"),
+        "--out", str(out), "--no-html",
+    ])  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    opt = {c["id"]: c for c in metrics["optimized"]["constraints"]}
+    cloned = {c["id"]: c for c in metrics["cloned"]["constraints"]}
+    assert opt["wp"]["waypoint_error"] <= 0.01 + 1e-6 and opt["wp"]["held"]
+    assert cloned["wp"]["waypoint_error"] >= 0.04 and not cloned["wp"]["held"]
+    assert metrics["optimized"]["all_held"]
+    assert not (out / "replay.html").exists()
+
+
+def test_without_a_demo_only_the_optimised_replay(files):
+    out = files / "out_nodemo"
+    code = main(["reconstruct", str(files / "spec.json"), "--out", str(out), "--knots", "61",
+                 "--no-html"])  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert "cloned" not in metrics and not (out / "cloned.csv").exists()
+    assert metrics["optimized"]["all_held"], metrics["optimized"]
+    assert metrics["optimized"]["samples"] == 61
+
+
+def test_unreachable_waypoint_exits_2_naming_the_constraint(files):
+    out = files / "out_far"
+    proc = subprocess.run(
+        [sys.executable, "-m", "tacit", "reconstruct", str(files / "far.json"), "--out", str(out),
+         "--knots", "61", "--no-html"],
+        capture_output=True, text=True, timeout=300, env={"TACIT_QUIET": "1", "PATH": ""},
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert "constraint wp (waypoint) cannot be held" in lines[0]
+    assert "far.json" in lines[0] and " by " in lines[0]
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_bad_rate_is_an_input_error(files, capsys):
+    code = main(["reconstruct", str(files / "spec.json"), "--out", str(files / "x"),
+                 "--rate", "5"])  # fmt: skip
+    assert code == 2
+    assert "--rate" in capsys.readouterr().err
