@@ -89,7 +89,7 @@ class SurfaceConfig:
     ransac_n: int = 3  # [1] points per RANSAC hypothesis
     iterations: int = 1000  # [1] RANSAC iterations per plane
     ransac_sample: int = 5000  # [1] RANSAC hypotheses come from at most this many points
-    min_points: int = 100  # [1] fewest inliers (after downsampling) a surface may have
+    min_points: int = 100  # [1] fewest cloud points a surface may have
     min_area: float = 0.01  # [m^2] smallest occupied area a surface may have
     max_planes: int = 8  # [1] most surfaces returned
     cluster_gap: float = 0.04  # [m] patches of one plane further apart than this are separate
@@ -101,24 +101,32 @@ class SurfaceConfig:
 
     def __post_init__(self) -> None:
         checks = {
-            "voxel_size": self.voxel_size >= 0,
-            "distance_threshold": self.distance_threshold is None or self.distance_threshold > 0,
-            "coarse_threshold": self.coarse_threshold > 0,
-            "min_threshold": 0 < self.min_threshold <= self.max_threshold,
-            "ransac_n": self.ransac_n >= 3,
-            "iterations": self.iterations >= 1,
-            "ransac_sample": self.ransac_sample >= 10,
-            "min_points": self.min_points >= 3,
-            "min_area": self.min_area >= 0,
-            "max_planes": self.max_planes >= 1,
-            "cluster_gap": self.cluster_gap > 0,
-            "extent_percentile": 0 <= self.extent_percentile < 50,
-            "horizontal_angle": 0 <= self.horizontal_angle <= math.pi / 2,
-            "axes": self.axes in ("svd", "min_area"),
+            "voxel_size": (self.voxel_size >= 0, ">= 0 m"),
+            "distance_threshold": (
+                self.distance_threshold is None or self.distance_threshold > 0,
+                "> 0 m or None (adaptive)",
+            ),
+            "coarse_threshold": (self.coarse_threshold > 0, "> 0 m"),
+            "min_threshold": (
+                0 < self.min_threshold <= self.max_threshold,
+                "in (0, max_threshold]",
+            ),
+            "ransac_n": (self.ransac_n >= 3, "an integer >= 3"),
+            "iterations": (self.iterations >= 1, "an integer >= 1"),
+            "ransac_sample": (self.ransac_sample >= 10, "an integer >= 10"),
+            "min_points": (self.min_points >= 3, "an integer >= 3"),
+            "min_area": (self.min_area >= 0, ">= 0 m^2"),
+            "max_planes": (self.max_planes >= 1, "an integer >= 1"),
+            "cluster_gap": (self.cluster_gap > 0, "> 0 m"),
+            "extent_percentile": (0 <= self.extent_percentile < 50, "in [0, 50) %"),
+            "horizontal_angle": (0 <= self.horizontal_angle <= math.pi / 2, "in [0, pi/2] rad"),
+            "axes": (self.axes in ("svd", "min_area"), '"svd" or "min_area"'),
         }
-        for name, ok in checks.items():
+        for name, (ok, expected) in checks.items():
             if not ok:
-                raise InputError(f"invalid value {getattr(self, name)!r}", f"surfaces.{name}")
+                raise InputError(
+                    f"expected {expected}, got {getattr(self, name)!r}", f"surfaces.{name}"
+                )
         if self.viewpoint is not None:
             vp = np.asarray(self.viewpoint, dtype=float)
             if vp.shape != (3,) or not np.isfinite(vp).all():
