@@ -336,12 +336,13 @@ def _ransac(
     """Indices of the inliers of the best plane of ``points``, repeatably.
 
     Open3D's ``segment_plane`` finds the hypothesis on at most ``ransac_sample`` points (a seeded
-    subsample). Its early stop depends on thread timing, so it runs with ``probability=1.0``
-    (all iterations) and a fixed seed: the same input gives the same planes. The hypothesis is
-    then refined on all points: least-squares plane of the inliers, inliers again (three
-    times); with the adaptive threshold, the inlier slab narrows to 3 sigma of this plane's own
-    residuals (robust MAD), so that a near, precise plane does not swallow the bottoms of the
-    objects on it while a far, noisy one keeps its points.
+    subsample). With its default early stop, Open3D 0.20 returned different planes from run to
+    run of the same seeded call (multi-threaded RANSAC), so it runs all iterations
+    (``probability=1.0``) with a fixed seed: the same input then gives the same planes. The
+    hypothesis is then refined on all points: least-squares plane of the inliers, inliers again
+    (three times); with the adaptive threshold, the inlier slab narrows to 3 sigma of this
+    plane's own residuals (robust MAD), so that a near, precise plane does not swallow the
+    bottoms of the objects on it while a far, noisy one keeps its points.
     """
     import open3d as o3d
 
