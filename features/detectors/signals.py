@@ -42,6 +42,7 @@ K_BAND = 12.0  # [1] v_rest over the per-axis speed noise with the band window
 K_RATE = 3.0  # [1] the rate band (min_rate * rate_tolerance) over the angular-rate noise
 MIN_WINDOW = 0.1  # [s] shortest smoothing window (and at least 5 samples)
 MAX_WINDOW = 1.0  # [s] longest smoothing window
+NOISE_FREE = 1e-6  # [m] or [rad]: below this estimated noise the data is exact (3-sample filter)
 OSC_SIGMAS = 2.5  # [1] raw-minus-smoothed rms beyond this many noise sigmas is oscillation
 OSC_MIN = 0.003  # [m] ... and beyond this (model error of the smoothing on fast reaches)
 MAX_GAP = 1.0  # [s] tracking gaps longer than this split features (shorter: interpolated)
@@ -108,10 +109,10 @@ def _gain(m: np.ndarray | int) -> np.ndarray:
 
 def choose_half_width(sigma: float, rate: float, target: float) -> int:
     """Smallest SG half-width whose derivative noise is at most ``target``, within bounds."""
+    if sigma <= NOISE_FREE or target <= 0.0:
+        return 1  # exact data: central differences, the sharpest time resolution
     m_min = max(2, int(math.ceil(MIN_WINDOW * rate / 2.0)))
     m_max = max(m_min, int(MAX_WINDOW * rate / 2.0))
-    if sigma <= 0.0 or target <= 0.0:
-        return m_min
     m = np.arange(m_min, m_max + 1)
     ok = np.flatnonzero(sigma * rate * _gain(m) <= target)
     return int(m[ok[0]]) if len(ok) else m_max

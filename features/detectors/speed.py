@@ -23,8 +23,10 @@ from features.detectors.common import close_gaps, margin_score, runs
 from features.detectors.signals import Signals
 from features.io import Feature
 
-K_PROMINENCE = 4.0  # [1] speed extrema must stand out by this many speed-noise sigmas
+K_PROMINENCE = 6.0  # [1] speed extrema must stand out by this many speed-noise sigmas
 K_EDGE = 2.5  # [1] rise/fall edges: this many speed-noise sigmas from the extreme values
+PAD = 2.0  # [1] edge extension in eps / mean slope (a smooth onset takes ~2x the linear)
+EDGE_FRACTION = 0.002  # [1] ... and at least this fraction of the swing (exact data)
 
 
 def detect_speed_below(s: Signals, config: DetectionConfig) -> list[Feature]:
@@ -37,7 +39,7 @@ def detect_speed_below(s: Signals, config: DetectionConfig) -> list[Feature]:
         duration = s.t[b - 1] - s.t[a]
         if duration < sb.min_duration - 0.5 * s.dt:
             continue
-        vmax = float(s.speed[a:b].max())
+        vmax = float(s.speed_b[a:b].max())  # the band window: less noise in the maximum
         s_v = margin_score(sb.threshold - vmax, 0.0, max(s.speed_noise, 0.02 * sb.threshold))
         s_t = margin_score(duration, sb.min_duration, max(s.window_v, 0.1))
         out.append(
@@ -50,7 +52,7 @@ def detect_speed_below(s: Signals, config: DetectionConfig) -> list[Feature]:
                 fields={
                     "threshold": float(sb.threshold),
                     "max_speed": vmax,
-                    "mean_speed": float(s.speed[a:b].mean()),
+                    "mean_speed": float(s.speed_b[a:b].mean()),
                 },
             )
         )
@@ -107,23 +109,35 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
     sigma = max(s.speed_noise, 1e-6)
     prominence = max(K_PROMINENCE * sigma, 0.5 * ac.min_acceleration * ac.min_duration)
     ext, kind = speed_extrema(v, prominence)
-    eps = K_EDGE * sigma
+    eps0 = K_EDGE * sigma
     bad = np.concatenate([[0], np.cumsum(~s.valid | s.oscillating)])
     out = []
     for e0, e1, k0 in zip(ext[:-1], ext[1:], kind[:-1], strict=True):
         rising = k0 < 0
         seg = v[e0 : e1 + 1] if rising else -v[e0 : e1 + 1]
         lo, hi = seg[0], seg[-1]
+        eps = max(eps0, EDGE_FRACTION * (hi - lo))
         if hi - lo < 2.0 * eps + 1e-12:
             continue
-        a = e0 + int(np.flatnonzero(seg <= lo + eps)[-1])
-        b = e0 + int(np.flatnonzero(seg >= hi - eps)[0])
+        ia = int(np.flatnonzero(seg <= lo + eps)[-1])
+        ib = int(np.flatnonzero(seg >= hi - eps)[0])
+        # the extremes are wherever the noise peaked: on a plateau (a long stretch beyond the
+        # first crossing) the level is the stretch's median, and the edge its first crossing
+        lo_level = min(float(np.median(seg[: ia + 1])), lo + eps)
+        hi_level = max(float(np.median(seg[ib:])), hi - eps)
+        a = e0 + int(np.flatnonzero(seg <= lo_level + eps)[-1])
+        b = e0 + int(np.flatnonzero(seg >= hi_level - eps)[0])
         if b <= a or bad[b + 1] - bad[a] > 0:
             continue
-        slope = (seg[b - e0] - seg[a - e0]) / (s.t[b] - s.t[a])
-        pad = eps / max(slope, 1e-9)
-        t0 = max(s.t[e0], s.t[a] - pad)
-        t1 = min(s.t[e1], s.t[b] + pad)
+        # sub-sample edges: where the speed crosses the edge levels between samples
+        ia, ib = a - e0, b - e0
+        fa = np.clip((lo + eps - seg[ia]) / max(seg[ia + 1] - seg[ia], 1e-12), 0.0, 1.0)
+        fb = np.clip((hi - eps - seg[ib - 1]) / max(seg[ib] - seg[ib - 1], 1e-12), 0.0, 1.0)
+        ta, tb = s.t[a] + fa * s.dt, s.t[b - 1] + fb * s.dt
+        slope = (hi - lo - 2.0 * eps) / max(tb - ta, 1e-9)
+        pad = PAD * eps / max(slope, 1e-9)
+        t0 = max(s.t[e0], ta - pad)
+        t1 = min(s.t[e1], tb + pad)
         duration = t1 - t0
         rate = (hi - lo) / duration
         if duration < ac.min_duration - 0.5 * s.dt or rate < ac.min_acceleration:
