@@ -1,7 +1,10 @@
 """Tracking speed and accuracy on rendered videos, on one core.
 
-Prints two tables:
+Prints three tables:
 
+0. the real photos of ``../shared/data/apriltag``: tag 76's turn relative to the 0 deg photo
+   against the named angle, the tags found in the multiple-tag photos, and the recall of the
+   upstream detector's corners (within 1.5 px) on the KSC photos;
 1. accuracy of ``track`` against the renderer's ground truth at 640x480 for each nuisance level
    (object2world position and rotation RMS, frames with the object tag);
 2. frames per second of the whole ``track`` (decode, rectify, detect, align, pose) at 640x480
@@ -82,7 +85,7 @@ def frames_of(path: Path, rect: Rectifier) -> list[np.ndarray]:
         out.append(rect.apply(cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)))
 
 
-def best_time(fn, repeats: int = 2) -> float:
+def best_time(fn, repeats: int = 3) -> float:
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -96,8 +99,78 @@ def corner_rms(found: list, truth: list) -> float:
     return float(np.sqrt(np.mean(np.sum(np.square(err), axis=-1)))) if err else math.nan
 
 
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "apriltag"
+
+
+def real_photos() -> None:
+    import re
+
+    import yaml
+
+    from perception.tags import tag_pose_candidates
+
+    detector = TagDetector()
+    dt = DATA / "dt_apriltags"
+    if not dt.is_dir():
+        print(f"real photos not found at {DATA}; skipped")
+        return
+    info = yaml.safe_load((dt / "test_info.yaml").read_text())["rotation_test"]
+    camera = Camera.from_matrix(np.reshape(info["K"], (3, 3)), info["width"], info["height"])
+    rot = {}
+    for name in info["files"]:
+        d = detector.find(cv2.imread(str(dt / name), cv2.IMREAD_GRAYSCALE), 76)
+        if d is not None:
+            c = tag_pose_candidates(d.corners, 0.065, camera)
+            rot[int(re.search(r"(-?\d+)\.png$", name).group(1))] = Rotation.from_rotvec(c.rvec[0])
+    print(f"rotation photos: tag 76 found in {len(rot)} of {len(info['files'])}")
+    print(f"{'named [deg]':>12s} {'measured [deg]':>15s} {'error [deg]':>12s}")
+    good = 0
+    for angle in sorted(rot):
+        rel = (rot[0].inv() * rot[angle]).as_rotvec()
+        turn = -np.degrees(np.linalg.norm(rel)) * np.sign(rel[1] or 1.0)  # opposite sign
+        good += abs(turn - angle) <= 5.0
+        print(f"{angle:12d} {turn:15.1f} {abs(turn - angle):12.1f}")
+    print(f"within 5 deg: {good} of {len(rot)}")
+    photos = sorted(dt.glob("test_image_multiple_*.png"))
+    grays = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in photos]
+    ours = [{d.id for d in detector.detect(g)} for g in grays]
+    print(f"multiple-tag photos: tags found per photo {[len(i) for i in ours]}")
+    try:
+        from pupil_apriltags import Detector as PupilDetector
+
+        pupil = PupilDetector(families="tag36h11", nthreads=1, quad_decimate=1.0)
+        theirs = [{d.tag_id for d in pupil.detect(g)} for g in grays]
+        same = sum(a == b for a, b in zip(ours, theirs, strict=True))
+        print(
+            f"  upstream AprilTag 3 (pupil-apriltags): {[len(i) for i in theirs]}; "
+            f"same ids in {same} of {len(photos)} photos"
+        )
+    except ImportError:
+        pass
+    hits = total = 0
+    for txt in sorted((DATA / "apriltag_robotics").glob("*.txt")):
+        gray = cv2.imread(str(txt.with_suffix(".jpg")), cv2.IMREAD_GRAYSCALE)
+        found = [
+            np.roll(d.corners[::-1], 2, axis=0) + APRILTAG_PIXEL_OFFSET
+            for d in detector.detect(gray)
+            if d.id == 0
+        ]
+        for line in txt.read_text().splitlines():
+            numbers = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?", line)]
+            if len(numbers) != 9:
+                continue
+            tag = np.reshape(numbers[1:], (4, 2))
+            total += 1
+            hits += min((np.abs(f - tag).max() for f in found), default=np.inf) <= 1.5
+    print(
+        f"KSC photos: upstream corners recalled within 1.5 px: {hits}/{total} "
+        f"= {100.0 * hits / total:.1f} %\n"
+    )
+
+
 def main() -> int:
     cv2.setNumThreads(1)
+    real_photos()
     tmp = Path(tempfile.mkdtemp(prefix="tacit-bench-"))
     traj = demo_path(5.0)
 
@@ -119,7 +192,7 @@ def main() -> int:
     print("\nspeed on one core (cv2.setNumThreads(1)), 3 s clip, level default")
     header = f"{'size':10s} {'track fps':>10s} {'detect fps':>11s} {'corner RMS px':>14s}"
     if PupilDetector is not None:
-        header += f" {'pupil fps':>10s} {'pupil RMS px':>13s} {'ratio':>6s}"
+        header += f" {'pupil fps':>10s} {'pupil RMS px':>13s} {'ours/pupil':>11s}"
     print(header)
     short = demo_path(3.0)
     for width, height in ((640, 480), (1280, 720)):

@@ -281,3 +281,24 @@ def test_image_folder_needs_fps_and_reads_in_name_order(rendered, tmp_path):
 def test_bad_config(kwargs, match):
     with pytest.raises(InputError, match=match):
         TrackConfig(**{"tag_size": 0.04, "object_tag": 0, **kwargs})
+
+
+def test_render_is_seeded_and_checks_its_input(tmp_path):
+    path = smooth_path(duration=0.4)
+
+    def first_frames(out, seed):
+        res = render_video(path, out, seed=seed, fps=FPS)
+        cap = cv2.VideoCapture(str(res.video))
+        return np.stack([cap.read()[1] for _ in range(res.n_frames)]), res
+
+    a, res = first_frames(tmp_path / "a", 5)
+    b, _ = first_frames(tmp_path / "b", 5)
+    c, _ = first_frames(tmp_path / "c", 6)
+    assert res.n_frames == 12 and a.shape == (12, 480, 640, 3)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert Camera.read(res.camera_file) == res.camera
+    assert res.command("demo.csv").startswith(f"tacit track {res.video} --camera ")
+    with pytest.raises(InputError, match="noise level"):
+        render_video(path, tmp_path / "d", level="extreme")
+    with pytest.raises(InputError, match="different ids"):
+        render_video(path, tmp_path / "d", object_tag_id=1, world_tag_id=1)
