@@ -30,15 +30,23 @@ checker sees it held:
 - ``angular_velocity``: the world angular velocity ``vee(R_{k+1} R_k^T - R_k R_{k+1}^T)/(2 dt)``
   within a ball around ``rate * axis`` whose radius keeps both the axis (15 deg) and the rate
   (20 %) in tolerance;
-- ``shaking``: ``p_k`` within ``shaking_tolerance * amplitude`` of ``c + (a sin w t + b cos w t)
-  axis`` with ``w = 2 pi frequency`` and ``a^2 + b^2`` within 10 % of ``amplitude^2``;
+- ``shaking``: ``p_k`` within ``shaking_tolerance`` (10 %) of the amplitude from ``c + env(t)
+  (a sin w t + b cos w t) axis``, ``w = 2 pi frequency``, ``env`` fading in and out over a
+  quarter period, ``sqrt(a^2 + b^2)`` in ``[1, 1.1]`` times the amplitude (free centre and phase);
 - ``start`` / ``goal``: the spec's start and goal poses at the first and last knot.
 
-Every row is written as ``g(q) <= (tolerance + s_c)`` (squared where that keeps it smooth), so a
-slack is directly "by how much" in the constraint's own unit. Always hard (no slack): joint
-position limits (bounds), joint velocity and acceleration limits (linear rows), rest at both ends.
+Every row is written as ``g(q) <= margin * tolerance + s_c`` (squared where that keeps it smooth
+and single-branched), so a slack is directly "by how much" in the constraint's own unit.
+Velocity-type rows (speeds, directions, angular velocity) use forward differences over the pairs
+from one knot before to one knot after the interval, so that the checker's central differences,
+their means, obey them too. While solving, each slack is bounded by the unused part of its
+tolerance (``Problem.x_ub``): the answer holds every constraint whatever the L1 penalty weighs.
+Only to diagnose a spec that cannot be held are the slacks freed (``relaxed_bounds``); the ones
+that stay positive name the culprits. Always hard (no slack): joint position limits (bounds),
+joint velocity and acceleration limits (linear rows; accelerations from ``ACCELERATION_LIMITS``),
+rest at both ends.
 
-Objective (per second of motion): ``smoothness_weight * mean |qdd|^2 + velocity_weight *
+Objective (means over time and joints): ``smoothness_weight * mean |qdd|^2 + velocity_weight *
 mean |qd|^2 + pull at free knots + slack_weight * sum s_c``. The pull is a weak attraction to the
 smoothed demonstration (position and orientation of the object) only at the knots that no
 constraint covers, so where nothing was approved the arm is free (the paper's point).
@@ -101,8 +109,8 @@ class OptimizerOptions:
     direction_tolerance: float = math.radians(10.0)  # [rad] when the spec gives none
     axis_tolerance: float = math.radians(15.0)  # [rad] angular-velocity axis, when not given
     rate_tolerance: float = 0.2  # [-] relative angular rate, when not given
-    shaking_tolerance: float = 0.25  # [-] path error about the sinusoid, fraction of amplitude
-    shaking_amplitude_tolerance: float = 0.1  # [-] relative amplitude of the fitted sinusoid
+    shaking_tolerance: float = 0.1  # [-] path error about the sinusoid, fraction of amplitude
+    shaking_amplitude_tolerance: float = 0.1  # [-] fitted sinusoid within [1, 1 + this] amplitude
     joint_margin: float = 1e-3  # [rad | m] kept from the joint position limits
     velocity_margin: float = 0.95  # [-] fraction of the joint velocity limits used
     acceleration_limit: float = 10.0  # [rad/s^2] when the robot gives none (ACCELERATION_LIMITS)
@@ -589,7 +597,8 @@ def build_problem(
             b.leq(ca.sum1(d**2) - (m * tol + sk) ** 2)
             b.check(cid, kind, "error about the sinusoid", "m", tol, ca.sqrt(ca.sum1(d**2)))
             a_tol = options.shaking_amplitude_tolerance
-            b.between(ca.sumsqr(ab) / amp**2, (1 - a_tol) ** 2, (1 + a_tol) ** 2)
+            # at least the amplitude: the tracking band and the fades only make the motion smaller
+            b.between(ca.sumsqr(ab) / amp**2, 1.0, (1 + a_tol) ** 2)
         b.signature.append(sig)
 
     # --- joint limits ----------------------------------------------------------------------
