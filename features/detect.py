@@ -3,13 +3,16 @@
 ``detect(traj, surfaces, config)`` preprocesses the trajectory once (``features.detectors.signals``:
 glitch rejection, uniform resampling, noise estimation, adaptive smoothing), runs the detector of
 each kind of INTERFACES section 3 on the shared signals, and returns the features sorted by start
-time with stable ids ``<kind>-<k>``. ``parameters(config, signals)`` is what the features file
-records: the configuration and the adapted quantities (noise, windows, voxel grid).
+time with stable ids ``<kind>-<k>``. Shaking runs first: its intervals are masked for the
+detectors that read the smoothed speed (a shake smoothed to a slow wobble is not a halt).
+``parameters(config, signals)`` is what the features file records: the configuration and the
+adapted quantities (noise, windows, voxel grid).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 from features.config import DetectionConfig
@@ -34,7 +37,9 @@ def detect_signals(
 ) -> list[Feature]:
     """All kinds on prepared signals; features sorted, with ids."""
     config = config or DetectionConfig()
-    found: list[Feature] = []
+    shakes = detect_shaking(s, config)
+    s = mask_shaking(s, shakes)
+    found: list[Feature] = list(shakes)
     found += detect_intermediary_points(s, config)
     found += detect_surface_proximity(s, config, surfaces or ())
     found += detect_speed_below(s, config)
@@ -42,9 +47,19 @@ def detect_signals(
     found += detect_acceleration(s, config)
     found += detect_constant_angular_velocity(s, config)
     found += detect_constant_direction(s, config)
-    found += detect_shaking(s, config)
     found += detect_orientation_hold(s, config)
     return assign_ids(found)
+
+
+def mask_shaking(s: Signals, shakes: Sequence[Feature]) -> Signals:
+    """Mark detected shakes as oscillating: there the smoothed speed is not the true one, so no
+    halt, slow motion, ramp or constant speed or direction may be read from it."""
+    if not shakes:
+        return s
+    osc = s.oscillating.copy()
+    for f in shakes:
+        osc |= (s.t >= f.t_start) & (s.t <= f.t_end)
+    return replace(s, oscillating=osc)
 
 
 def detect(

@@ -16,10 +16,12 @@ oscillation), so this detector works on the uniformly resampled positions direct
 4. an extremum is a reversal when the 3D velocity a quarter swing before and after it turns by
    more than ``reversal_angle`` (a straight shake turns by 180 deg, a circular stir by 90 deg);
    consecutive reversals form a chain while their spacing fits the frequency band and each swing
-   is at least ``2 min_amplitude`` peak to peak;
+   is at least ``2 min_amplitude`` peak to peak (one or two bad links within a slowest period,
+   a reversal lost in noise, are bridged);
 5. a chain of at least ``min_reversals`` reversals lasting ``min_duration`` is reported over its
    first to last reversal, extended by a quarter period at each end (the fade in and out of the
-   swing), with ``frequency`` = reversals / 2 / time and ``amplitude`` = median half swing.
+   swing), with ``frequency`` = 1 / (2 mean half period) and ``amplitude`` = median half
+   swing.
 """
 
 from __future__ import annotations
@@ -109,19 +111,31 @@ def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, 
         & reversal[1:]
     )
     out = []
-    for la, lb in zip(*runs(link), strict=True):
-        first_i, last_i = la, lb  # extrema indices la..lb (lb - la links)
-        count = last_i - first_i + 1
+    # chains of good links; one or two bad links (a reversal lost in noise or a dropout) within
+    # a slowest period are bridged
+    la_all, lb_all = runs(link)
+    if len(la_all) > 1:
+        t_ext = s.t[a + ext]
+        gap_ok = (la_all[1:] - lb_all[:-1] <= 2) & (
+            t_ext[la_all[1:]] - t_ext[lb_all[:-1]] <= 1.0 / sh.min_frequency
+        )
+        group = np.concatenate([[0], np.cumsum(~gap_ok)])
+        first = np.flatnonzero(np.concatenate([[True], np.diff(group) > 0]))
+        last = np.concatenate([first[1:], [len(la_all)]]) - 1
+        la_all, lb_all = la_all[first], lb_all[last]
+    for la, lb in zip(la_all, lb_all, strict=True):
+        count = int(lb - la + 1)  # extrema la..lb
         if count < sh.min_reversals:
             continue
-        t_first, t_last = s.t[a + ext[first_i]], s.t[a + ext[last_i]]
-        frequency = (count - 1) / (2.0 * (t_last - t_first))
+        good = link[la:lb]
+        t_first, t_last = s.t[a + ext[la]], s.t[a + ext[lb]]
+        frequency = float(0.5 / np.mean(half_period[la:lb][good]))
         quarter = 0.25 / frequency
         t0 = max(s.t[0], t_first - quarter)
         t1 = min(s.t[-1], t_last + quarter)
         if t1 - t0 < sh.min_duration:
             continue
-        amplitude = float(np.median(swing_pp[la:lb]) / 2.0)
+        amplitude = float(np.median(swing_pp[la:lb][good]) / 2.0)
         if not (sh.min_frequency <= frequency <= sh.max_frequency):
             continue
         if amplitude < sh.min_amplitude:

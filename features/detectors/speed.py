@@ -25,6 +25,7 @@ from features.io import Feature
 
 K_PROMINENCE = 6.0  # [1] speed extrema must stand out by this many speed-noise sigmas
 K_EDGE = 2.5  # [1] rise/fall edges: this many speed-noise sigmas from the extreme values
+MAX_BAD = 0.25  # [1] largest share of gap / oscillation samples in a rise or fall
 PAD = 2.0  # [1] edge extension in eps / mean slope (a smooth onset takes ~2x the linear)
 EDGE_FRACTION = 0.002  # [1] ... and at least this fraction of the swing (exact data)
 
@@ -102,7 +103,7 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
     noise peaked), extended at both ends by the time the mean slope takes to cover ``eps``.
     The prominence that makes an extremum significant is ``max(K_PROMINENCE sigma_v,
     0.5 min_acceleration min_duration)``: smaller swings cannot be a valid interval anyway.
-    Intervals inside oscillation (a shake) or across an invalid gap are dropped.
+    Intervals more than ``MAX_BAD`` inside oscillation (a shake) or tracking gaps are dropped.
     """
     ac = config.acceleration
     v = s.speed
@@ -127,7 +128,7 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
         hi_level = max(float(np.median(seg[ib:])), hi - eps)
         a = e0 + int(np.flatnonzero(seg <= lo_level + eps)[-1])
         b = e0 + int(np.flatnonzero(seg >= hi_level - eps)[0])
-        if b <= a or bad[b + 1] - bad[a] > 0:
+        if b <= a or bad[b + 1] - bad[a] > MAX_BAD * (b + 1 - a):
             continue
         # sub-sample edges: where the speed crosses the edge levels between samples
         ia, ib = a - e0, b - e0
