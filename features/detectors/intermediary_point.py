@@ -7,21 +7,28 @@ one dwell length):
 - cell size ``c = max(v_rest * min_dwell, 6 sigma_s)``: during a halt of ``min_dwell`` the
   position drifts at most ``v_rest * min_dwell`` (speed below ``v_rest``), and the smoothed
   positions scatter by ``sigma_s`` (the tracker noise reduced by the smoothing);
-- counting: a sample is dense when the 3 x 3 x 3 block of cells around its own cell holds at least
-  ``n_min = 0.8 * min_dwell * rate`` valid samples. Any window of ``min_dwell`` inside a halt
-  stays within one cell of its first sample, so every halt's samples are dense whatever the rate;
-  the factor 0.8 leaves room for short dropouts.
+- count threshold ``n_min = 0.8 * min_dwell * rate`` valid samples in the 3 x 3 x 3 block of cells
+  around a sample's cell (a "dense" sample). Any ``min_dwell`` of a halt stays within one cell
+  of its first sample, so every halt is dense whatever the rate; the factor 0.8 leaves room for
+  short dropouts. A pass at speed ``v`` leaves only about ``3 c rate / v`` samples in a block.
 
-Dense samples are candidates only: a halt is a run of samples with smoothed speed below
-``v_rest`` (isolated noise spikes up to a quarter of the smoothing window are bridged) that
-contains dense samples and lasts at least ``min_dwell``; its start and end are where the speed
-crosses ``v_rest``, so the time refinement comes from the speed. Halts adjacent in time with mean
-positions closer than ``min_separation`` are merged (also across a tracking gap). A halt touching
-the first or last valid sample is the start or the goal and is not reported.
+The grid proposes, the speed decides and refines in time:
 
-Score: the geometric mean of a duration margin (how far the halt exceeds ``min_dwell``, in units
-of the smoothing window) and a speed margin (``v_rest`` minus the halt's median speed, in units of
-the speed noise).
+1. rest samples: smoothed speed below ``v_rest``, valid, not oscillating (a shake's smoothed
+   speed is not its true speed); dips shorter than a quarter of the smoothing window are bridged;
+2. rest pieces shorter than ``min_dwell / 4`` (a shake's reversals, speed noise) neither count
+   nor merge; a piece beginning within the filter's edge region of the first valid sample is the
+   start rest, one ending there at the end the goal rest: neither is reported;
+3. pieces adjacent in time are merged while the mean position of the merged span so far and of
+   the next piece are closer than ``min_separation`` and the gap between them is shorter than
+   ``min_dwell`` (a halt split by a tracking gap or a nudge is one halt);
+4. a merged halt lasting ``min_dwell`` that contains dense samples is an intermediary point; its
+   start and end are where the smoothed speed crosses ``v_rest``, its position the mean over it.
+
+This is the ground truth's rule (``features.truth``) read on the smoothed signals. Score: the
+geometric mean of a duration margin (how far the halt exceeds ``min_dwell``, in units of the
+smoothing window) and a speed margin (``v_rest`` minus the halt's median speed, in units of the
+speed noise).
 """
 
 from __future__ import annotations

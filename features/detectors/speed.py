@@ -103,7 +103,9 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
     noise peaked), extended at both ends by the time the mean slope takes to cover ``eps``.
     The prominence that makes an extremum significant is ``max(K_PROMINENCE sigma_v,
     0.5 min_acceleration min_duration)``: smaller swings cannot be a valid interval anyway.
-    Intervals more than ``MAX_BAD`` inside oscillation (a shake) or tracking gaps are dropped.
+    Intervals more than ``MAX_BAD`` inside oscillation (a shake), tracking gaps or the filter's
+    edge regions (half a window at each end of the demo, where the speed is extrapolated) are
+    dropped.
     """
     ac = config.acceleration
     v = s.speed
@@ -111,7 +113,10 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
     prominence = max(K_PROMINENCE * sigma, 0.5 * ac.min_acceleration * ac.min_duration)
     ext, kind = speed_extrema(v, prominence)
     eps0 = K_EDGE * sigma
-    bad = np.concatenate([[0], np.cumsum(~s.valid | s.oscillating)])
+    unreliable = ~s.valid | s.oscillating
+    edge = int(round(0.5 * s.window_v / s.dt))  # the filter's edge region fits fewer samples
+    unreliable[:edge] = unreliable[len(v) - edge :] = True
+    bad = np.concatenate([[0], np.cumsum(unreliable)])
     out = []
     for e0, e1, k0 in zip(ext[:-1], ext[1:], kind[:-1], strict=True):
         rising = k0 < 0
