@@ -727,6 +727,13 @@ def _resolve(folder: Path, name: Any) -> Path | None:
     return folder / path if (folder / path).exists() else path
 
 
+def _beside(folder: Path, name: str) -> Path | None:
+    for where in (folder, folder.parent):
+        if (where / name).is_file():
+            return where / name
+    return None
+
+
 def scene_from_folder(
     folder: str | os.PathLike,
     robot: str | None = None,
@@ -738,8 +745,9 @@ def scene_from_folder(
     """The replay scene of a ``reconstruct`` output folder (INTERFACES section 5).
 
     Reads ``optimized.csv``, ``cloned.csv`` (when present) and ``metrics.json`` (robot, ee frame,
-    grasp, base; and ``spec``, ``demo``, ``surfaces`` paths when it records them). ``robot``,
-    ``spec``, ``demo`` and ``surfaces`` override what the folder records.
+    grasp, base; and ``spec``, ``demo``, ``surfaces`` paths when it records them; else
+    ``spec.json``, ``demo.csv``, ``surfaces.json`` in the folder or its parent, as ``tacit demo``
+    lays them out). ``robot``, ``spec``, ``demo`` and ``surfaces`` override all that.
     """
     from perception.fileio import read_json
     from perception.trajectory import Trajectory
@@ -763,10 +771,12 @@ def scene_from_folder(
     if (folder / "cloned.csv").is_file():
         t_cl, q_cl, _ = read_joint_csv(folder / "cloned.csv", names)
     spec_path = Path(spec) if spec else _resolve(folder, metrics.get("spec"))
-    if spec_path is None and (folder / "spec.json").is_file():
-        spec_path = folder / "spec.json"
     demo_path = Path(demo) if demo else _resolve(folder, metrics.get("demo"))
     surfaces_path = Path(surfaces) if surfaces else _resolve(folder, metrics.get("surfaces"))
+    # not recorded: the files of `tacit demo`'s layout, in the folder or the one above it
+    spec_path = spec_path or _beside(folder, "spec.json")
+    demo_path = demo_path or _beside(folder, "demo.csv")
+    surfaces_path = surfaces_path or _beside(folder, "surfaces.json")
     return build_replay_scene(
         loaded,
         t,

@@ -388,3 +388,24 @@ def test_tacit_view_serves_the_scene_until_interrupted(folder):
             proc.kill()
             raise
     assert rc == 0, proc.stderr.read()
+
+
+def test_scene_from_folder_finds_the_demo_layout(folder, tmp_path):
+    """metrics.json without paths: spec.json and demo.csv one level up, as `tacit demo` writes."""
+    import shutil
+
+    from perception.fileio import read_json, write_json
+
+    recon = tmp_path / "reconstruction"
+    recon.mkdir()
+    for name in ("optimized.csv", "cloned.csv"):
+        shutil.copy(folder / name, recon / name)
+    metrics = {k: v for k, v in read_json(folder / "metrics.json").items() if k in ("robot",)}
+    write_json(recon / "metrics.json", metrics)
+    bare = set(objects(viewer.scene_from_folder(recon)))
+    assert not any(p.startswith("/meshcat/task/constraints") for p in bare)
+    shutil.copy(folder / "spec.json", tmp_path / "spec.json")
+    shutil.copy(folder / "demo.csv", tmp_path / "demo.csv")
+    found = set(objects(viewer.scene_from_folder(recon)))
+    assert "/meshcat/task/demo_path" in found
+    assert "/meshcat/task/constraints/speed_limit/slow" in found

@@ -11,8 +11,9 @@ meshcat viewer: the optimised arm (solid) and the cloned arm (translucent) anima
 timing, the demonstrated path, the constraint intervals coloured by kind along it, the
 waypoints and the surfaces. Prints the viewer's URL and serves until Ctrl-C. The folder's
 optimized.csv is required; cloned.csv and metrics.json (robot, ee frame, grasp, base, and the
-spec/demo/surfaces paths when it records them) are used when present. For a page that needs no
-server, open DIR/replay.html instead.
+spec/demo/surfaces paths when it records them) are used when present; otherwise spec.json,
+demo.csv and surfaces.json in DIR or its parent (the layout of `tacit demo`). For a page that
+needs no server, open DIR/replay.html instead.
 """
 
 
