@@ -41,7 +41,6 @@ class PlotConfig:
     speed_tolerance: float = 0.05  # [1] of the limit
     constant_speed_tolerance: float = 0.15  # [1]
     direction_tolerance: float = math.radians(10.0)  # [rad]
-    orientation_slack: float = 1e-6  # [rad] orientation_hold errors are in excess of tolerance
     rate_tolerance: float = 0.20  # [1]
     shaking_tolerance: float = 0.30  # [1]
 
@@ -163,7 +162,7 @@ def constraint_tolerance(entry: dict, constraint: dict | None, config: PlotConfi
     if kind == "direction":
         return float(c.get("tolerance", config.direction_tolerance))
     if kind == "orientation_hold":
-        return config.orientation_slack
+        return None  # its error is already the excess over its tolerance: held means 0
     if kind == "angular_velocity":
         return float(c.get("rate_tolerance", config.rate_tolerance))
     if kind == "shaking":
@@ -219,9 +218,11 @@ def plot_errors(
                 linewidth=1.5,
             )
             for bar, err in zip(bars, errors, strict=True):
-                if not np.isfinite(err):  # not measurable (too few samples): say so
-                    ax.text(bar.get_x() + bar.get_width() / 2, config.error_floor, "n/a",
-                            ha="center", va="bottom", fontsize=7)  # fmt: skip
+                # not measurable (too few samples), or exactly zero on a log axis: say so
+                label = "n/a" if not np.isfinite(err) else "0" if err <= 0 else None
+                if label:
+                    ax.text(bar.get_x() + bar.get_width() / 2, config.error_floor * 1.15, label,
+                            ha="center", va="bottom", fontsize=8)  # fmt: skip
         for i, ref in enumerate(refs):
             tol = constraint_tolerance(ref, by_id.get(str(ref.get("id"))), config)
             if tol is not None and tol > 0:
@@ -234,7 +235,7 @@ def plot_errors(
             rotation=30 if n > 6 else 0,
         )
         ax.set_ylabel("error (constraint's unit, log)")
-        ax.set_title("per-constraint error; dashed: tolerance; red edge: not held")
+        ax.set_title("per-constraint error (0: none); dashed: tolerance; red edge: not held")
         handles = [Patch(color=METHOD_COLORS.get(m, "0.5"), label=m) for m in present]
         handles.append(plt.Line2D([], [], color="k", ls="--", label="tolerance"))
         ax.legend(handles=handles, fontsize=8, loc="upper left")
