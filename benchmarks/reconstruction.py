@@ -44,7 +44,7 @@ from reconstruction.reconstruct import (  # noqa: E402
     demo_in_spec_time,
     reconstruct,
     smoothed_reference,
-    start_configuration,
+    warm_start,
 )
 from reconstruction.solve import solve  # noqa: E402
 from robots.registry import load_robot  # noqa: E402
@@ -158,9 +158,6 @@ def print_scenario(name: str, cases: list[dict], failures: list[str], n_cases: i
 
 def knots_sweep(robot, knots: list[int]) -> None:
     """Solve time of write_board (seed 0) against the number of knots."""
-    from perception.trajectory import Trajectory
-    from reconstruction.cloning import clone
-
     demo, spec = task_spec("write_board", 0)
     demo = demo_in_spec_time(demo)
     reference = smoothed_reference(demo)
@@ -174,11 +171,9 @@ def knots_sweep(robot, knots: list[int]) -> None:
         start = time.perf_counter()
         problem = build_problem(spec, robot, OptimizerOptions(knots=k), reference)
         build = time.perf_counter() - start
-        guide = Trajectory(problem.t, *reference.sample(problem.t))
-        q_start = start_configuration(robot, guide.poses[np.array([0])].as_matrix(), config)
-        warm = clone(robot, guide, q_start=q_start)
+        q_init = warm_start(problem, spec, robot, reference, config)
         cpu = time.process_time()
-        result = solve(problem, warm.q, show_progress=False)
+        result = solve(problem, q_init, show_progress=False)
         cpu = time.process_time() - cpu
         figures = Checker(robot, spec).evaluate(result.t, result.q)
         per_iter = 1e3 * result.solve_time / max(result.iterations, 1)

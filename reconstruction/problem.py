@@ -39,10 +39,11 @@ Every row is written as ``g(q) <= margin * tolerance + s_c`` (squared where that
 and single-branched), so a slack is directly "by how much" in the constraint's own unit.
 Velocity-type rows (speeds, directions, angular velocity) use forward differences over the pairs
 from one knot before to one knot after the interval, so that the checker's central differences,
-their means, obey them too. While solving, each slack is bounded by the unused part of its
-tolerance (``Problem.x_ub``): the answer holds every constraint whatever the L1 penalty weighs.
-Only to diagnose a spec that cannot be held are the slacks freed (``relaxed_bounds``); the ones
-that stay positive name the culprits. Always hard (no slack): joint position limits (bounds),
+their means, obey them too. While solving, every slack is fixed at zero (``Problem.x_ub``; IPOPT
+drops fixed variables, so a slack shared by hundreds of rows costs no fill-in): the answer holds
+every constraint at ``margin`` of its tolerance, whatever the L1 penalty would weigh. Only to
+diagnose a spec that cannot be held are the slacks freed (``relaxed_bounds``); those that stay
+positive name the culprits. Always hard (no slack): joint position limits (bounds),
 joint velocity and acceleration limits (linear rows; accelerations from ``ACCELERATION_LIMITS``),
 rest at both ends.
 
@@ -180,7 +181,7 @@ class Problem:
     g_ub: np.ndarray
     p: np.ndarray
     slack_ids: tuple[tuple[str, str], ...]
-    slack_max: np.ndarray  # (n_slack,) slack bounds while diagnosing (x_ub holds the bands)
+    slack_max: np.ndarray  # (n_slack,) slack bounds while diagnosing (x_ub fixes them at 0)
     checks: tuple[Check, ...]
     n_extra: int
     shakes: tuple  # of _Shake: where each shaking constraint's centre and phase pair live
@@ -241,7 +242,6 @@ class Problem:
 ACCELERATION_LIMITS = {"panda": (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)}
 
 _MISSING = object()
-_BAND_SAFETY = 0.9  # [-] of the unused tolerance a slack may take while solving
 _DIRECTION_EPS = 1e-3  # [m/s] smoothing of the lateral speed in direction constraints
 
 
@@ -315,7 +315,6 @@ class _Builder:
         self.checks: list[Check] = []
         self.slack_ids: list[tuple[str, str]] = []
         self.slack_ub: list[float] = []
-        self.slack_band: list[float] = []
         self.signature: list[Any] = []
 
     def param(self, name: str, value: Any) -> ca.MX:
@@ -406,12 +405,11 @@ def build_problem(
     covered = np.zeros(k_count, bool)
     m = options.margin
 
-    def add_slack(cid: str, kind: str, band: float, ub: float = np.inf) -> ca.MX:
-        """A slack in the constraint's unit: within ``band`` (the part of the tolerance the
-        margin leaves unused) while solving, up to ``ub`` while diagnosing an infeasible spec."""
+    def add_slack(cid: str, kind: str, ub: float = np.inf) -> ca.MX:
+        """A slack in the constraint's unit: fixed at zero while solving, up to ``ub`` while
+        diagnosing an infeasible spec."""
         b.slack_ids.append((cid, kind))
         b.slack_ub.append(ub)
-        b.slack_band.append(_BAND_SAFETY * max(float(band), 0.0))
         return s[len(b.slack_ids) - 1]
 
     def position_rows(cid, kind, idx, p_ref, tol, sk):
@@ -429,8 +427,7 @@ def build_problem(
     for name, knot in (("start", 0), ("goal", k_count - 1)):
         p_ref, r_ref = _pose_of(_get(spec, name), name)
         tol_r = options.start_orientation_tolerance
-        band = (1 - m) * min(options.start_tolerance, tol_r)
-        sk = add_slack(name, name, band, ub=math.pi - m * tol_r)
+        sk = add_slack(name, name, ub=math.pi - m * tol_r)
         position_rows(name, name, [knot], b.param(f"{name}_p", p_ref), options.start_tolerance, sk)
         if r_ref is not None:
             orientation_rows(name, name, [knot], b.param(f"{name}_R", r_ref), tol_r, sk)
@@ -458,8 +455,7 @@ def build_problem(
             tol = float(_get(c, "tolerance"))
             quat = _get(c, "orientation", None)
             tol_r = float(_get(c, "orientation_tolerance", options.waypoint_orientation_tolerance))
-            band = (1 - m) * (min(tol, tol_r) if quat is not None else tol)
-            sk = add_slack(cid, kind, band, math.pi - m * tol_r if quat is not None else np.inf)
+            sk = add_slack(cid, kind, math.pi - m * tol_r if quat is not None else np.inf)
             p_ref = b.param(f"{cid}_p", _vec(_get(c, "position"), 3, f"{where}.position"))
             position_rows(cid, kind, idx, p_ref, tol, sk)
             if quat is not None:
@@ -469,7 +465,7 @@ def build_problem(
 
         elif kind == "orientation_hold":
             tol = float(_get(c, "tolerance"))
-            sk = add_slack(cid, kind, (1 - m) * tol, ub=math.pi - m * tol)
+            sk = add_slack(cid, kind, ub=math.pi - m * tol)
             r_ref = b.param(f"{cid}_R", _rotation_matrix(_get(c, "orientation"), where))
             orientation_rows(cid, kind, idx, r_ref, tol, sk)
 
@@ -484,9 +480,7 @@ def build_problem(
             order = np.argsort(path[:, 0], kind="stable")
             path = path[order]
             target = np.stack([np.interp(t[idx_arr], path[:, 0], path[:, j]) for j in (1, 2, 3)])
-            sk = add_slack(
-                cid, kind, (1 - m) * min(options.offset_tolerance, options.path_tolerance)
-            )
+            sk = add_slack(cid, kind)
             n_sym = b.param(f"{cid}_n", normal)
             p0_sym = b.param(f"{cid}_p0", point)
             off_sym = b.param(f"{cid}_offset", offset)
@@ -504,17 +498,13 @@ def build_problem(
                     ca.sqrt(ca.sum1(d_plane**2)))  # fmt: skip
 
         elif kind in ("speed_limit", "constant_speed", "direction"):
-            if kind == "speed_limit":
-                band = (1 - options.speed_margin) * float(_get(c, "max_speed"))
-            elif kind == "constant_speed":
+            if kind == "constant_speed":
                 tol = float(_get(c, "tolerance", options.constant_speed_tolerance) or 0.0)
                 tol = tol if tol > 0 else options.constant_speed_tolerance
-                band = (1 - m) * tol * float(_get(c, "speed"))
-            else:
+            elif kind == "direction":
                 tol = float(_get(c, "tolerance", options.direction_tolerance) or 0.0)
                 tol = tol if tol > 0 else options.direction_tolerance
-                band = (math.tan(tol) - math.tan(m * tol)) * options.moving_speed
-            sk = add_slack(cid, kind, band)
+            sk = add_slack(cid, kind)
             if len(pairs) == 0:
                 b.signature.append(sig)
                 continue
@@ -554,7 +544,7 @@ def build_problem(
             rate = float(_get(c, "rate"))
             axis = _unit(_get(c, "axis"), f"{where}.axis")
             radius = abs(rate) * min(rate_tol, math.sin(axis_tol))
-            sk = add_slack(cid, kind, (1 - m) * radius)
+            sk = add_slack(cid, kind)
             if len(pairs) == 0:
                 b.signature.append(sig)
                 continue
@@ -577,7 +567,7 @@ def build_problem(
             frequency = float(_get(c, "frequency"))
             axis = _unit(_get(c, "axis"), f"{where}.axis")
             tol = options.shaking_tolerance * amplitude
-            sk = add_slack(cid, kind, (1 - m) * tol)
+            sk = add_slack(cid, kind)
             centre = extra[5 * shake_i : 5 * shake_i + 3]
             ab = extra[5 * shake_i + 3 : 5 * shake_i + 5]
             shake_i += 1
@@ -654,10 +644,10 @@ def build_problem(
     pose_function = ca.Function("poses", [x], [pos, rot_h])
 
     slack_max = np.asarray(b.slack_ub, float)
-    slack_band = np.asarray(b.slack_band, float)
     # a constraint without rows (an interval shorter than one knot pair) gets a zero slack
     x_lb = np.concatenate([np.tile(q_lo, k_count), np.zeros(n_slack), np.full(n_extra, -np.inf)])
-    x_ub = np.concatenate([np.tile(q_hi, k_count), slack_band, np.full(n_extra, np.inf)])
+    # slacks fixed at zero (IPOPT then removes them): the rows are hard at margin * tolerance
+    x_ub = np.concatenate([np.tile(q_hi, k_count), np.zeros(n_slack), np.full(n_extra, np.inf)])
     joint_names = tuple(model.names[j] for j in range(1, model.njoints))
     return Problem(
         solver=solver,

@@ -41,6 +41,7 @@ class ReconstructionConfig:
 
     optimizer: OptimizerOptions = field(default_factory=OptimizerOptions)
     reference_window: float = 0.5  # [s] Savitzky-Golay window of the smoothed demonstration
+    warm_start_window: float = 0.5  # [s] Savitzky-Golay window of the warm start's joints
     ik_restarts: int = 8  # [1] random IK seeds tried when the home seed misses the first pose
     ik_seed: int = 0  # seed of those restarts
     replay_html: bool = True  # write replay.html (meshcat page)
@@ -158,6 +159,36 @@ def _first_pose(traj: Trajectory) -> np.ndarray:
     return traj.poses[np.array([0])].as_matrix()
 
 
+def smooth_joints(q: np.ndarray, dt: float, window: float) -> np.ndarray:
+    """Joint positions (K, nq) smoothed by a Savitzky-Golay filter of ``window`` [s]: IK of a
+    sampled path has acceleration spikes that would cost IPOPT iterations to remove."""
+    n_win = 2 * int(0.5 * window / dt) + 1
+    if n_win < 5 or n_win > len(q):
+        return q
+    return savgol_filter(q, n_win, 2, axis=0, mode="interp")
+
+
+def warm_start(
+    problem: Any,
+    spec: Any,
+    robot: Any,
+    reference: Trajectory | None,
+    config: ReconstructionConfig,
+) -> np.ndarray:
+    """Joint positions (K, nq) at the knots: IK of the smoothed demonstration (or, without one,
+    of the spec's anchor path), smoothed in joint space."""
+    from reconstruction.cloning import clone
+
+    guide = (
+        Trajectory(problem.t, *reference.sample(problem.t))
+        if reference is not None
+        else anchor_path(spec, problem.t)
+    )
+    q_start = start_configuration(robot, _first_pose(guide), config)
+    warm = clone(robot, guide, q_start=q_start)
+    return smooth_joints(warm.q, problem.dt, config.warm_start_window)
+
+
 # ----- the pipeline -------------------------------------------------------------------------
 def reconstruct(
     spec: Any,
@@ -183,14 +214,8 @@ def reconstruct(
         q_start = start_configuration(robot, _first_pose(reference), config)
         cloned = clone(robot, demo, q_start=q_start)
     problem = build_problem(spec, robot, config.optimizer, reference)
-    guide = (
-        Trajectory(problem.t, *reference.sample(problem.t))
-        if reference is not None
-        else anchor_path(spec, problem.t)
-    )
-    q_start = start_configuration(robot, _first_pose(guide), config)
-    warm = clone(robot, guide, q_start=q_start)
-    result = solve(problem, warm.q, show_progress=config.show_progress).raise_for_status()
+    q_init = warm_start(problem, spec, robot, reference, config)
+    result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()
 
     methods = {"optimized": (result.t, result.q, result.solve_time)}
     if cloned is not None:

@@ -69,7 +69,7 @@ class Result:
     objective: float
     slacks: dict[str, float]
     errors: np.ndarray
-    phases: int = 1  # 2 when the first (banded) solve failed and the slacks were freed
+    phases: int = 1  # 2 when the first (hard) solve failed and the slacks were freed
 
     @property
     def max_slack(self) -> float:
@@ -130,11 +130,11 @@ def solve(problem: Problem, q_init: np.ndarray, show_progress: bool = True) -> R
     """Solve ``problem`` from joint positions ``q_init`` (K, nq); never raises on non-convergence
     (call ``Result.raise_for_status``).
 
-    Two phases. First every slack stays within its band (the part of the tolerance the margin
-    leaves unused), so that the solution holds every constraint however the smoothness trades
-    against the L1 penalty. Only if that fails (IPOPT finds no such point) are the slacks freed
-    up to ``problem.slack_max`` and the problem solved again from the same warm start: the
-    constraints whose slacks then stay above their tolerance are the ones that cannot be held.
+    Two phases. First the slacks are fixed at zero: every task constraint is hard (at its
+    margin), so the solution holds it however the smoothness would trade against an L1 penalty.
+    Only if that fails (IPOPT finds no such point) are the slacks freed up to
+    ``problem.slack_max`` and the problem solved again from the same warm start: the constraints
+    whose errors then exceed their tolerances are the ones that cannot be held.
     """
     x0 = problem.initial_guess(q_init)
     first = _run(problem, x0, problem.x_lb, problem.x_ub, show_progress, "optimising")
