@@ -82,6 +82,7 @@ class ViewerConfig:
     optimized_path_color: tuple[float, float, float] = (0.10, 0.20, 0.80)
     cloned_path_color: tuple[float, float, float] = (1.0, 0.55, 0.1)
     surface_thickness: float = 0.004  # [m] of the box drawn for a plane
+    surface_color: tuple[float, float, float] = (0.80, 0.76, 0.68)  # surfaces not in contact
     surface_margin: float = 0.05  # [m] around the in-plane path, for a plane with no extent
     waypoint_min_radius: float = 0.01  # [m] sphere radius when the tolerance is smaller
     marker_radius: float = 0.012  # [m] start and goal spheres
@@ -424,16 +425,28 @@ def _plane_frame(normal: np.ndarray, axes: Any = None) -> np.ndarray:
     return np.column_stack([u, np.cross(n, u), n])
 
 
+def _same_plane(normal: np.ndarray, point: np.ndarray, planes: list) -> bool:
+    """Whether a plane (unit normal, point) is one of ``planes`` (within 5 deg and 1 cm)."""
+    return any(
+        abs(n @ normal) > math.cos(math.radians(5)) and abs((point - p) @ n) < 0.01
+        for n, p in planes
+    )
+
+
 def _surface_box(
-    vis: Any, path: str, frame: np.ndarray, center: np.ndarray, size: tuple, config: ViewerConfig
+    vis: Any,
+    path: str,
+    frame: np.ndarray,
+    center: np.ndarray,
+    size: tuple,
+    config: ViewerConfig,
+    color: tuple[float, float, float],
 ) -> None:
     matrix = np.eye(4)
     matrix[:3, :3] = frame
     # the box's top face lies in the plane: the thickness goes to the side behind the normal
     matrix[:3, 3] = center - frame[:, 2] * config.surface_thickness / 2
-    material = mg.MeshLambertMaterial(
-        color=_hex(KIND_COLORS["surface_contact"]), transparent=True, opacity=0.45
-    )
+    material = mg.MeshLambertMaterial(color=_hex(color), transparent=True, opacity=0.45)
     vis[path].set_object(mg.Box([size[0], size[1], config.surface_thickness]), material)
     vis[path].set_transform(matrix)
 
@@ -463,6 +476,12 @@ def _add_task(
         color = config.optimized_path_color if name == "optimized" else config.cloned_path_color
         task[f"{name}_path"].set_object(_line(xyz, color))
 
+    # planes in contact (surface_contact constraints) are blue, the other surfaces neutral
+    contact_planes = []
+    for c in (spec or {}).get("constraints", []):
+        if c.get("kind") == "surface_contact" and "plane" in c:
+            n = np.asarray(c["plane"]["normal"], float)
+            contact_planes.append((n / np.linalg.norm(n), np.asarray(c["plane"]["point"], float)))
     drawn_planes: list[tuple[np.ndarray, np.ndarray]] = []
     for i, s in enumerate(surfaces):
         sid = str(s.get("id", f"surface{i}"))
@@ -470,7 +489,10 @@ def _add_task(
         frame = _plane_frame(normal, s.get("axes"))
         (u0, u1), (v0, v1) = s.get("extent", [[-0.25, 0.25], [-0.25, 0.25]])
         center = point + frame[:, 0] * (u0 + u1) / 2 + frame[:, 1] * (v0 + v1) / 2
-        _surface_box(vis, f"task/surfaces/{sid}", frame, center, (u1 - u0, v1 - v0), config)
+        in_contact = _same_plane(frame[:, 2], point, contact_planes)
+        color = KIND_COLORS["surface_contact"] if in_contact else config.surface_color
+        size = (u1 - u0, v1 - v0)
+        _surface_box(vis, f"task/surfaces/{sid}", frame, center, size, config, color)
         drawn_planes.append((frame[:, 2], point))
 
     if spec is None:
@@ -497,10 +519,7 @@ def _add_task(
             normal = np.asarray(plane["normal"], float)
             normal = normal / np.linalg.norm(normal)
             point = np.asarray(plane["point"], float)
-            if any(
-                abs(n @ normal) > math.cos(math.radians(5)) and abs((point - p) @ n) < 0.01
-                for n, p in drawn_planes
-            ):
+            if _same_plane(normal, point, drawn_planes):
                 continue  # a listed surface already shows this plane
             frame = _plane_frame(normal, plane.get("axes"))
             if plane.get("extent") is not None:
@@ -517,7 +536,7 @@ def _add_task(
                 lo = uv.min(axis=0) - config.surface_margin
                 hi = uv.max(axis=0) + config.surface_margin
             center = point + frame[:, :2] @ ((lo + hi) / 2)
-            _surface_box(vis, f"task/surfaces/{cid}", frame, center, tuple(hi - lo), config)
+            _surface_box(vis, f"task/surfaces/{cid}", frame, center, tuple(hi - lo), config, color)
             drawn_planes.append((normal, point))
     for key in ("start", "goal"):
         where = spec.get(key) or {}
@@ -605,8 +624,8 @@ def build_replay_scene(
         recorder.legend.append(("demonstration", config.demo_path_color))
     kinds = dict.fromkeys(str(c.get("kind")) for c in (spec_doc or {}).get("constraints", []))
     recorder.legend += [(kind, KIND_COLORS.get(kind, OTHER_KIND_COLOR)) for kind in kinds]
-    if surfaces is not None and "surface_contact" not in kinds:
-        recorder.legend.append(("surface", KIND_COLORS["surface_contact"]))
+    if surfaces is not None:
+        recorder.legend.append(("surface", config.surface_color))
     vis.set_animation(anim, play=True, repetitions=config.repetitions)
     return scene
 
@@ -746,8 +765,9 @@ def scene_from_folder(
 
     Reads ``optimized.csv``, ``cloned.csv`` (when present) and ``metrics.json`` (robot, ee frame,
     grasp, base; and ``spec``, ``demo``, ``surfaces`` paths when it records them; else
-    ``spec.json``, ``demo.csv``, ``surfaces.json`` in the folder or its parent, as ``tacit demo``
-    lays them out). ``robot``, ``spec``, ``demo`` and ``surfaces`` override all that.
+    ``spec.json``, ``demo.csv``, ``surfaces.json`` (or the surfaces listed in ``features.json``)
+    in the folder or its parent, as ``tacit demo`` lays them out). ``robot``, ``spec``, ``demo``
+    and ``surfaces`` override all that.
     """
     from perception.fileio import read_json
     from perception.trajectory import Trajectory
@@ -776,7 +796,9 @@ def scene_from_folder(
     # not recorded: the files of `tacit demo`'s layout, in the folder or the one above it
     spec_path = spec_path or _beside(folder, "spec.json")
     demo_path = demo_path or _beside(folder, "demo.csv")
-    surfaces_path = surfaces_path or _beside(folder, "surfaces.json")
+    surfaces_path = (
+        surfaces_path or _beside(folder, "surfaces.json") or _beside(folder, "features.json")
+    )
     return build_replay_scene(
         loaded,
         t,

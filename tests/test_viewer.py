@@ -145,6 +145,15 @@ def test_scene_holds_both_arms_the_object_and_the_task(robot, scene):
         assert path in paths, path
     # the table surface already shows the plane of "slide": no second box
     assert "/meshcat/task/surfaces/slide" not in paths
+    # surfaces in contact are drawn in the surface_contact colour, the others neutral
+    blue = viewer._hex(viewer.KIND_COLORS["surface_contact"])
+    assert objects(scene)["/meshcat/task/surfaces/table"]["materials"][0]["color"] == blue
+    assert objects(scene)["/meshcat/task/surfaces/wallc"]["materials"][0]["color"] == blue
+    t, q_opt, _, _ = joint_paths(robot)
+    _, surfaces, _ = task(robot, t, q_opt)
+    plain = viewer.build_replay_scene(robot, t, q_opt, surfaces=surfaces)
+    neutral = viewer._hex(viewer.ViewerConfig().surface_color)
+    assert objects(plain)["/meshcat/task/surfaces/table"]["materials"][0]["color"] == neutral
     # the cloned arm is translucent, the optimised one keeps the meshes' own materials
     ghost = objects(scene)["/meshcat/cloned/visuals/panda_link3_0"]
     assert ghost["materials"][0]["transparent"] is True
