@@ -20,7 +20,7 @@ from features.detectors.angular import detect_constant_angular_velocity
 from features.detectors.direction import detect_constant_direction
 from features.detectors.intermediary_point import detect_intermediary_points, grid_parameters
 from features.detectors.orientation_hold import detect_orientation_hold
-from features.detectors.shaking import detect_shaking
+from features.detectors.shaking import band_activity, detect_shaking
 from features.detectors.signals import Signals, prepare
 from features.detectors.speed import (
     detect_acceleration,
@@ -39,6 +39,9 @@ def detect_signals(
     config = config or DetectionConfig()
     shakes = detect_shaking(s, config)
     s = mask_shaking(s, shakes)
+    band = band_activity(s, config)
+    if band is not None:
+        s = replace(s, band_active=band[1] > band[2])
     found: list[Feature] = list(shakes)
     found += detect_intermediary_points(s, config)
     found += detect_surface_proximity(s, config, surfaces or ())

@@ -13,7 +13,12 @@ from features.config import DetectionConfig
 from features.detect import detect
 from features.detectors import common
 from features.detectors.intermediary_point import grid_parameters, voxel_density
-from features.detectors.signals import choose_half_width, estimate_noise, prepare
+from features.detectors.signals import (
+    choose_half_width,
+    estimate_noise,
+    prepare,
+    reject_glitches,
+)
 from features.evaluate import evaluate
 from features.io import Feature, read_features, write_features
 from features.truth import label
@@ -80,6 +85,19 @@ def test_noise_estimate_on_known_jitter_irregular_sampling():
     est_p, est_r = estimate_noise(noisy)
     assert est_p == pytest.approx(sigma_p, rel=0.08)
     assert est_r == pytest.approx(sigma_r, rel=0.08)
+
+
+def test_glitches_are_isolated_jumps_not_shake_peaks():
+    rng = np.random.default_rng(3)
+    t = np.arange(300) / 30.0
+    shake = np.column_stack([0.03 * np.sin(2 * np.pi * 5.0 * t), np.zeros((300, 2))])
+    noisy = shake + rng.normal(0, 0.0015, shake.shape)
+    jumped = noisy.copy()
+    jumped[[50, 151, 152 + 60]] += [0.0, 0.05, 0.0]  # three isolated 5 cm jumps
+    quat = np.tile([0.0, 0.0, 0.0, 1.0], (300, 1))
+    kept = reject_glitches(Trajectory(t, jumped, quat))
+    assert sorted(set(t) - set(kept.t)) == pytest.approx(t[[50, 151, 212]])
+    assert len(reject_glitches(Trajectory(t, noisy, quat))) == 300  # every shake peak stays
 
 
 def test_smoothing_adapts_to_noise_and_rate():

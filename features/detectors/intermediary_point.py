@@ -15,7 +15,8 @@ one dwell length):
 The grid proposes, the speed decides and refines in time:
 
 1. rest samples: smoothed speed below ``v_rest``, valid, not oscillating (a shake's smoothed
-   speed is not its true speed); dips shorter than a quarter of the smoothing window are bridged;
+   speed is not its true speed: neither a detected shake nor energy in the shaking band above
+   the noise); dips shorter than a quarter of the smoothing window are bridged;
 2. rest pieces shorter than ``min_dwell / 4`` (a shake's reversals, speed noise) neither count
    nor merge; a piece beginning within the filter's edge region of the first valid sample is the
    start rest, one ending there at the end the goal rest: neither is reported;
@@ -79,7 +80,10 @@ def detect_intermediary_points(s: Signals, config: DetectionConfig) -> list[Feat
     cell, n_min = grid_parameters(s, config)
     dense = voxel_density(s.position, s.valid, cell) >= n_min
     bridge = max(1, int(0.25 * s.window_v / s.dt))
-    rest = close_gaps((s.speed < v_rest) & s.valid & ~s.oscillating, bridge) & s.valid
+    rest = (s.speed < v_rest) & s.valid & ~s.oscillating
+    if s.band_active is not None:
+        rest &= ~s.band_active  # swinging in the shaking band, however the smoothing reads it
+    rest = close_gaps(rest, bridge) & s.valid
     # pieces shorter than a quarter of min_dwell (a shake's reversals, speed noise) neither
     # count nor merge
     start, stop = runs(rest)

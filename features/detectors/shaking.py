@@ -10,9 +10,11 @@ oscillation), so this detector works on the uniformly resampled positions direct
 2. candidate regions: the moving mean of the band-passed energy over one slowest period exceeds
    that of a sinusoid of ``AMPLITUDE_FLOOR min_amplitude`` and ``NOISE_FLOOR`` times the
    band-passed white noise (estimated ``sigma_p`` times the band's share of the spectrum);
+   these regions are also "not at rest" for the halt detector (``band_activity``);
 3. per region, the principal axis of the band-passed motion (SVD); extrema of the projection are
    ``scipy.signal.find_peaks`` peaks and troughs with a prominence of at least the smaller of
-   ``min_amplitude`` and half the region's typical swing, and above the noise;
+   ``min_amplitude`` and half the region's typical swing, and ``PROMINENCE_SIGMAS`` above the
+   band-passed per-axis noise;
 4. an extremum is a reversal when the 3D velocity a quarter swing before and after it turns by
    more than ``reversal_angle`` (a straight shake turns by 180 deg, a circular stir by 90 deg);
    consecutive reversals form a chain while their spacing fits the frequency band and each swing
@@ -35,13 +37,19 @@ from features.detectors.signals import Signals
 from features.io import Feature
 
 AMPLITUDE_FLOOR = 0.5  # [1] of min_amplitude, candidate energy threshold
-NOISE_FLOOR = 3.0  # [1] of the band-passed noise power
+NOISE_FLOOR = 2.0  # [1] of the band-passed noise power
+PROMINENCE_SIGMAS = 3.0  # [1] extrema stand out of the band-passed per-axis noise by this
 FREQ_SLACK = 0.2  # [1] relative slack on the frequency band for swing spacing
 
 
-def detect_shaking(
+def band_activity(
     s: Signals, config: DetectionConfig, raw_position: np.ndarray | None = None
-) -> list[Feature]:
+) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+    """Band-passed positions (N, 3) [m], their moving energy (N,) [m^2] over one slowest
+    period, the candidate threshold [m^2] and the band's per-axis noise variance [m^2]; None
+    when the demo is too short or the band lies above Nyquist. Where the energy exceeds the
+    threshold the object oscillates (it is not at rest, whether or not the swing qualifies as
+    shaking)."""
     sh = config.shaking
     pos = s.position_raw if raw_position is None else raw_position
     n = len(pos)
@@ -49,30 +57,41 @@ def detect_shaking(
     lo = 0.7 * sh.min_frequency
     hi = min(1.3 * sh.max_frequency, 0.9 * nyq)
     if hi <= lo or n < 3 * int(s.rate / lo):
-        return []
+        return None
     sos = butter(2, [lo / nyq, hi / nyq], btype="band", output="sos")
     r = sosfiltfilt(sos, pos - pos.mean(axis=0), axis=0)
     half = max(1, int(0.5 * s.rate / sh.min_frequency))
     energy = moving_sum(np.sum(r**2, axis=1), half) / (2 * half + 1)
-    noise_var = 3.0 * s.sigma_p**2 * (hi - lo) / nyq
-    thresh = max(0.5 * (AMPLITUDE_FLOOR * sh.min_amplitude) ** 2, NOISE_FLOOR * noise_var)
+    noise_axis = s.sigma_p**2 * (hi - lo) / nyq
+    thresh = max(0.5 * (AMPLITUDE_FLOOR * sh.min_amplitude) ** 2, NOISE_FLOOR * 3.0 * noise_axis)
+    return r, energy, thresh, noise_axis
+
+
+def detect_shaking(
+    s: Signals, config: DetectionConfig, raw_position: np.ndarray | None = None
+) -> list[Feature]:
+    sh = config.shaking
+    band = band_activity(s, config, raw_position)
+    if band is None:
+        return []
+    r, energy, thresh, noise_axis = band
     cand = (energy > thresh) & s.valid
     out = []
     for a, b in zip(*runs(cand), strict=True):
         if (b - a) * s.dt < 0.5 * sh.min_duration:
             continue
-        out += _region(s, config, r, a, b, noise_var)
+        out += _region(s, config, r, a, b, noise_axis)
     return out
 
 
-def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, noise_var):
+def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, noise_axis):
     sh = config.shaking
     seg = r[a:b]
     _, _, vt = np.linalg.svd(seg - seg.mean(axis=0), full_matrices=False)
     axis = vt[0]
     x = seg @ axis
     swing = 2.0 * np.sqrt(2.0) * np.std(x)  # peak to peak of a sinusoid with this rms
-    prominence = max(min(sh.min_amplitude, 0.5 * swing), 4.0 * np.sqrt(noise_var))
+    prominence = max(min(sh.min_amplitude, 0.5 * swing), PROMINENCE_SIGMAS * np.sqrt(noise_axis))
     min_dist = max(1, int(0.8 * s.rate / (2.0 * sh.max_frequency * (1 + FREQ_SLACK))))
     peaks, _ = find_peaks(x, prominence=prominence, distance=min_dist)
     troughs, _ = find_peaks(-x, prominence=prominence, distance=min_dist)
@@ -140,7 +159,7 @@ def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, 
             continue
         if amplitude < sh.min_amplitude:
             continue
-        s_a = margin_score(amplitude, sh.min_amplitude, max(np.sqrt(noise_var), 1e-3))
+        s_a = margin_score(amplitude, sh.min_amplitude, max(np.sqrt(noise_axis), 1e-3))
         s_n = margin_score(count, sh.min_reversals, 1.0)
         s_t = margin_score(t1 - t0, sh.min_duration, 0.1)
         out.append(

@@ -4,8 +4,10 @@ The definitions of INTERFACES section 3 speak of the TRUE motion. A 30 Hz tracke
 jitter has a raw finite-difference speed noise of about 0.1 m/s, five times ``v_rest``, so the
 detectors never look at raw differences. ``prepare`` does, in order:
 
-1. glitch rejection and uniform resampling at the demo's median rate (``Trajectory.preprocess``;
-   samples inside gaps longer than ``max_gap`` are marked invalid and detectors split there);
+1. glitch rejection (``isolated_glitches``: a sample that jumps away from both neighbours and
+   back, by more than 2 cm or 15 deg and 8 noise sigmas; unlike a running median this keeps
+   the peaks of a fast shake at 30 Hz) and uniform resampling at the demo's median rate
+   (samples inside gaps longer than ``MAX_GAP`` are marked invalid and detectors split there);
 2. noise estimation on the glitch-free raw samples: each sample's residual from the linear
    interpolation of its two neighbours (valid for irregular sampling, where plain second
    differences would mistake timing jitter for noise), normalised by its own noise gain
@@ -39,12 +41,13 @@ from perception.trajectory import Trajectory
 
 K_SPEED = 5.0  # [1] v_rest over the per-axis speed noise after smoothing
 K_BAND = 12.0  # [1] v_rest over the per-axis speed noise with the band window
-K_RATE = 3.0  # [1] the rate band (min_rate * rate_tolerance) over the angular-rate noise
+K_RATE = 2.0  # [1] the rate band (min_rate * rate_tolerance) over the angular-rate noise
 MIN_WINDOW = 0.1  # [s] shortest smoothing window (and at least 5 samples)
 MAX_WINDOW = 1.0  # [s] longest smoothing window
 NOISE_FREE = 1e-6  # [m] or [rad]: below this estimated noise the data is exact (3-sample filter)
 OSC_SIGMAS = 2.5  # [1] raw-minus-smoothed rms beyond this many noise sigmas is oscillation
 OSC_MIN = 0.003  # [m] ... and beyond this (model error of the smoothing on fast reaches)
+GLITCH_SIGMAS = 8.0  # [1] a glitch's residual exceeds this many noise sigmas (and the floor)
 MAX_GAP = 1.0  # [s] tracking gaps longer than this split features (shorter: interpolated)
 
 
@@ -62,7 +65,8 @@ class Signals:
     speed_noise [m/s], rate_noise [rad/s]: per-axis noise of velocity and omega after smoothing;
     window_v, window_w [s]: the smoothing windows used. velocity_b, speed_b, speed_noise_b,
     window_b: the same with the longer band window, for the band criteria (constant speed and
-    direction) whose tolerances are relative and would otherwise drown in noise.
+    direction) whose tolerances are relative and would otherwise drown in noise. band_active (N,)
+    bool: oscillation energy in the shaking band above noise (set by ``features.detect``).
     """
 
     t: np.ndarray
@@ -88,6 +92,7 @@ class Signals:
     speed_b: np.ndarray
     speed_noise_b: float
     window_b: float
+    band_active: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -118,26 +123,87 @@ def choose_half_width(sigma: float, rate: float, target: float) -> int:
     return int(m[ok[0]]) if len(ok) else m_max
 
 
+def _interp_residual(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Residual (N-2, k) of each inner sample against the linear interpolation of its two
+    neighbours (irregular timing allowed), and its white-noise gain (N-2, 1)."""
+    w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]  # weight of the previous sample
+    gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
+    return x[1:-1] - (w * x[:-2] + (1.0 - w) * x[2:]), gain
+
+
+def _rotvec_residual(t: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """As ``_interp_residual`` for orientations: rotation vector of conj(q_mid) q_i, where q_mid
+    is the normalised linear interpolation (nlerp) of the neighbours (the steps are small)."""
+    w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]
+    gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
+    q = make_continuous(quat)
+    q_mid = w * q[:-2] + (1.0 - w) * q[2:]
+    q_mid /= np.linalg.norm(q_mid, axis=-1, keepdims=True)
+    d = quat_multiply(quat_conjugate(q_mid), q[1:-1])
+    return 2.0 * d[:, :3] * np.sign(d[:, 3:4] + 1e-300), gain
+
+
+def _mad(x: np.ndarray) -> float:
+    return float(1.4826 * np.median(np.abs(x - np.median(x, axis=0))))
+
+
+def isolated_glitches(res: np.ndarray, gain: np.ndarray, floor: float) -> np.ndarray:
+    """(N,) bool: samples that jump away from both neighbours and back.
+
+    An isolated jump of size D has interpolation residual D and both neighbours about -D/2
+    (opposite direction, half the size); a fast oscillation has neighbours of the same sign
+    (or much smaller ones past Nyquist/2), so a shake's peaks are not mistaken for glitches,
+    as a running-median test at 30 Hz would. Threshold: ``max(floor, GLITCH_SIGMAS sigma)``.
+    """
+    n = len(res) + 2
+    out = np.zeros(n, dtype=bool)
+    if len(res) < 3:
+        return out
+    sigma = _mad(res / gain)
+    mag = np.linalg.norm(res, axis=-1)
+    big = mag > max(floor, GLITCH_SIGMAS * sigma * float(np.median(gain)))
+    prev_dot = np.einsum("ij,ij->i", res[1:-1], res[:-2])
+    next_dot = np.einsum("ij,ij->i", res[1:-1], res[2:])
+    m = mag[1:-1]
+    ratio_p, ratio_n = mag[:-2] / np.maximum(m, 1e-12), mag[2:] / np.maximum(m, 1e-12)
+    iso = (
+        big[1:-1]
+        & (prev_dot < 0)
+        & (next_dot < 0)
+        & (ratio_p > 0.2)
+        & (ratio_p < 0.8)
+        & (ratio_n > 0.2)
+        & (ratio_n < 0.8)
+    )
+    out[2:-2] = iso
+    return out
+
+
+def reject_glitches(
+    traj: Trajectory, jump_min: float = 0.02, flip_min: float = math.radians(15)
+) -> Trajectory:
+    """Drop isolated position jumps and orientation flips (see ``isolated_glitches``), twice
+    (a removed glitch can unmask its neighbour)."""
+    traj = traj.continuous()
+    for _ in range(2):
+        if len(traj) < 7:
+            return traj
+        res_p, gain = _interp_residual(traj.t, traj.position)
+        res_r, _ = _rotvec_residual(traj.t, traj.quat)
+        bad = isolated_glitches(res_p, gain, jump_min) | isolated_glitches(res_r, gain, flip_min)
+        if not bad.any():
+            break
+        traj = traj.select(~bad)
+    return traj
+
+
 def estimate_noise(traj: Trajectory) -> tuple[float, float]:
     """Position sigma [m] and orientation sigma [rad] per axis, robust (see module docstring)."""
     if len(traj) < 5:
         return 0.0, 0.0
-    t = traj.t
-    w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]  # weight of the previous sample
-    gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
-    res_p = (traj.position[1:-1] - (w * traj.position[:-2] + (1 - w) * traj.position[2:])) / gain
-    # rotation residual: R_i against the interpolation of its neighbours (nlerp: the steps are
-    # small), as a rotation vector 2 vec(conj(q_mid) q_i)
-    q = make_continuous(traj.quat)
-    q_mid = w * q[:-2] + (1.0 - w) * q[2:]
-    q_mid /= np.linalg.norm(q_mid, axis=-1, keepdims=True)
-    d = quat_multiply(quat_conjugate(q_mid), q[1:-1])
-    res_r = 2.0 * d[:, :3] * np.sign(d[:, 3:4] + 1e-300) / gain
-
-    def mad(x: np.ndarray) -> float:
-        return float(1.4826 * np.median(np.abs(x - np.median(x, axis=0))))
-
-    return mad(res_p), mad(res_r)
+    res_p, gain = _interp_residual(traj.t, traj.position)
+    res_r, _ = _rotvec_residual(traj.t, traj.quat)
+    return _mad(res_p / gain), _mad(res_r / gain)
 
 
 def resample(traj: Trajectory, rate: float | None, max_gap: float) -> Trajectory:
@@ -175,7 +241,7 @@ def prepare(
     config = config or DetectionConfig()
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise InputError(f"expected a positive rate in Hz, got {rate!r}", "rate")
-    clean = traj.continuous().reject_glitches()
+    clean = reject_glitches(traj)
     if len(clean) < 2:
         raise InputError("fewer than 2 valid frames", traj.source)
     uniform = resample(clean, rate, MAX_GAP)
