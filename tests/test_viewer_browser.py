@@ -2,11 +2,13 @@
 
 The fixture installs Debian's ``chromium`` package with apt when it is missing (as root; slow
 only the first time). One Chromium run takes the screenshot and dumps the DOM, where the page's
-probe (``<pre id="tacit-scene">``) lists the scene tree and the renderer's counters.
+probe (``<pre id="tacit-scene">``) lists the scene tree and the renderer's counters. A second
+test opens ``tacit view``'s live server and reads the scene tree over the DevTools protocol.
 """
 
 from __future__ import annotations
 
+import asyncio
 import html as html_lib
 import json
 import os
@@ -185,3 +187,121 @@ def test_browser_scene_holds_the_expected_objects(rendered):
         np.testing.assert_allclose(probe["object_positions"][arm], expected, atol=2e-4)
     for label in ("optimized", "cloned", "waypoint"):
         assert label in probe["legend"], probe["legend"]
+
+
+_COUNT_MESHES = """(function () {
+  var root = viewer.scene_tree.children.meshcat, n = 0;
+  if (!root) return [0, viewer.animator.duration];
+  function visit(node) {
+    if (node.object.type === "Mesh") n++;
+    for (var name in node.children) visit(node.children[name]);
+  }
+  visit(root);
+  return [n, viewer.animator.duration];
+})()"""
+
+
+def test_live_viewer_shows_the_scene_in_chromium(chromium, tmp_path):
+    """`tacit view` in a real browser: Chromium loads meshcat's page from the live server, gets
+    the scene over the websocket; its scene tree, read over the DevTools protocol, holds every
+    mesh and the animation."""
+    import sys
+    import time
+    import urllib.request
+
+    from tornado.ioloop import IOLoop
+    from tornado.websocket import websocket_connect
+
+    from perception.fileio import write_json
+    from reconstruction.io import write_joint_csv
+
+    robot = load_robot("panda")
+    t = np.arange(0.0, 1.5 + 1e-9, 0.05)
+    q = robot.q_home + np.sin(np.pi * t)[:, None] * np.array([0.3, 0.1, 0, 0.2, 0, 0, 0])
+    write_joint_csv(tmp_path / "optimized.csv", t, q, robot.joint_names)
+    write_joint_csv(tmp_path / "cloned.csv", t, q[::-1], robot.joint_names)
+    write_json(tmp_path / "metrics.json", {"robot": "panda"})
+    scene = viewer.scene_from_folder(tmp_path)
+    meshes = sum(
+        1
+        for c in scene.recorder.commands
+        if c["type"] == "set_object"
+        and c["object"]["object"]["type"] in ("Mesh", "_meshfile_object")
+    )
+    view = subprocess.Popen(
+        [sys.executable, "-m", "tacit", "view", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    browser, log = None, tmp_path / "chromium.log"
+    log_file = log.open("w")
+    try:
+        url = None
+        for _ in range(5):
+            found = re.search(r"open (http://\S+)", view.stdout.readline())
+            if found:
+                url = found.group(1)
+                break
+        assert url, "tacit view printed no URL"
+        browser = subprocess.Popen(
+            [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=angle",
+             "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             "--remote-debugging-port=0", f"--user-data-dir={tmp_path / 'profile'}",
+             f"--window-size={WIDTH},{HEIGHT}", url],
+            stdout=subprocess.DEVNULL, stderr=log_file, start_new_session=True,
+        )  # fmt: skip
+        devtools = None
+        for _ in range(300):  # a file, not a pipe: chromium's chatter cannot block it
+            found = re.search(r"DevTools listening on (ws://\S+)", log.read_text())
+            if found:
+                devtools = found.group(1)
+                break
+            time.sleep(0.1)
+        assert devtools, "chromium printed no DevTools address"
+        port = re.search(r":(\d+)/", devtools).group(1)
+        pages = []
+        for _ in range(50):
+            listing = urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=5).read()
+            pages = [p for p in json.loads(listing) if p.get("type") == "page"]
+            if pages:
+                break
+            time.sleep(0.2)
+        assert pages, "chromium opened no page"
+
+        async def poll() -> list:
+            ws = await websocket_connect(pages[0]["webSocketDebuggerUrl"], max_message_size=1 << 26)
+            result, deadline, ident = [0, 0], time.monotonic() + 90, 0
+            while time.monotonic() < deadline:
+                ident += 1
+                params = {"expression": _COUNT_MESHES, "returnByValue": True}
+                request = {"id": ident, "method": "Runtime.evaluate", "params": params}
+                await ws.write_message(json.dumps(request))
+                while True:
+                    reply = json.loads(await ws.read_message())
+                    if reply.get("id") == ident:
+                        break
+                value = reply.get("result", {}).get("result", {}).get("value")
+                if value and value[0] >= meshes and value[1] > 0:
+                    result = value
+                    break
+                result = value or result
+                await asyncio.sleep(0.5)
+            ws.close()
+            return result
+
+        count, duration = IOLoop.current().run_sync(poll, timeout=120)
+        assert count == meshes, f"the browser shows {count} of {meshes} meshes"
+        assert duration == pytest.approx(scene.duration, abs=1e-6)
+    finally:
+        if browser is not None:
+            os.killpg(browser.pid, signal.SIGKILL)  # our chromium and its helpers
+            browser.wait()
+        log_file.close()
+        view.send_signal(signal.SIGINT)
+        try:
+            assert view.wait(timeout=15) == 0
+        except subprocess.TimeoutExpired:
+            view.kill()
+            raise
