@@ -174,14 +174,26 @@ class TagDetector:
         alignment (low correlation, or corners moved further than ``ecc_max_shift``) keeps the
         quad fit's corners.
         """
+        cfg = self.config
+        found = self.ecc(image, detection.id, detection.corners, cfg.ecc_iterations)
+        if found is None:
+            return detection.corners
+        refined, cc = found
+        moved = float(np.linalg.norm(refined - detection.corners, axis=-1).max())
+        if cc < cfg.ecc_min_correlation or moved > cfg.ecc_max_shift:
+            return detection.corners
+        return refined
+
+    def ecc(
+        self, image: np.ndarray, tag_id: int, corners: np.ndarray, iterations: int, smooth: int = 1
+    ) -> tuple[np.ndarray, float] | None:
+        """Template alignment from ``corners`` (4, 2): (corners, correlation) or None."""
         import cv2
 
-        cfg = self.config
-        corners = detection.corners
-        side = float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=-1).mean())
+        side = perimeter(corners) / 4.0
         cells = self._dictionary.markerSize + 2
         cell_px = max(3, int(round(side / cells)))
-        template = self._template(detection.id, cell_px)
+        template = self._template(tag_id, cell_px)
         a, b = cell_px - 0.5, (cells + 1) * cell_px - 0.5  # black square corners in the template
         tpl_corners = np.array([[a, a], [b, a], [b, b], [a, b]], np.float32)
         h, w = image.shape[:2]
@@ -189,23 +201,28 @@ class TagDetector:
         x0, y0 = np.maximum(np.floor(corners.min(axis=0) - margin).astype(int), 0)
         x1, y1 = np.minimum(np.ceil(corners.max(axis=0) + margin).astype(int), [w, h])
         if x1 - x0 < 8 or y1 - y0 < 8:
-            return corners
+            return None
         roi = image[y0:y1, x0:x1].astype(np.float32)
         start = cv2.getPerspectiveTransform(tpl_corners, (corners - [x0, y0]).astype(np.float32))
-        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, cfg.ecc_iterations, 1e-4)
+        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, iterations, 1e-4)
         try:
             cc, warp = cv2.findTransformECC(
-                template, roi, start.astype(np.float32), cv2.MOTION_HOMOGRAPHY, criteria, None, 1
+                template,
+                roi,
+                start.astype(np.float32),
+                cv2.MOTION_HOMOGRAPHY,
+                criteria,
+                None,
+                smooth,
             )
         except cv2.error:  # did not converge
-            return corners
+            return None
         refined = cv2.perspectiveTransform(
             tpl_corners.reshape(-1, 1, 2).astype(np.float64), warp.astype(np.float64)
         ).reshape(4, 2) + [x0, y0]
-        moved = float(np.linalg.norm(refined - corners, axis=-1).max())
-        if cc < cfg.ecc_min_correlation or not np.isfinite(moved) or moved > cfg.ecc_max_shift:
-            return corners
-        return refined
+        if not np.all(np.isfinite(refined)):
+            return None
+        return refined, float(cc)
 
     def find(self, image: np.ndarray, tag_id: int) -> Detection | None:
         """The tag ``tag_id`` (the largest one if it appears twice), or None."""

@@ -28,7 +28,7 @@ import math
 import os
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +71,8 @@ class TrackConfig:
     world_frames: int = 60  # about this many views of the world tag are aligned and used
     search_margin: float = 1.0  # [tag edges] search window around the last object detection
     search_frames: int = 3  # the window is used this many frames after the last detection
+    blur_rescue: bool = True  # retry a missed object tag in its window with a tolerant detector
+    rescue_max_shift: float = 0.15  # [tag edges] alignment may move a rescued corner this far
 
     def __post_init__(self) -> None:
         if not (self.tag_size > 0 and math.isfinite(self.tag_size)):
@@ -111,6 +113,7 @@ class TrackResult:
     world_tag2camera: DualQuaternion | None
     errors: np.ndarray
     flips: int  # frames where temporal consistency overruled the lower reprojection error
+    rescued: int  # object detections recovered from motion blur (tolerant detector + alignment)
     frame_shape: tuple[int, int]
 
     @property
@@ -122,7 +125,8 @@ class TrackResult:
             f"frames: {self.frames} ({self.frame_shape[1]}x{self.frame_shape[0]})",
             f"object tag: {self.object_frames} frames ({100.0 * self.detection_rate:.1f} %), "
             f"median reprojection error {np.median(self.errors):.3f} px, "
-            f"{self.flips} ambiguous frames resolved by temporal consistency",
+            f"{self.flips} ambiguous frames resolved by temporal consistency, "
+            f"{self.rescued} recovered from motion blur",
         ]
         if self.world_tag2camera is not None:
             lines.append(
@@ -293,6 +297,38 @@ def _detect_in(detector: TagDetector, frame: np.ndarray, window, tag_id: int) ->
     return [Detection(d.id, d.corners + [x0, y0]) for d in found if d.id == tag_id]
 
 
+def _rescue(
+    rescue: TagDetector, detector: TagDetector, frame: np.ndarray, window, config: TrackConfig
+) -> Detection | None:
+    """The object tag in a blurred frame: tolerant detection near ``window``, then alignment.
+
+    The tolerant detector runs on the whole frame (its contour candidates depend on the image
+    around the tag) and only a detection of the object's id centred in the window counts.
+    """
+    x0, y0, x1, y1 = window
+    found = [
+        d
+        for d in rescue.detect(frame)
+        if d.id == config.object_tag
+        and x0 <= d.corners[:, 0].mean() < x1
+        and y0 <= d.corners[:, 1].mean() < y1
+    ]
+    if not found:
+        return None
+    quad = max(found, key=lambda d: perimeter(d.corners)).corners
+    aligned = detector.ecc(frame, config.object_tag, quad, 3 * config.detector.ecc_iterations)
+    if aligned is None:
+        return None
+    corners, cc = aligned
+    moved = float(np.linalg.norm(corners - quad, axis=-1).max())
+    if (
+        cc < config.detector.ecc_min_correlation
+        or moved > config.rescue_max_shift * perimeter(quad) / 4.0
+    ):
+        return None
+    return Detection(config.object_tag, corners)
+
+
 def _merge(detections: dict[int, Detection], found: list[Detection]) -> None:
     """Add ``found`` to ``detections``; of two detections with one id, keep the larger."""
     for d in found:
@@ -325,7 +361,22 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
     # the static world tag needs no more than ~world_frames aligned views
     world_stride = max(1, (frames.total or 0) // config.world_frames)
     object_roi = world_roi = None  # search windows (x0, y0, x1, y1) in the rectified frame
-    last_seen = -1
+    last_seen, rescued = -1, 0
+    # motion blur smears the bits of a moving tag: the contour-based ArUco candidates with full
+    # error correction still find it near where it was; the template alignment then checks it
+    rescue = (
+        TagDetector(
+            replace(
+                config.detector,
+                refine="none",
+                valid_bit_threshold=0.8,
+                error_correction_rate=1.0,
+                pixels_per_cell=6,
+            )
+        )
+        if config.blur_rescue
+        else None
+    )
     for t, image in progress(frames, f"track {Path(source).name}", total=frames.total):
         n_frames += 1
         shape = image.shape[:2]
@@ -349,6 +400,12 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
             _merge(detections, _detect_in(detector, frame, world_roi, config.world_tag))
         elif want_world and not whole:
             _merge(detections, detector.detect(frame, align={config.world_tag}))
+        recent = object_roi is not None and n_frames - 1 - last_seen <= config.search_frames
+        if config.object_tag not in detections and rescue is not None and recent:
+            d = _rescue(rescue, detector, frame, object_roi, config)
+            if d is not None:
+                detections[d.id] = d
+                rescued += 1
         d = detections.get(config.object_tag)
         if d is not None:
             c = tag_pose_candidates(d.corners, config.tag_size, ideal)
@@ -418,5 +475,6 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
         world_tag2camera=world_tag2camera,
         errors=errors,
         flips=flips,
+        rescued=rescued,
         frame_shape=shape,
     )

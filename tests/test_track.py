@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -302,3 +303,24 @@ def test_render_is_seeded_and_checks_its_input(tmp_path):
         render_video(path, tmp_path / "d", level="extreme")
     with pytest.raises(InputError, match="different ids"):
         render_video(path, tmp_path / "d", object_tag_id=1, world_tag_id=1)
+
+
+def test_motion_blur_rescue(tmp_path):
+    """The generator's bottle shaking: blur defeats the decoder in many frames; the tolerant
+    detector plus template alignment recovers poses there, as accurate as the others."""
+    from perception.synthetic import simulate
+
+    shake = simulate("shake_bottle", seed=0, rate=FPS, noise="none").clean.between(2.5, 6.5)
+    video = render_video(shake, tmp_path, seed=0, fps=FPS)
+    base = TrackConfig(
+        tag_size=0.04,
+        object_tag=0,
+        world_tag=1,
+        world_tag_size=0.1,
+        world_pose=tuple(float(v) for v in video.world_pose.split(",")),
+    )
+    plain = track(video.video, video.camera, replace(base, blur_rescue=False))
+    rescued = track(video.video, video.camera, base)
+    assert rescued.rescued >= 5 and rescued.object_frames == plain.object_frames + rescued.rescued
+    dp, da = errors(rescued.trajectory, video.truth)
+    assert math.sqrt(np.mean(dp**2)) < 0.005 and math.degrees(math.sqrt(np.mean(da**2))) < 2.0
