@@ -1,8 +1,11 @@
 """Object pose trajectory from an AprilTag video (``tacit track``).
 
 Input: a video file (timestamps from the container, ``CAP_PROP_POS_MSEC``, else frame / fps) or a
-folder of images read in name order at ``fps``. Per frame the object tag (and the world tag) is
-detected and both IPPE poses of each are kept (``perception.tags``). Then:
+folder of images read in name order at ``fps``. Each frame is undistorted (``Rectifier``), the
+object tag is searched in a window around its last detection (the whole frame when that fails;
+near its last position a tolerant detector plus the template alignment check recovers tags that
+motion blur made undecodable), the world tag in its fixed window on about ``world_frames``
+frames, and both IPPE poses of each tag are kept (``perception.tags``). Then:
 
 - **World tag**: the camera is fixed and the world tag does not move, so its pose is estimated
   once from all frames: each frame's two candidates vote for the rotation that most frames agree
