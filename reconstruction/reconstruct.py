@@ -238,11 +238,13 @@ def reconstruct_files(
     robot: str = "panda",
     config: ReconstructionConfig | None = None,
     surfaces: Any = None,
+    min_rate: float | None = None,
 ) -> Reconstruction:
     """``tacit reconstruct``: read the files, run :func:`reconstruct`, write the outputs.
 
     Writes ``optimized.csv``, ``cloned.csv`` (with a demo), ``metrics.json`` and ``replay.html``
     into ``out_dir``; each atomically, and none of them when the spec cannot be held.
+    ``min_rate`` [Hz]: refuse knots sparser than this (the command's 20 Hz).
     """
     from features.spec import load_spec
     from reconstruction.io import write_joint_csv
@@ -251,6 +253,17 @@ def reconstruct_files(
 
     config = config or ReconstructionConfig()
     spec = load_spec(spec_path)
+    if min_rate is not None:
+        from reconstruction.problem import knot_times
+
+        t = knot_times(spec, config.optimizer)
+        rate = (len(t) - 1) / t[-1]
+        if rate < min_rate - 1e-9:
+            raise InputError(
+                f"{len(t)} knots over {t[-1]:g} s is {rate:.3g} Hz; the replay needs at least "
+                f"{min_rate:g} Hz, i.e. at least {int(np.ceil(t[-1] * min_rate - 1e-9)) + 1} knots",
+                "--knots",
+            )
     arm = load_robot(robot)
     demo = Trajectory.read(demo_path) if demo_path is not None else None
     try:

@@ -77,14 +77,16 @@ class Result:
 
     @property
     def violations(self) -> list[Violation]:
-        """Checks past their tolerance whose constraint was relaxed, worst (relative) first."""
+        """Checks past their tolerance whose constraint was relaxed, the most relaxed first (the
+        constraint the penalised problem gave up on most is the likeliest cause; constraints
+        dragged along by it come after)."""
         slack = self.problem.slacks(self.x)
         out = [
             Violation(check, float(err), float(slack[check.index]))
             for check, err in zip(self.problem.checks, self.errors, strict=True)
             if err > check.tolerance + ERROR_TOLERANCE and slack[check.index] > SLACK_TOLERANCE
         ]
-        return sorted(out, key=lambda v: -v.excess / max(v.check.tolerance, 1e-9))
+        return sorted(out, key=lambda v: (-v.slack, -v.excess / max(v.check.tolerance, 1e-9)))
 
     @property
     def held(self) -> bool:

@@ -85,20 +85,20 @@ def test_edited_waypoint_is_followed_by_the_optimiser_not_by_cloning(files):
 
 def test_without_a_demo_only_the_optimised_replay(files):
     out = files / "out_nodemo"
-    code = main(["reconstruct", str(files / "spec.json"), "--out", str(out), "--knots", "61",
+    code = main(["reconstruct", str(files / "spec.json"), "--out", str(out), "--knots", "130",
                  "--no-html"])  # fmt: skip
     assert code == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert "cloned" not in metrics and not (out / "cloned.csv").exists()
     assert metrics["optimized"]["all_held"], metrics["optimized"]
-    assert metrics["optimized"]["samples"] == 61
+    assert metrics["optimized"]["samples"] == 130
 
 
 def test_unreachable_waypoint_exits_2_naming_the_constraint(files):
     out = files / "out_far"
     proc = subprocess.run(
         [sys.executable, "-m", "tacit", "reconstruct", str(files / "far.json"), "--out", str(out),
-         "--knots", "61", "--no-html"],
+         "--no-html"],
         capture_output=True, text=True, timeout=300, env={"TACIT_QUIET": "1", "PATH": ""},
     )  # fmt: skip
     assert proc.returncode == 2, proc.stderr
@@ -109,8 +109,14 @@ def test_unreachable_waypoint_exits_2_naming_the_constraint(files):
     assert not out.exists() or not any(out.iterdir())
 
 
-def test_bad_rate_is_an_input_error(files, capsys):
+def test_replays_below_20_hz_are_refused(files, capsys):
     code = main(["reconstruct", str(files / "spec.json"), "--out", str(files / "x"),
                  "--rate", "5"])  # fmt: skip
     assert code == 2
     assert "--rate" in capsys.readouterr().err
+    code = main(["reconstruct", str(files / "spec.json"), "--out", str(files / "x"),
+                 "--knots", "61"])  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--knots" in err and "at least 121 knots" in err
+    assert not (files / "x").exists()

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+MIN_RATE = 20.0  # [Hz] INTERFACES section 5: replays at their own rate, at least 20 Hz
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -39,11 +41,11 @@ def run(args: argparse.Namespace) -> int:
     from reconstruction.problem import OptimizerOptions
     from reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
 
-    if args.knots is None and args.rate < 20.0:
+    if args.knots is None and args.rate < MIN_RATE:
         raise InputError(f"the replay rate must be at least 20 Hz, got {args.rate:g}", "--rate")
     options = OptimizerOptions(rate=args.rate, knots=args.knots, verbose=args.verbose)
     config = ReconstructionConfig(optimizer=options, replay_html=not args.no_html)
-    run = reconstruct_files(args.spec, args.out, args.demo, args.robot, config)
+    run = reconstruct_files(args.spec, args.out, args.demo, args.robot, config, min_rate=MIN_RATE)
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
     return 0
