@@ -58,6 +58,18 @@ def hysteresis(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
     return to_mask(start[keep], stop[keep], len(weak))
 
 
+def moving_mask(speed: np.ndarray, v_rest: float, noise: float) -> np.ndarray:
+    """(N,) bool "moving" (speed >= v_rest) read with hysteresis: a run counts from where the
+    speed exceeds ``v_rest - MOVING_SIGMAS noise`` if it reaches ``v_rest`` somewhere, so noise
+    does not chop a slow motion just above ``v_rest`` into pieces (and never creates one)."""
+    strong = speed >= v_rest
+    weak = speed >= v_rest - min(MOVING_SIGMAS * noise, 0.5 * v_rest)
+    return hysteresis(strong, weak)
+
+
+MOVING_SIGMAS = 1.5  # [1] hysteresis of the moving mask, in speed-noise sigmas
+
+
 def split_invalid(start: np.ndarray, stop: np.ndarray, valid: np.ndarray) -> Runs:
     """Cut runs at invalid samples: the pieces are the valid parts of each run."""
     mask = to_mask(start, stop, len(valid)) & np.asarray(valid, dtype=bool)

@@ -30,9 +30,9 @@ def detect_constant_direction(s: Signals, config: DetectionConfig) -> list[Featu
     margin = config.truth.optional_margin
     step = decimation(s.dt, BAND_RATE)
     t, vel, speed = s.t[::step], s.velocity_b[::step], s.speed_b[::step]
-    speed_v = s.speed[::step]  # sharper time resolution for where the motion starts and stops
     dt = s.dt * step
-    moving = (speed_v >= v_rest) & s.valid[::step] & ~s.oscillating[::step]
+    # plain threshold (no hysteresis): where a short move starts and stops decides its length
+    moving = (s.speed >= v_rest)[::step] & s.valid[::step] & ~s.oscillating[::step]
     unit = vel / np.maximum(speed, 1e-12)[:, None]
     cos_allowed = np.cos(
         np.minimum(cd.tolerance + K_ANGLE * s.speed_noise_b / np.maximum(speed, 1e-12), np.pi)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from features.config import DetectionConfig
-from features.detectors.common import close_gaps, margin_score, runs
+from features.detectors.common import close_gaps, margin_score, moving_mask, runs
 from features.detectors.signals import Signals
 from features.io import Feature
 
@@ -33,7 +33,8 @@ EDGE_FRACTION = 0.002  # [1] ... and at least this fraction of the swing (exact 
 def detect_speed_below(s: Signals, config: DetectionConfig) -> list[Feature]:
     sb = config.speed_below
     v_rest = config.motion.v_rest
-    mask = (s.speed >= v_rest) & (s.speed < sb.threshold) & s.valid & ~s.oscillating
+    moving = moving_mask(s.speed, v_rest, s.speed_noise)
+    mask = moving & (s.speed < sb.threshold) & s.valid & ~s.oscillating
     mask = close_gaps(mask, max(1, int(0.25 * s.window_v / s.dt))) & s.valid
     out = []
     for a, b in zip(*runs(mask), strict=True):
@@ -180,7 +181,8 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     step = decimation(s.dt, BAND_RATE)
     t, v = s.t[::step], s.speed_b[::step]
     dt = s.dt * step
-    moving = (v >= v_rest) & s.valid[::step] & ~s.oscillating[::step]
+    moving = moving_mask(s.speed, v_rest, s.speed_noise)[::step]
+    moving &= s.valid[::step] & ~s.oscillating[::step]
     slack = K_BAND * s.speed_noise_b
     min_len = max(2, int(np.ceil(cs.min_duration * (1 - margin) / dt)) + 1)
     tol = cs.tolerance
