@@ -160,3 +160,32 @@ def test_bad_constraint_fields_name_the_constraint(robot):
     doc["constraints"][1]["path"] = [[4.0, 0.5, 0.0]]
     with pytest.raises(InputError, match=r"constraints\[1\] \(table\).path"):
         build_problem(doc, robot, OptimizerOptions(knots=20))
+
+
+def test_angular_velocity_check_matches_pinocchio(robot):
+    """Turning the Panda's last joint at 0.8 rad/s spins the object at 0.8 rad/s about the
+    joint axis: the optimiser's finite-difference angular velocity and the checker agree."""
+    from reconstruction.metrics import ObjectMotion
+
+    t = np.linspace(0.0, 2.0, 41)
+    q = np.tile(robot.q_home, (len(t), 1))
+    q[:, 6] += 0.8 * t
+    motion = ObjectMotion.from_joints(robot, t, q)
+    axis = motion.angular_velocity[20] / np.linalg.norm(motion.angular_velocity[20])
+    doc = hand_spec().to_dict()
+    doc["duration"] = 2.0
+    doc["constraints"] = [
+        {"id": "spin", "kind": "angular_velocity", "t_start": 0.5, "t_end": 1.5, "source": [],
+         "axis": axis.tolist(), "rate": rate}
+        for rate in (0.8, 0.9)
+    ]  # fmt: skip
+    doc["constraints"][1]["id"] = "spin_fast"
+    spec = TaskSpec.from_dict(doc)
+    problem = build_problem(spec, robot, OptimizerOptions(knots=41))
+    errors = np.asarray(problem.check_function(problem.initial_guess(q), problem.p)).ravel()
+    own = {c.constraint_id: e for c, e in zip(problem.checks, errors, strict=True)}
+    assert own["spin"] < 1e-3  # [rad/s] sin(w dt) / dt vs w: 1e-4 relative at 20 Hz
+    assert own["spin_fast"] == pytest.approx(0.1, abs=1e-3)
+    figures = {c["id"]: c for c in Checker(robot, spec).evaluate(t, q)["constraints"]}
+    assert figures["spin"]["held"] and figures["spin"]["rate_error"] < 1e-3
+    assert figures["spin_fast"]["rate_error"] == pytest.approx(0.1 / 0.9, abs=2e-3)
