@@ -11,7 +11,7 @@ adapted quantities (noise, windows, voxel grid).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -28,7 +28,7 @@ from features.detectors.speed import (
     detect_speed_below,
 )
 from features.detectors.surface_proximity import detect_surface_proximity
-from features.io import Feature, assign_ids
+from features.io import KINDS, Feature, assign_ids
 from perception.trajectory import Trajectory
 
 
@@ -77,6 +77,24 @@ def detect(
     """
     config = config or DetectionConfig()
     return detect_signals(prepare(traj, config, rate), surfaces, config)
+
+
+def _one_kind(kind: str) -> Callable[..., list[Feature]]:
+    def run(
+        s: Signals, config: DetectionConfig | None = None, surfaces: Sequence[Any] = ()
+    ) -> list[Feature]:
+        return [f for f in detect_signals(s, surfaces, config) if f.kind == kind]
+
+    run.__name__ = f"detect_{kind}"
+    run.__doc__ = (
+        f"The {kind} features of prepared signals (shakes masked first, ids as in detect)."
+    )
+    return run
+
+
+# kind -> fn(signals, config, surfaces=()) -> list[Feature]: one kind alone, with the same
+# preparation and ids as ``detect_signals`` (what ``features.approve`` re-runs after an edit)
+DETECTORS: dict[str, Callable[..., list[Feature]]] = {k: _one_kind(k) for k in KINDS}
 
 
 def parameters(config: DetectionConfig, s: Signals | None = None) -> dict[str, Any]:

@@ -306,3 +306,14 @@ def test_surface_proximity_on_a_real_cloud():
     true = [f for f in label(m.build(), [plane.to_dict()], m.segments) if f["kind"] == sp.kind]
     iou = common.interval_iou([[sp.t_start, sp.t_end]], [[true[0]["t_start"], true[0]["t_end"]]])
     assert len(true) == 1 and iou[0, 0] > 0.9
+
+
+def test_per_kind_detectors_agree_with_detect():
+    from features.detect import DETECTORS, detect_signals
+
+    sim = simulate("shake_bottle", seed=1, rate=60.0, noise="default")
+    s = prepare(sim.demo)
+    everything = detect_signals(s, sim.surfaces)
+    for kind, fn in DETECTORS.items():
+        alone = fn(s, DetectionConfig(), sim.surfaces)
+        assert [f.to_dict() for f in alone] == [f.to_dict() for f in of_kind(everything, kind)]
