@@ -317,3 +317,17 @@ def test_per_kind_detectors_agree_with_detect():
     for kind, fn in DETECTORS.items():
         alone = fn(s, DetectionConfig(), sim.surfaces)
         assert [f.to_dict() for f in alone] == [f.to_dict() for f in of_kind(everything, kind)]
+
+
+def test_short_and_sparse_demos_never_crash():
+    rng = np.random.default_rng(0)
+    for trial in range(60):
+        n = int(rng.integers(2, 60))
+        t = np.cumsum(rng.uniform(0.001, 0.6 if trial % 3 == 0 else 0.05, n))
+        p = np.cumsum(rng.normal(0, [0.0, 0.001, 0.02][trial % 3], (n, 3)), axis=0)
+        q = Rotation.random(n, random_state=trial).as_quat()
+        try:
+            found = detect(Trajectory(t, p, q), [TABLE])
+        except InputError:
+            continue
+        assert all(f.t_start <= f.t_end and 0.0 <= f.score <= 1.0 for f in found)

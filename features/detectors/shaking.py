@@ -39,6 +39,7 @@ from features.io import Feature
 AMPLITUDE_FLOOR = 0.5  # [1] of min_amplitude, candidate energy threshold
 NOISE_FLOOR = 2.0  # [1] of the band-passed noise power
 PROMINENCE_SIGMAS = 3.0  # [1] extrema stand out of the band-passed per-axis noise by this
+PADLEN = 15  # [samples] sosfiltfilt edge padding of the order-2 band-pass
 FREQ_SLACK = 0.2  # [1] relative slack on the frequency band for swing spacing
 
 
@@ -56,7 +57,7 @@ def band_activity(
     nyq = 0.5 * s.rate
     lo = 0.7 * sh.min_frequency
     hi = min(1.3 * sh.max_frequency, 0.9 * nyq)
-    if hi <= lo or n < 3 * int(s.rate / lo):
+    if hi <= lo or n < max(3 * int(s.rate / lo), PADLEN + 1):
         return None
     sos = butter(2, [lo / nyq, hi / nyq], btype="band", output="sos")
     r = sosfiltfilt(sos, pos - pos.mean(axis=0), axis=0)
