@@ -608,18 +608,19 @@ def build_problem(
     duration = float(t[-1])
     free = ~covered
     free[0] = free[-1] = False
-    w_pull = b.param(
-        "pull_weight", free.astype(float) if reference is not None else np.zeros(k_count)
-    )
-    ref_p, ref_r = _reference_at(reference, t)
-    ref_p_sym = b.param("reference_p", ref_p)
-    ref_r_sym = b.param("reference_R", ref_r)
-    pull_p = ca.sum1((pos - ref_p_sym) ** 2)
-    pull_r = 1.0 - 0.5 * (_dot(rv, ref_r_sym) - 1.0)
-    pull = ca.mtimes(
-        w_pull.T,
-        (options.pull_position_weight * pull_p + options.pull_orientation_weight * pull_r).T,
-    )
+    # the pull exists only at the free knots (which ones is fixed by the layout): no Hessian
+    # work where a constraint rules
+    pulled = [int(k) for k in np.flatnonzero(free)] if reference is not None else []
+    pull = ca.MX(0.0)
+    if pulled:
+        ref_p, ref_r = _reference_at(reference, t[pulled])
+        ref_p_sym = b.param("reference_p", ref_p)
+        ref_r_sym = b.param("reference_R", ref_r)
+        pull_p = ca.sum1((pos[:, pulled] - ref_p_sym) ** 2)
+        pull_r = 1.0 - 0.5 * (_dot(rv[:, pulled], ref_r_sym) - 1.0)
+        pull = ca.sum2(
+            options.pull_position_weight * pull_p + options.pull_orientation_weight * pull_r
+        )
     objective = (
         options.smoothness_weight * ca.sumsqr(qdd) * dt / (duration * nq)
         + options.velocity_weight * ca.sumsqr(qd) * dt / (duration * nq)
