@@ -8,8 +8,10 @@ The scene (default world of INTERFACES: robot base at the origin, table top z = 
   middle, so the object frame is the tag frame (INTERFACES section 6). Its back is plain grey.
 
 A fixed camera looks at the workspace from in front of it (from +x, towards the robot) and from
-above, 50 degrees down, so that the object tag, facing up most of the time, stays in view; its
-distance is chosen so that the whole demonstration and the world tag fit in the image.
+above, 50 degrees down, so that the object tag, facing up most of the time, stays in view; a tag
+that faces sideways on average (a board, a knob) is filmed from the side it faces instead
+(``viewing_direction``). The distance is chosen so that the whole demonstration and the world
+tag fit in the image.
 
 Each frame: the table and the world tag (static, warped once), the object card warped with
 ``cv2.warpPerspective`` into its bounding box, averaged over sub-frames across the exposure
@@ -54,7 +56,8 @@ LEVELS = {
     "high": Nuisance(noise=6.0, exposure=1.0, lighting=0.35, defocus=0.9, sub_frames=7),
 }
 DEFAULT_DIST = (-0.06, 0.02, 0.0, 0.0, 0.0)  # mild barrel distortion of the default camera
-ELEVATION = math.radians(50.0)  # camera pitch below the horizon
+ELEVATION = math.radians(50.0)  # camera pitch below the horizon for tags facing up
+MIN_ELEVATION = math.radians(30.0)  # ... and for tags facing sideways (a board, a door)
 DEFAULT_FPS = 30.0  # [Hz] a common camera rate
 
 
@@ -154,11 +157,36 @@ def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     return m
 
 
-def _frame_camera(points: np.ndarray, camera: Camera, margin: float = 0.12) -> np.ndarray:
-    """camera2world (4, 4) 50 deg down from +x that keeps ``points`` (N, 3) inside the image."""
+def viewing_direction(object2world_quat: np.ndarray) -> np.ndarray:
+    """Unit (3,) direction the camera looks along, chosen so that it faces the object tag.
+
+    A tag that faces up on average (its z axis within 40 deg of vertical) is filmed from in front
+    of the workspace (+x, towards the robot), 50 deg down. A tag that faces sideways on
+    average (writing on a board, turning a knob) is filmed from the side it faces, 30 to 50 deg
+    down (its mean normal's elevation, clipped).
+    """
+    from scipy.spatial.transform import Rotation
+
+    normal = Rotation.from_quat(object2world_quat).apply([0.0, 0.0, 1.0]).mean(axis=0)
+    horizontal = math.hypot(normal[0], normal[1])
+    elevation = math.atan2(normal[2], horizontal)
+    if horizontal < 1e-6 or elevation > math.radians(50.0):
+        azimuth, pitch = 0.0, ELEVATION
+    else:
+        azimuth = math.atan2(normal[1], normal[0])
+        pitch = min(max(elevation, MIN_ELEVATION), ELEVATION)
+    eye = np.array(
+        [math.cos(pitch) * math.cos(azimuth), math.cos(pitch) * math.sin(azimuth), math.sin(pitch)]
+    )
+    return -eye
+
+
+def _frame_camera(
+    points: np.ndarray, camera: Camera, direction: np.ndarray, margin: float = 0.12
+) -> np.ndarray:
+    """camera2world (4, 4) looking along ``direction`` that keeps ``points`` (N, 3) in view."""
     lo, hi = points.min(axis=0), points.max(axis=0)
     target = 0.5 * (lo + hi)
-    direction = np.array([-math.cos(ELEVATION), 0.0, -math.sin(ELEVATION)])
 
     def fits(dist: float) -> bool:
         m = _look_at(target - dist * direction, target)
@@ -467,7 +495,8 @@ def render_video(
     card = 0.5 * object_tag_size * 1.5
     cam0 = Camera(**{**camera.to_dict(), "dist": (0.0,) * 5})
     frame_pts = np.concatenate([traj.position + d for d in (np.zeros(3), [0, 0, card])])
-    camera2world = _frame_camera(np.concatenate([frame_pts, world_corners]), cam0)
+    direction = viewing_direction(traj.quat)
+    camera2world = _frame_camera(np.concatenate([frame_pts, world_corners]), cam0, direction)
 
     scene = _Scene(
         camera,

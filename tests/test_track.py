@@ -324,3 +324,16 @@ def test_motion_blur_rescue(tmp_path):
     assert rescued.rescued >= 5 and rescued.object_frames == plain.object_frames + rescued.rescued
     dp, da = errors(rescued.trajectory, video.truth)
     assert math.sqrt(np.mean(dp**2)) < 0.005 and math.degrees(math.sqrt(np.mean(da**2))) < 2.0
+
+
+def test_camera_faces_the_tag():
+    from perception.render import viewing_direction
+
+    up = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
+    np.testing.assert_allclose(
+        viewing_direction(up), [-math.cos(math.radians(50)), 0, -math.sin(math.radians(50))]
+    )
+    # a pen writing on a board at x = 0.75: its tag faces -x, the camera looks along +x
+    board = Rotation.from_euler("y", [-90.0] * 5, degrees=True).as_quat()
+    d = viewing_direction(board)
+    assert d[0] > 0.8 and abs(d[1]) < 1e-9 and d[2] == pytest.approx(-0.5)
