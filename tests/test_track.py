@@ -334,6 +334,6 @@ def test_camera_faces_the_tag():
         viewing_direction(up), [-math.cos(math.radians(50)), 0, -math.sin(math.radians(50))]
     )
     # a pen writing on a board at x = 0.75: its tag faces -x, the camera looks along +x
-    board = Rotation.from_euler("y", [-90.0] * 5, degrees=True).as_quat()
+    board = Rotation.from_euler("y", [[-90.0]] * 5, degrees=True).as_quat()
     d = viewing_direction(board)
     assert d[0] > 0.8 and abs(d[1]) < 1e-9 and d[2] == pytest.approx(-0.5)
