@@ -48,20 +48,27 @@ PAPER = {
 }
 
 
-def run_level(level: str, seeds: int) -> tuple[dict[str, KindScore], int, list[str]]:
-    """Summed scores over tasks x rates x seeds at one noise level, and the failing cases."""
+def run_level(
+    level: str, seeds: int
+) -> tuple[dict[str, KindScore], int, list[str], dict[str, list[float]]]:
+    """Summed scores over tasks x rates x seeds at one noise level, the failing cases and the
+    detectors' scores of true and false positives."""
     total = {k: KindScore(k) for k in KINDS}
+    confidence: dict[str, list[float]] = {"TP": [], "FP": []}
     cases = [(task, rate, seed) for task in TASKS for rate in RATES for seed in range(seeds)]
     misses: list[str] = []
     for task, rate, seed in progress(cases, f"detection {level}"):
         demo = simulate(task, seed=seed, rate=rate, noise=level)
         truth = [Feature.from_dict(f) for f in label(demo.clean, demo.surfaces, demo.segments)]
         found = detect(demo.demo, demo.surfaces)
+        by_id = {f.id: f.score for f in found}
         for kind, score in evaluate(truth, found).items():
             total[kind].add(score)
+            confidence["TP"] += [by_id[m.detection] for m in score.matches if not m.optional]
+            confidence["FP"] += [by_id[i] for i in score.false_positives]
             if score.fp or score.fn:
                 misses.append(f"{task} {rate:g} Hz seed {seed}: {kind} FP {score.fp} FN {score.fn}")
-    return total, len(cases), misses
+    return total, len(cases), misses, confidence
 
 
 def _pct(x: float | None) -> str:
@@ -141,14 +148,20 @@ def main() -> int:
     parser.add_argument("--misses", action="store_true", help="list the demos with errors")
     parser.add_argument("--no-timing", action="store_true")
     args = parser.parse_args()
-    results = {}
+    results, scores_line = {}, []
     for level in args.levels.split(","):
-        scores, n, misses = run_level(level, args.seeds)
+        scores, n, misses, confidence = run_level(level, args.seeds)
         results[level] = (scores, n)
+        tp, fp = confidence["TP"], confidence["FP"]
+        scores_line.append(
+            f"{level}: true positives {np.mean(tp) if tp else float('nan'):.2f} (n={len(tp)}), "
+            f"false positives {np.mean(fp) if fp else float('nan'):.2f} (n={len(fp)})"
+        )
         if args.misses:
             print(f"-- {level}: {len(misses)} demo/kind pairs with errors")
             print("\n".join(misses))
     print(table_text(results))
+    print("\nmean detector score: " + "; ".join(scores_line))
     if not args.no_timing:
         print()
         print("\n".join(timing_rows()))
