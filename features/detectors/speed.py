@@ -1,12 +1,13 @@
 """Speed features: ``speed_below``, ``constant_speed``, ``accelerating`` / ``decelerating``.
 
 All read the adaptively smoothed speed (``features.detectors.signals``). "Moving" is
-``speed >= v_rest``.
+``speed >= v_rest``, read with a noise hysteresis (``common.moving_mask``).
 
-speed_below: runs of ``v_rest <= speed < threshold`` at valid samples; flicker at either threshold
+speed_below: runs of moving with ``speed < threshold`` at valid samples outside shakes; flicker
 shorter than a quarter of the smoothing window is bridged; runs of at least ``min_duration`` are
-reported with their ``max_speed``. Score: geometric mean of the speed margin (``threshold -
-max_speed`` in units of the speed noise) and the duration margin.
+reported with their ``max_speed`` (from the less noisy band-window speed). Score: geometric mean
+of the speed margin (``threshold - max_speed`` in units of the speed noise) and the duration
+margin.
 
 accelerating / decelerating: the speed profile is segmented at its significant extrema (see
 ``detect_acceleration``); each rise (fall) between them is reported when it lasts at least
@@ -99,9 +100,12 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
     segmentation of the speed profile, robust to the noise of the pointwise derivative).
 
     Between a significant minimum and the next maximum the speed rises. The rise starts where
-    the speed last leaves ``min + eps`` and ends where it first reaches ``max - eps``
-    (``eps = K_EDGE`` speed-noise sigmas: on a noisy plateau the maximum itself is wherever the
-    noise peaked), extended at both ends by the time the mean slope takes to cover ``eps``.
+    the speed last leaves its low level (plus ``eps = K_EDGE`` speed-noise sigmas) and ends
+    where it first reaches its high level (minus ``eps``); a level is the extreme, or, when the
+    speed lingers within ``eps`` of it (a noisy plateau or rest, whose extreme is wherever the
+    noise peaked), the median of that stretch. Edges are interpolated between samples and
+    extended by ``PAD`` times the time the mean slope takes to cover ``eps`` (a smooth onset
+    hides about twice the linear estimate below the noise).
     The prominence that makes an extremum significant is ``max(K_PROMINENCE sigma_v,
     0.5 min_acceleration min_duration)``: smaller swings cannot be a valid interval anyway.
     Intervals more than ``MAX_BAD`` inside oscillation (a shake), tracking gaps or the filter's
