@@ -1,7 +1,7 @@
 """From a raw demonstration to the smoothed signals every detector reads.
 
 The definitions of INTERFACES section 3 speak of the TRUE motion. A 30 Hz tracker with 2.5 mm
-jitter has a raw finite-difference speed noise of about 0.1 m/s, five times ``v_rest``, so the
+jitter has a raw finite-difference speed noise of about 0.15 m/s, seven times ``v_rest``, so the
 detectors never look at raw differences. ``prepare`` does, in order:
 
 1. glitch rejection (``isolated_glitches``: a sample that jumps away from both neighbours and
@@ -19,8 +19,12 @@ detectors never look at raw differences. ``prepare`` does, in order:
    ``v_rest / K_SPEED`` and the angular window the smallest whose rate noise is at most
    ``min_rate * rate_tolerance / K_RATE``, and the band window (constant speed and direction)
    the smallest whose speed noise is at most ``v_rest / K_BAND``, all at least ``MIN_WINDOW``
-   and at most ``MAX_WINDOW``. Noise-free demos therefore keep the sharpest time resolution,
-   noisy and slow trackers get just enough smoothing for the thresholds to be meaningful.
+   and at most ``MAX_WINDOW`` (exact data: central differences). Noise-free demos therefore
+   keep the sharpest time resolution, noisy and slow trackers get just enough smoothing for the
+   thresholds to be meaningful;
+4. an oscillation mask: where the raw positions swing about the smoothed ones by more than
+   ``OSC_SIGMAS`` noise sigmas (and ``OSC_MIN``), the smoothing has erased real motion (a
+   shake) and the smoothed speed is not the true one.
 
 World-frame angular velocity comes from the smoothed quaternion derivative,
 ``omega = 2 vec(dq/dt conj(q))``, so position and orientation share one filter design.
