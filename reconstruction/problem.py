@@ -15,16 +15,16 @@ accelerations are finite differences, ``(q_{k+1} - q_k)/dt`` and
 forward kinematics (``robots.kinematics``: base placement, ee frame and grasp applied), mapped
 over the knots.
 
-Hard constraints (HARD up to the slack): each task constraint holds at every knot of its interval
-``[t_start, t_end]``, aiming at ``margin`` (default 0.7) of its tolerance so that the independent
-checker sees it held:
+Hard constraints: each task constraint holds at every knot of its interval ``[t_start, t_end]``,
+aiming at ``margin`` (default 0.7) of its tolerance so that the independent checker sees it held:
 
 - ``waypoint``: ``|p_k - position| <= tolerance`` (and the rotation angle to ``orientation`` within
   ``orientation_tolerance`` when given), for the whole dwell;
 - ``surface_contact``: ``|n.(p_k - point) - offset| <= offset_tolerance`` (2 mm) and the in-plane
   distance to the recorded path at ``t_k`` within ``path_tolerance`` (1 cm);
 - ``speed_limit``: ``|p_{k+1} - p_k| / dt <= max_speed``;
-- ``constant_speed``: that speed within ``+-tolerance`` (5 %) of ``speed``;
+- ``constant_speed``: that speed within ``+-`` the tighter of the spec's ``tolerance`` and 5 %
+  of ``speed``;
 - ``direction``: the velocity within ``tolerance`` (10 deg) of ``direction``, forward;
 - ``orientation_hold``: rotation angle to ``orientation`` within ``tolerance``;
 - ``angular_velocity``: the world angular velocity ``vee(R_{k+1} R_k^T - R_k R_{k+1}^T)/(2 dt)``
@@ -52,11 +52,12 @@ mean |qd|^2 + pull at free knots + slack_weight * sum s_c``. The pull is a weak 
 smoothed demonstration (position and orientation of the object) only at the knots that no
 constraint covers, so where nothing was approved the arm is free (the paper's point).
 
-Why ``nlpsol`` rather than ``Opti``: ``Opti`` builds an MX graph; here the FK is one SX
-``Function`` mapped over the knots and the whole graph is expanded to SX, so IPOPT gets exact,
-sparse SX derivatives (several times faster per iteration). Every numeric input (waypoint
-positions, planes, paths, speeds, the reference, the pull weights) is an NLP *parameter*: an edited
-spec with the same layout reuses the compiled solver (``_SOLVER_CACHE``).
+Why ``nlpsol`` rather than ``Opti``: ``Opti`` works on an MX graph and calls back into it; here the
+FK is one SX ``Function`` mapped over the knots and the whole NLP is expanded to SX
+(``expand=True``), so IPOPT's exact sparse Jacobians and Hessians are flat SX code, CasADi's
+fastest evaluation path (no Opti variant was benchmarked here). Every numeric input (waypoint
+positions, planes, paths, speeds, the reference) is an NLP *parameter*: an edited spec with the
+same layout reuses the compiled solver (``_SOLVER_CACHE``).
 """
 
 from __future__ import annotations
@@ -106,7 +107,7 @@ class OptimizerOptions:
     waypoint_orientation_tolerance: float = math.radians(5.0)  # [rad] when the spec gives none
     offset_tolerance: float = 0.002  # [m] distance to the plane minus the offset
     path_tolerance: float = 0.01  # [m] in-plane distance to the recorded contact path
-    constant_speed_tolerance: float = 0.05  # [-] relative, when the spec gives none
+    constant_speed_tolerance: float = 0.05  # [-] relative band aimed at (tighter spec bands win)
     direction_tolerance: float = math.radians(10.0)  # [rad] when the spec gives none
     axis_tolerance: float = math.radians(15.0)  # [rad] angular-velocity axis, when not given
     rate_tolerance: float = 0.2  # [-] relative angular rate, when not given
@@ -517,7 +518,7 @@ def build_problem(
                 b.check(cid, kind, "speed excess", "m/s", 0.0, speed - v_max)
             elif kind == "constant_speed":
                 v_ref = b.param(f"{cid}_v", float(_get(c, "speed")))
-                band = m * tol * v_ref
+                band = m * min(tol, options.constant_speed_tolerance) * v_ref
                 b.leq(v2 - (v_ref + band + sk) ** 2)
                 b.leq(v_ref - band - sk - speed)
                 b.check(cid, kind, "relative speed error", "", tol,
