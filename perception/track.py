@@ -114,6 +114,7 @@ class TrackResult:
     world_checked: int  # frames where it was looked for (about ``world_frames`` of them)
     world_inliers: int
     world_tag2camera: DualQuaternion | None
+    camera2world: DualQuaternion | None  # the camera's pose in the output frame (world tag)
     errors: np.ndarray
     flips: int  # frames where temporal consistency overruled the lower reprojection error
     rescued: int  # object detections recovered from motion blur (tolerant detector + alignment)
@@ -134,7 +135,9 @@ class TrackResult:
         if self.world_tag2camera is not None:
             lines.append(
                 f"world tag: seen in {self.world_frames} of {self.world_checked} frames looked "
-                f"at, pose from {self.world_inliers} consistent views"
+                f"at, pose from {self.world_inliers} consistent views; camera at "
+                + ",".join(f"{v:.3f}" for v in self.camera2world.position[0])
+                + " m in the world"
             )
         return "\n".join(lines)
 
@@ -447,7 +450,7 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
     errors = np.stack([c.error for c in obj])[rows, choice]
     object2camera = DualQuaternion.from_matrix(_to_matrices(rvec, tvec))
 
-    world_tag2camera, inliers = None, 0
+    world_tag2camera, camera2world, inliers = None, None, 0
     if config.world_tag is not None:
         if not world:
             raise InputError(
@@ -461,7 +464,8 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
             if config.world_pose is not None
             else DualQuaternion.identity()
         )
-        object2world = world_tag2world * world_tag2camera.inverse() * object2camera
+        camera2world = world_tag2world * world_tag2camera.inverse()
+        object2world = camera2world * object2camera
     else:
         object2world = object2camera
     traj = Trajectory(t_obj, object2world.position, object2world.quat, source=str(source))
@@ -476,6 +480,7 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
         world_checked=world_checked,
         world_inliers=inliers,
         world_tag2camera=world_tag2camera,
+        camera2world=camera2world,
         errors=errors,
         flips=flips,
         rescued=rescued,
