@@ -337,3 +337,22 @@ def test_camera_faces_the_tag():
     board = Rotation.from_euler("y", [[-90.0]] * 5, degrees=True).as_quat()
     d = viewing_direction(board)
     assert d[0] > 0.8 and abs(d[1]) < 1e-9 and d[2] == pytest.approx(-0.5)
+
+
+def test_camera_for_another_image_size_is_exit_2(rendered, tmp_path, capsys):
+    cam = tmp_path / "camera.json"
+    Camera(600.0, 600.0, 639.5, 359.5, 1280, 720).write(cam)
+    args = [
+        "track",
+        str(rendered.video),
+        "--camera",
+        str(cam),
+        "--tag-size",
+        "0.04",
+        "--object-tag",
+        "0",
+        "--out",
+        str(tmp_path / "o.csv"),
+    ]
+    assert main(args) == 2
+    assert "640x480" in capsys.readouterr().err
