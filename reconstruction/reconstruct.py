@@ -271,6 +271,8 @@ def reconstruct_files(
     except InputError as err:
         if err.where in (None, "<spec>"):
             raise InputError(err.reason, str(spec_path)) from err
+        if err.where.startswith(("constraints[", "start", "goal", "duration")):
+            raise InputError(err.reason, f"{spec_path}: {err.where}") from err
         raise
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
