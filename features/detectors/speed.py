@@ -130,10 +130,10 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
         eps = max(eps0, EDGE_FRACTION * (hi - lo))
         if hi - lo < 2.0 * eps + 1e-12:
             continue
+        # the extremes are wherever the noise peaked: on a plateau or rest (a long stretch
+        # within eps of the extreme) the level is the stretch's median
         ia = int(np.flatnonzero(seg <= lo + eps)[-1])
         ib = int(np.flatnonzero(seg >= hi - eps)[0])
-        # the extremes are wherever the noise peaked: on a plateau (a long stretch beyond the
-        # first crossing) the level is the stretch's median, and the edge its first crossing
         lo_level = min(float(np.median(seg[: ia + 1])), lo + eps)
         hi_level = max(float(np.median(seg[ib:])), hi - eps)
         a = e0 + int(np.flatnonzero(seg <= lo_level + eps)[-1])
@@ -147,8 +147,8 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
         ta, tb = s.t[a] + fa * s.dt, s.t[b - 1] + fb * s.dt
         slope = (hi - lo - 2.0 * eps) / max(tb - ta, 1e-9)
         pad = PAD * eps / max(slope, 1e-9)
-        t0 = max(s.t[e0], ta - pad)
-        t1 = min(s.t[e1], tb + pad)
+        t0 = max(s.t[0], ta - pad)
+        t1 = min(s.t[-1], tb + pad)
         duration = t1 - t0
         rate = (hi - lo) / duration
         if duration < ac.min_duration - 0.5 * s.dt or rate < ac.min_acceleration:
