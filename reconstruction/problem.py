@@ -157,6 +157,7 @@ class _Shake:
     basis: np.ndarray
     axis: np.ndarray
     amplitude: float
+    frequency: float  # [Hz]
 
 
 @dataclass(frozen=True, eq=False)
@@ -580,7 +581,7 @@ def build_problem(
             env = env**2 * (3.0 - 2.0 * env)
             basis_val = env * np.stack([np.sin(phase), np.cos(phase)])  # (2, n)
             basis = b.param(f"{cid}_basis", basis_val)
-            shakes.append(_Shake(5 * (shake_i - 1), idx_arr, basis_val, axis, amplitude))
+            shakes.append(_Shake(5 * (shake_i - 1), idx_arr, basis_val, axis, amplitude, frequency))
             axis_sym = b.param(f"{cid}_axis", axis)
             amp = b.param(f"{cid}_amplitude", amplitude)
             wave = ca.mtimes(axis_sym, ca.mtimes(ab.T, basis))  # (3, n)

@@ -184,9 +184,28 @@ def warm_start(
         if reference is not None
         else anchor_path(spec, problem.t)
     )
+    guide, fastest = _with_shaking(guide, problem)
     q_start = start_configuration(robot, _first_pose(guide), config)
     warm = clone(robot, guide, q_start=q_start)
-    return smooth_joints(warm.q, problem.dt, config.warm_start_window)
+    # a smoothing window below a quarter of the fastest shaking period keeps the shaking
+    window = config.warm_start_window if fastest is None else min(
+        config.warm_start_window, 0.25 / fastest
+    )  # fmt: skip
+    return smooth_joints(warm.q, problem.dt, window)
+
+
+def _with_shaking(guide: Trajectory, problem: Any) -> tuple[Trajectory, float | None]:
+    """The guide with each shaking constraint's faded sinusoid added along its axis (the
+    smoothed demonstration has lost the shaking), and the fastest shaking frequency [Hz]."""
+    if not problem.shakes:
+        return guide, None
+    position = guide.position.copy()
+    fastest = 0.0
+    for sh in problem.shakes:
+        # basis row 0 is env * sin(w tau): the sinusoid of amplitude 1 that the rows follow
+        position[sh.index] += sh.amplitude * np.outer(sh.basis[0], sh.axis)
+        fastest = max(fastest, sh.frequency)
+    return replace(guide, position=position), fastest
 
 
 # ----- the pipeline -------------------------------------------------------------------------
