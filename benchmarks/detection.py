@@ -1,9 +1,10 @@
 """Feature detection against generator ground truth, beside the paper's figures; and timing.
 
 For every built-in task, tracker rate (30, 60, 120 Hz) and seed, a demonstration is simulated
-(``perception.synthetic``), labelled by definition on its noise-free motion (``features.truth``),
-detected from the tracker's noisy view with the scene's true surfaces (``features.detect``) and
-scored with the contract's matching rule (``features.evaluate``). Counts are summed per noise
+(``perception.synthetic``), labelled by definition on its noise-free motion (``features.truth``,
+with the scene's true planes), detected from the tracker's noisy view with the surfaces extracted
+from the scene's point cloud (``perception.surfaces``; ``--true-surfaces`` uses the true planes)
+and scored with the contract's matching rule (``features.evaluate``). Counts are summed per noise
 level; the table prints precision / recall / F1 per kind beside the paper's (its "accuracy" is
 recall). The timing rows run every detector on one long 120 Hz demo with a scene (after start-up,
 without file I/O) for 2.5, 5 and 10 minutes, to show the cost is linear in length.
@@ -30,6 +31,7 @@ from features.evaluate import KindScore, evaluate  # noqa: E402
 from features.io import KINDS, Feature  # noqa: E402
 from features.truth import label  # noqa: E402
 from perception.progress import progress  # noqa: E402
+from perception.surfaces import extract_surfaces  # noqa: E402
 from perception.synthetic import TASKS, MotionBuilder, simulate  # noqa: E402
 from perception.synthetic.noise import noise_model, observe  # noqa: E402
 from perception.synthetic.scene import table  # noqa: E402
@@ -49,7 +51,7 @@ PAPER = {
 
 
 def run_level(
-    level: str, seeds: int
+    level: str, seeds: int, true_surfaces: bool = False
 ) -> tuple[dict[str, KindScore], int, list[str], dict[str, list[float]]]:
     """Summed scores over tasks x rates x seeds at one noise level, the failing cases and the
     detectors' scores of true and false positives."""
@@ -60,7 +62,8 @@ def run_level(
     for task, rate, seed in progress(cases, f"detection {level}"):
         demo = simulate(task, seed=seed, rate=rate, noise=level)
         truth = [Feature.from_dict(f) for f in label(demo.clean, demo.surfaces, demo.segments)]
-        found = detect(demo.demo, demo.surfaces)
+        surfaces = demo.surfaces if true_surfaces else extract_surfaces(demo.scene_points)
+        found = detect(demo.demo, surfaces)
         by_id = {f.id: f.score for f in found}
         for kind, score in evaluate(truth, found).items():
             total[kind].add(score)
@@ -147,10 +150,15 @@ def main() -> int:
     parser.add_argument("--levels", default=",".join(LEVELS), help="noise levels")
     parser.add_argument("--misses", action="store_true", help="list the demos with errors")
     parser.add_argument("--no-timing", action="store_true")
+    parser.add_argument(
+        "--true-surfaces",
+        action="store_true",
+        help="use the generator's planes instead of extracting them from the scene cloud",
+    )
     args = parser.parse_args()
     results, scores_line = {}, []
     for level in args.levels.split(","):
-        scores, n, misses, confidence = run_level(level, args.seeds)
+        scores, n, misses, confidence = run_level(level, args.seeds, args.true_surfaces)
         results[level] = (scores, n)
         tp, fp = confidence["TP"], confidence["FP"]
         scores_line.append(
