@@ -189,3 +189,33 @@ def test_angular_velocity_check_matches_pinocchio(robot):
     figures = {c["id"]: c for c in Checker(robot, spec).evaluate(t, q)["constraints"]}
     assert figures["spin"]["held"] and figures["spin"]["rate_error"] < 1e-3
     assert figures["spin_fast"]["rate_error"] == pytest.approx(0.1 / 0.9, abs=2e-3)
+
+
+def test_shaking_constant_speed_and_direction_without_a_demo(robot):
+    """No demonstration: shake 2 cm at 2 Hz, then slide 20 cm along +y at 0.1 m/s; every
+    constraint held by the checker (shaking frequency and amplitude from the motion itself)."""
+    from reconstruction.reconstruct import ReconstructionConfig, reconstruct
+
+    b = [A[0], A[1] + 0.2, A[2]]
+    doc = {
+        "format": "tacit.spec", "version": 1, "duration": 5.5,
+        "start": {"position": A, "orientation": UP}, "goal": {"position": b, "orientation": UP},
+        "constraints": [
+            {"id": "shake", "kind": "shaking", "t_start": 0.5, "t_end": 2.5, "source": [],
+             "frequency": 2.0, "amplitude": 0.02, "axis": [0, 0, 1]},
+            {"id": "steady", "kind": "constant_speed", "t_start": 3.0, "t_end": 5.0,
+             "source": [], "speed": 0.1, "tolerance": 0.15},
+            {"id": "along_y", "kind": "direction", "t_start": 3.0, "t_end": 5.0, "source": [],
+             "direction": [0, 1, 0]},
+        ],
+    }  # fmt: skip
+    spec = TaskSpec.from_dict(doc)
+    run = reconstruct(spec, robot, None, ReconstructionConfig(show_progress=False))
+    figures = run.metrics["optimized"]
+    by_id = {c["id"]: c for c in figures["constraints"]}
+    assert figures["all_held"], figures
+    assert by_id["shake"]["frequency"] == pytest.approx(2.0, rel=0.05)
+    assert by_id["shake"]["amplitude"] == pytest.approx(0.02, rel=0.2)
+    assert by_id["steady"]["constant_speed_error"] <= 0.05 + 1e-6
+    assert by_id["along_y"]["direction_error"] <= math.radians(10)
+    assert "cloned" not in run.metrics
