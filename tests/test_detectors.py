@@ -331,3 +331,10 @@ def test_short_and_sparse_demos_never_crash():
         except InputError:
             continue
         assert all(f.t_start <= f.t_end and 0.0 <= f.score <= 1.0 for f in found)
+
+
+def test_circular_stirring_is_not_shaking():
+    # six fast 2 cm circles: the velocity turns continuously, never by more than 120 deg at once
+    m = MotionBuilder([0.5, 0.0, 0.25]).dwell(1.0)
+    m.circle([0.5, 0.02, 0.25], speed=2 * np.pi * 0.02 * 3.0, turns=6, ramp=0.2).dwell(1.0)
+    assert of_kind(detect(observed(m, 60.0)), "shaking") == []

@@ -15,8 +15,9 @@ oscillation), so this detector works on the uniformly resampled positions direct
    ``scipy.signal.find_peaks`` peaks and troughs with a prominence of at least the smaller of
    ``min_amplitude`` and half the region's typical swing, and ``PROMINENCE_SIGMAS`` above the
    band-passed per-axis noise;
-4. an extremum is a reversal when the 3D velocity a quarter swing before and after it turns by
-   more than ``reversal_angle`` (a straight shake turns by 180 deg, a circular stir by 90 deg);
+4. an extremum is a reversal when the chords of the 3D band-passed motion over the quarter
+   period before and after it turn by more than ``reversal_angle`` (a straight shake turns by
+   180 deg, a circular stir by 90 deg);
    consecutive reversals form a chain while their spacing fits the frequency band and each swing
    is at least ``2 min_amplitude`` peak to peak (one or two bad links within a slowest period,
    a reversal lost in noise, are bridged);
@@ -109,14 +110,14 @@ def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, 
     ext, kind = ext[first], kind[first]
     if len(ext) < sh.min_reversals:
         return []
-    # 3D turn at each extremum: velocity of the band-passed motion before and after
-    vel = np.gradient(seg, s.dt, axis=0)
+    # 3D turn at each extremum: the chords over the quarter period before and after it
+    # (a straight shake turns by 180 deg, a circular stir by 90; chords average the noise)
     gap = np.diff(ext)
     q_before = np.concatenate([[gap[0]], gap]) // 2
     q_after = np.concatenate([gap, [gap[-1]]]) // 2
     i_before = np.clip(ext - np.maximum(q_before, 1), 0, len(seg) - 1)
     i_after = np.clip(ext + np.maximum(q_after, 1), 0, len(seg) - 1)
-    v0, v1 = vel[i_before], vel[i_after]
+    v0, v1 = seg[ext] - seg[i_before], seg[i_after] - seg[ext]
     cos = np.einsum("ij,ij->i", v0, v1) / np.maximum(
         np.linalg.norm(v0, axis=1) * np.linalg.norm(v1, axis=1), 1e-12
     )
