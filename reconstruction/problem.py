@@ -500,13 +500,18 @@ def build_problem(
                     ca.sqrt(ca.sum1(d_plane**2)))  # fmt: skip
 
         elif kind in ("speed_limit", "constant_speed", "direction"):
+            slack_ub = np.inf
             if kind == "constant_speed":
                 tol = float(_get(c, "tolerance", options.constant_speed_tolerance) or 0.0)
                 tol = tol if tol > 0 else options.constant_speed_tolerance
+                # the lower bound is squared: keep v_lo - s >= 0 so it has one branch
+                slack_ub = float(_get(c, "speed")) * (
+                    1 - m * min(tol, options.constant_speed_tolerance)
+                )
             elif kind == "direction":
                 tol = float(_get(c, "tolerance", options.direction_tolerance) or 0.0)
                 tol = tol if tol > 0 else options.direction_tolerance
-            sk = add_slack(cid, kind)
+            sk = add_slack(cid, kind, ub=slack_ub)
             if len(pairs) == 0:
                 b.signature.append(sig)
                 continue
@@ -521,7 +526,9 @@ def build_problem(
                 v_ref = b.param(f"{cid}_v", float(_get(c, "speed")))
                 band = m * min(tol, options.constant_speed_tolerance) * v_ref
                 b.leq(v2 - (v_ref + band + sk) ** 2)
-                b.leq(v_ref - band - sk - speed)
+                # squared (v^2 >= v_lo^2): a constant Hessian, far fewer IPOPT iterations than
+                # the square root's on long constant-speed intervals
+                b.leq((v_ref - band - sk) ** 2 - v2)
                 b.check(cid, kind, "relative speed error", "", tol,
                         ca.fabs(speed - v_ref) / ca.fmax(v_ref, 1e-9))  # fmt: skip
             else:
