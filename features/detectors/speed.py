@@ -169,13 +169,17 @@ def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
 
 
 K_BAND = 1.0  # [1] band slack in noise sigmas for constant speed (unbiased band edges)
+K_HARD = 3.0  # [1] no sample may leave the band by more than this many noise sigmas ...
+OUTLIERS = 0.02  # [1] ... and at most this share of samples by more than K_BAND sigmas
 
 
 def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     """Left-maximal intervals where the moving speed stays within +-tolerance of its mean.
 
-    The band is widened by ``K_BAND`` speed-noise sigmas (``features.detectors.band``); the
-    search runs at most at ``BAND_RATE`` Hz, as the ground truth does.
+    The band is widened by ``K_BAND`` speed-noise sigmas (``features.detectors.band``), and a
+    robust reading of "stays within": at most ``OUTLIERS`` of the samples may leave it, none by
+    more than ``K_HARD`` sigmas (slow motion, where the 15 % band is only a few noise sigmas
+    wide, is not cut by single noise peaks). The search runs at most at ``BAND_RATE`` Hz.
     """
     from features.detectors.band import decimation, greedy_intervals
 
@@ -194,14 +198,21 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     bad = np.concatenate([[0], np.cumsum(~moving)])
     csum = np.concatenate([[0.0], np.cumsum(v)])
 
+    hard = (K_HARD - K_BAND) * s.speed_noise_b
+
+    def outside(seg: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Excess beyond the soft band (noise slack), per sample."""
+        return np.maximum(seg - ((1 + tol) * m + slack), ((1 - tol) * m - slack) - seg)
+
     def check(block: np.ndarray) -> np.ndarray:
         seg = v[block]
         a, b = block[:, 0], block[:, -1] + 1
         m = (csum[b] - csum[a]) / (b - a)
+        excess = outside(seg, m[:, None])
         return (
             (bad[b] == bad[a])
-            & (seg.max(axis=1) <= (1 + tol) * m + slack)
-            & (seg.min(axis=1) >= (1 - tol) * m - slack)
+            & (excess.max(axis=1) <= hard)
+            & ((excess > 0).sum(axis=1) <= OUTLIERS * block.shape[1])
         )
 
     def ok(i: int, j: int) -> bool:
@@ -209,7 +220,8 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
             return False
         seg = v[i : j + 1]
         m = (csum[j + 1] - csum[i]) / (j + 1 - i)
-        return bool(seg.max() <= (1 + tol) * m + slack and seg.min() >= (1 - tol) * m - slack)
+        excess = outside(seg, m)
+        return bool(excess.max() <= hard and (excess > 0).sum() <= OUTLIERS * len(seg))
 
     out = []
     for a, b in greedy_intervals(len(t), min_len, check, ok, moving):
