@@ -338,3 +338,15 @@ def test_circular_stirring_is_not_shaking():
     m = MotionBuilder([0.5, 0.0, 0.25]).dwell(1.0)
     m.circle([0.5, 0.02, 0.25], speed=2 * np.pi * 0.02 * 3.0, turns=6, ramp=0.2).dwell(1.0)
     assert of_kind(detect(observed(m, 60.0)), "shaking") == []
+
+
+def test_slow_line_just_above_v_rest_stays_one_interval():
+    m = MotionBuilder([0.4, -0.15, 0.2]).dwell(1.2)
+    m.line([0.45, 0.15, 0.22], speed=0.03).dwell(1.2)  # 1.5 v_rest for 10 s
+    found = detect(observed(m, 60.0))
+    truth = [Feature.from_dict(f) for f in label(m.build(), (), m.segments)]
+    for kind in ("speed_below", "constant_speed", "constant_direction"):
+        (det,) = of_kind(found, kind)
+        (true,) = of_kind(truth, kind)
+        iou = common.interval_iou([[det.t_start, det.t_end]], [[true.t_start, true.t_end]])
+        assert iou[0, 0] > 0.9, kind
