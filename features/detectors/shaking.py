@@ -15,9 +15,9 @@ oscillation), so this detector works on the uniformly resampled positions direct
    ``scipy.signal.find_peaks`` peaks and troughs with a prominence of at least the smaller of
    ``min_amplitude`` and half the region's typical swing, and ``PROMINENCE_SIGMAS`` above the
    band-passed per-axis noise;
-4. an extremum is a reversal when the chords of the 3D band-passed motion over the quarter
-   period before and after it turn by more than ``reversal_angle`` (a straight shake turns by
-   180 deg, a circular stir by 90 deg);
+4. an extremum is a reversal when the chords of the real 3D motion (not the band-passed one,
+   which rings after a fast reach) over the quarter period before and after it turn by more
+   than ``reversal_angle`` (a straight shake turns by 180 deg, a circular stir by 90 deg);
    consecutive reversals form a chain while their spacing fits the frequency band and each swing
    is at least ``2 min_amplitude`` peak to peak (one or two bad links within a slowest period,
    a reversal lost in noise, are bridged);
@@ -117,7 +117,10 @@ def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, 
     q_after = np.concatenate([gap, [gap[-1]]]) // 2
     i_before = np.clip(ext - np.maximum(q_before, 1), 0, len(seg) - 1)
     i_after = np.clip(ext + np.maximum(q_after, 1), 0, len(seg) - 1)
-    v0, v1 = seg[ext] - seg[i_before], seg[i_after] - seg[ext]
+    # on the real motion, not the band-passed one: a band-pass rings after a fast reach, and
+    # that ringing reverses only in the filtered signal
+    raw = s.position_raw[a:b]
+    v0, v1 = raw[ext] - raw[i_before], raw[i_after] - raw[ext]
     cos = np.einsum("ij,ij->i", v0, v1) / np.maximum(
         np.linalg.norm(v0, axis=1) * np.linalg.norm(v1, axis=1), 1e-12
     )
