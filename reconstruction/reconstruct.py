@@ -45,6 +45,7 @@ class ReconstructionConfig:
     ik_restarts: int = 8  # [1] random IK seeds tried when the home seed misses the first pose
     ik_seed: int = 0  # seed of those restarts
     replay_html: bool = True  # write replay.html (meshcat page)
+    plots: bool = True  # write speed.png and errors.png beside metrics.json
     show_progress: bool = True  # IPOPT iterations as a progress bar on stderr
 
 
@@ -296,6 +297,19 @@ def reconstruct_files(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {"optimized.csv": out / "optimized.csv", "metrics.json": out / "metrics.json"}
+    # where the inputs were, relative to the output folder, so `tacit view DIR` finds them
+    sources = {"spec": spec_path, "demo": demo_path}
+    run = replace(
+        run,
+        metrics={
+            **run.metrics,
+            **{
+                k: os.path.relpath(Path(v).resolve(), out.resolve())
+                for k, v in sources.items()
+                if v
+            },
+        },
+    )
     write_joint_csv(files["optimized.csv"], run.t, run.q, arm.joint_names)
     if run.clone is not None:
         files["cloned.csv"] = out / "cloned.csv"
@@ -315,4 +329,19 @@ def reconstruct_files(
             surfaces=surfaces,
             t_cloned=None if run.clone is None else run.clone.t,
         )
+    if config.plots:
+        from reconstruction.plots import plot_reconstruction
+
+        for path in plot_reconstruction(
+            out,
+            arm,
+            run.t,
+            run.q,
+            None if run.clone is None else run.clone.q,
+            None if run.clone is None else run.clone.t,
+            spec=spec,
+            demo=None if demo is None else demo_in_spec_time(demo),
+            metrics=run.metrics,
+        ):
+            files[path.name] = path
     return replace(run, files=files)

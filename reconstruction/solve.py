@@ -171,6 +171,7 @@ def _run(
             unit="it",
             leave=False,
             dynamic_ncols=True,
+            disable=None,  # only on a terminal, never flooding logs
         )
         callback.bar = bar
     start = time.perf_counter()

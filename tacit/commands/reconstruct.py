@@ -32,6 +32,7 @@ def register(sub) -> None:
     )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--no-html", action="store_true", help="do not write replay.html")
+    p.add_argument("--no-plots", action="store_true", help="do not write speed.png, errors.png")
     p.add_argument("--verbose", action="store_true", help="show IPOPT's own output")
     p.set_defaults(run=run)
 
@@ -44,7 +45,9 @@ def run(args: argparse.Namespace) -> int:
     if args.knots is None and args.rate < MIN_RATE:
         raise InputError(f"the replay rate must be at least 20 Hz, got {args.rate:g}", "--rate")
     options = OptimizerOptions(rate=args.rate, knots=args.knots, verbose=args.verbose)
-    config = ReconstructionConfig(optimizer=options, replay_html=not args.no_html)
+    config = ReconstructionConfig(
+        optimizer=options, replay_html=not args.no_html, plots=not args.no_plots
+    )
     run = reconstruct_files(args.spec, args.out, args.demo, args.robot, config, min_rate=MIN_RATE)
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
