@@ -1,0 +1,61 @@
+"""tacit demo end to end: every stage through the real verbs, the files each one leaves."""
+
+import subprocess
+import sys
+
+from features.io import read_features
+from features.spec import load_spec
+from perception.fileio import read_json
+from reconstruction.io import read_joint_csv
+
+
+def test_demo_runs_the_whole_pipeline(tmp_path):
+    out = tmp_path / "demo"
+    cmd = [
+        sys.executable,
+        "-m",
+        "tacit",
+        "demo",
+        "--task",
+        "pour",
+        "--seed",
+        "1",
+        "--out",
+        str(out),
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    for name in (
+        "demo.csv",
+        "scene.ply",
+        "labels.json",
+        "features.json",
+        "approved.json",
+        "spec.json",
+        "features.png",
+    ):
+        assert (out / name).is_file(), name
+    approved = read_features(out / "approved.json")
+    kinds = {f.kind for f in approved.features if f.approved}
+    # the oracle approves only what matters for pouring, and nothing stays undecided
+    assert kinds == {"intermediary_point", "constant_angular_velocity"}
+    assert all(f.approved is not None for f in approved.features)
+    spec = load_spec(out / "spec.json")
+    assert {c.kind for c in spec.constraints} == {"waypoint", "angular_velocity"}
+    rec = out / "reconstruction"
+    for name in ("optimized.csv", "cloned.csv", "metrics.json", "replay.html", "speed.png"):
+        assert (rec / name).is_file(), name
+    metrics = read_json(rec / "metrics.json")
+    assert metrics["robot"] == "panda" and metrics["ee_frame"] == "panda_hand_tcp"
+    held = [c["held"] for c in metrics["optimized"]["constraints"]]
+    assert held and all(held), metrics["optimized"]["constraints"]
+    t, q, names = read_joint_csv(rec / "optimized.csv")
+    assert len(names) == 7 and q.shape == (len(t), 7) and (len(t) - 1) / t[-1] >= 20.0
+    assert "held" in done.stdout and "optimized" in done.stdout
+
+
+def test_demo_rejects_an_unknown_task(tmp_path):
+    cmd = [sys.executable, "-m", "tacit", "demo", "--task", "juggle", "--out", str(tmp_path)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "unknown task" in done.stderr
+    assert done.stderr.count("\n") == 1
