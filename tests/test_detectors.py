@@ -63,6 +63,20 @@ def test_runs_and_masks_round_trip():
     assert s.tolist() == [1, 5] and e.tolist() == [3, 10]
 
 
+def test_run_statistics_and_hysteresis_of_moving():
+    values = np.arange(10.0)
+    start, stop = np.array([0, 4]), np.array([3, 10])
+    np.testing.assert_allclose(common.run_reduce(values, start, stop, "mean"), [1.0, 6.5])
+    np.testing.assert_allclose(common.run_reduce(values, start, stop, "max"), [2.0, 9.0])
+    np.testing.assert_allclose(common.moving_sum(np.ones(5), 1), [2, 3, 3, 3, 2])
+    s, e = common.split_invalid(np.array([0]), np.array([10]), values % 4 != 3)
+    assert s.tolist() == [0, 4, 8] and e.tolist() == [3, 7, 10]
+    # a slow motion dipping just below v_rest stays moving; noise at rest never becomes motion
+    speed = np.array([0.005, 0.03, 0.017, 0.03, 0.012, 0.005, 0.016, 0.005])
+    moving = common.moving_mask(speed, 0.02, 0.003)
+    assert moving.astype(int).tolist() == [0, 1, 1, 1, 0, 0, 0, 0]
+
+
 def test_interval_iou():
     iou = common.interval_iou([[0, 2], [5, 6]], [[1, 3], [0, 2], [10, 11]])
     np.testing.assert_allclose(iou, [[1 / 3, 1.0, 0.0], [0.0, 0.0, 0.0]], atol=1e-12)

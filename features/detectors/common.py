@@ -89,7 +89,10 @@ def run_reduce(values: np.ndarray, start: np.ndarray, stop: np.ndarray, how: str
         length = (stop - start).reshape((-1,) + (1,) * (values.ndim - 1))
         return total / length
     ufunc = {"max": np.maximum, "min": np.minimum}[how]
-    return ufunc.reduceat(values, start, axis=0)
+    # reduceat over [start, stop) pairs: pad one sample so that a run may end at N
+    padded = np.concatenate([values, values[-1:]], axis=0)
+    idx = np.column_stack([start, stop]).ravel()
+    return ufunc.reduceat(padded, idx, axis=0)[::2]
 
 
 def moving_sum(values: np.ndarray, half: int) -> np.ndarray:
