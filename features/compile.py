@@ -127,6 +127,9 @@ def compile_file(
     validate_features(doc, str(features_path))
     demo_file = resolve_demo(doc, features_path, demo_path)
     demo = Trajectory.read(demo_file)
+    offset = (doc.get("parameters") or {}).get("tool_offset")
+    if offset is not None:  # detect moved the reference point on load: the spec follows it
+        demo = demo.with_tool_offset(offset)
     return compile_features(doc, demo, config, where=str(features_path))
 
 

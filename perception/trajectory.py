@@ -6,11 +6,11 @@ File format (INTERFACES section 1): UTF-8 CSV, header row, required columns ``t,
 Preprocessing, in the order ``preprocess`` applies it:
 
 1. hemisphere continuity of the quaternions (q and -q are the same rotation);
-2. glitch rejection: a sample whose position is further than ``max(jump_min, 6 sigma)`` from the
-   running median of its 7 neighbours, or whose orientation is further than ``max(flip_min,
-   6 sigma_rot)`` from their component-wise median orientation, becomes a gap (isolated tracker
-   jumps and planar-pose flips);
-3. resampling to a uniform rate: positions linearly, orientations by ``Slerp``; gaps up to
+2. glitch rejection: a sample that jumps away from both neighbours and back, by more than
+   ``jump_min`` (2 cm) or ``flip_min`` (15 deg) and 8 noise sigmas, becomes a gap (isolated
+   tracker jumps and planar-pose flips); unlike a running median this keeps the peaks of a
+   fast shake sampled at 30 Hz;
+3. resampling to a uniform rate: positions linearly, orientations by nlerp; gaps up to
    ``max_gap`` are interpolated, samples inside longer gaps are kept (interpolated) but marked
    ``valid = False`` so that detectors can split there.
 
@@ -29,13 +29,17 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import median_filter
 from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation, Slerp
 
 from perception.errors import InputError
 from perception.fileio import atomic_open
-from perception.pose import DualQuaternion, make_continuous, rotation_angle_between
+from perception.pose import (
+    DualQuaternion,
+    make_continuous,
+    quat_conjugate,
+    quat_multiply,
+)
 
 COLUMNS = ("t", "x", "y", "z", "qx", "qy", "qz", "qw")
 POSE_COLUMNS = COLUMNS[1:]
@@ -140,35 +144,42 @@ class Trajectory:
     def reject_glitches(
         self, jump_min: float = 0.02, flip_min: float = math.radians(15)
     ) -> Trajectory:
-        """Drop isolated position jumps and orientation flips (see the module docstring)."""
-        if len(self) < 7:
-            return self
+        """Drop isolated position jumps and orientation flips (``isolated_glitches``), twice:
+        a removed glitch can unmask its neighbour."""
         traj = self.continuous()
-        med = median_filter(traj.position, size=(7, 1), mode="nearest")
-        res = np.linalg.norm(traj.position - med, axis=-1)
-        sigma = 1.4826 * np.median(res) + 1e-6
-        bad_pos = res > max(jump_min, 6.0 * sigma)
-        qmed = median_filter(traj.quat, size=(7, 1), mode="nearest")
-        qmed /= np.linalg.norm(qmed, axis=-1, keepdims=True)
-        ang = rotation_angle_between(traj.quat, qmed)
-        sigma_rot = 1.4826 * np.median(ang) + 1e-6
-        bad_rot = ang > max(flip_min, 6.0 * sigma_rot)
-        keep = ~(bad_pos | bad_rot)
-        return traj.select(keep)
+        for _ in range(2):
+            if len(traj) < 7:
+                return traj
+            res_p, gain = _interp_residual(traj.t, traj.position)
+            res_r, _ = _rotvec_residual(traj.t, traj.quat)
+            bad = isolated_glitches(res_p, gain, jump_min)
+            bad |= isolated_glitches(res_r, gain, flip_min)
+            if not bad.any():
+                break
+            traj = traj.select(~bad)
+        return traj
 
     def resample(self, rate: float | None = None, max_gap: float = 0.25) -> Trajectory:
-        """Uniform samples at ``rate`` [Hz] (default: the median rate); see the module docstring."""
+        """Uniform samples at ``rate`` [Hz] (default: the median rate); see the module docstring.
+
+        Orientations are interpolated by normalised linear interpolation of neighbouring
+        (sign-aligned) quaternions: between tracker frames the steps are small, nlerp lies on
+        the same geodesic as Slerp, and it is ten times faster on long demos.
+        """
         if len(self) < 2:
             raise InputError("fewer than 2 valid frames", self.source)
         rate = self.rate if rate is None else float(rate)
         n = int(math.floor(self.duration * rate + 1e-9)) + 1
         times = self.t[0] + np.arange(n) / rate
-        position, quat = self.sample(times)
-        # a uniform sample is valid when the raw samples around it are at most max_gap apart
         idx = np.clip(np.searchsorted(self.t, times, side="right"), 1, len(self) - 1)
-        gap = self.t[idx] - self.t[idx - 1]
-        valid = gap <= max_gap + 1e-9
-        return Trajectory(times, position, make_continuous(quat), valid, self.source)
+        t0, t1 = self.t[idx - 1], self.t[idx]
+        w = np.clip((times - t0) / (t1 - t0), 0.0, 1.0)[:, None]
+        position = (1.0 - w) * self.position[idx - 1] + w * self.position[idx]
+        q = make_continuous(self.quat)
+        quat = (1.0 - w) * q[idx - 1] + w * q[idx]
+        quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+        valid = (t1 - t0) <= max_gap + 1e-9
+        return Trajectory(times, position, quat, valid, self.source)
 
     def preprocess(self, rate: float | None = None, max_gap: float = 0.25) -> Trajectory:
         """Continuity, glitch rejection and uniform resampling, in that order."""
@@ -178,16 +189,79 @@ class Trajectory:
         """Smoothed world-frame derivatives; call on a uniformly sampled trajectory."""
         return Kinematics.of(self, window)
 
-    def noise(self) -> float:
-        """Robust estimate of the per-axis position noise sigma [m] from second differences.
+    def noise(self) -> tuple[float, float]:
+        """Robust per-axis noise sigmas: position [m] and orientation [rad].
 
-        For white noise of sigma s, the second difference has sigma s sqrt(6); smooth motion
-        contributes little to it at tracker rates. MAD makes it robust to the motion's peaks.
+        Each inner sample's residual from the linear interpolation of its two neighbours
+        (valid for irregular sampling, where plain second differences would mistake timing
+        jitter for noise), normalised by its white-noise gain ``sqrt(1 + w^2 + (1-w)^2)``; a MAD
+        over all residual components. Smooth motion contributes little at tracker rates.
         """
-        if len(self) < 4:
-            return 0.0
-        d2 = self.position[2:] - 2.0 * self.position[1:-1] + self.position[:-2]
-        return float(1.4826 * np.median(np.abs(d2 - np.median(d2, axis=0))) / math.sqrt(6.0))
+        if len(self) < 5:
+            return 0.0, 0.0
+        res_p, gain = _interp_residual(self.t, self.position)
+        res_r, _ = _rotvec_residual(self.t, self.quat)
+        return _mad(res_p / gain), _mad(res_r / gain)
+
+
+GLITCH_SIGMAS = 8.0  # [1] a glitch's residual exceeds this many noise sigmas (and the floor)
+
+
+def _interp_residual(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Residual (N-2, k) of each inner sample against the linear interpolation of its two
+    neighbours (irregular timing allowed), and its white-noise gain (N-2, 1)."""
+    w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]  # weight of the previous sample
+    gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
+    return x[1:-1] - (w * x[:-2] + (1.0 - w) * x[2:]), gain
+
+
+def _rotvec_residual(t: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """As ``_interp_residual`` for orientations: rotation vector of conj(q_mid) q_i, where q_mid
+    is the normalised linear interpolation (nlerp) of the neighbours (the steps are small)."""
+    w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]
+    gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
+    q = make_continuous(quat)
+    q_mid = w * q[:-2] + (1.0 - w) * q[2:]
+    q_mid /= np.linalg.norm(q_mid, axis=-1, keepdims=True)
+    d = quat_multiply(quat_conjugate(q_mid), q[1:-1])
+    return 2.0 * d[:, :3] * np.sign(d[:, 3:4] + 1e-300), gain
+
+
+def _mad(x: np.ndarray) -> float:
+    return float(1.4826 * np.median(np.abs(x - np.median(x, axis=0))))
+
+
+def isolated_glitches(res: np.ndarray, gain: np.ndarray, floor: float) -> np.ndarray:
+    """(N,) bool: samples that jump away from both neighbours and back.
+
+    ``res`` (N-2, k) are the inner samples' interpolation residuals. An isolated jump of size D
+    has residual D and both neighbours about -D/2 (opposite direction, half the size); a fast
+    oscillation has neighbours of the same sign (or much smaller ones past Nyquist/2), so a
+    shake's peaks are not mistaken for glitches, as a running-median test at 30 Hz would.
+    Threshold: ``max(floor, GLITCH_SIGMAS sigma)``.
+    """
+    n = len(res) + 2
+    out = np.zeros(n, dtype=bool)
+    if len(res) < 3:
+        return out
+    sigma = _mad(res / gain)
+    mag = np.linalg.norm(res, axis=-1)
+    big = mag > max(floor, GLITCH_SIGMAS * sigma * float(np.median(gain)))
+    prev_dot = np.einsum("ij,ij->i", res[1:-1], res[:-2])
+    next_dot = np.einsum("ij,ij->i", res[1:-1], res[2:])
+    m = mag[1:-1]
+    ratio_p, ratio_n = mag[:-2] / np.maximum(m, 1e-12), mag[2:] / np.maximum(m, 1e-12)
+    iso = (
+        big[1:-1]
+        & (prev_dot < 0)
+        & (next_dot < 0)
+        & (ratio_p > 0.2)
+        & (ratio_p < 0.8)
+        & (ratio_n > 0.2)
+        & (ratio_n < 0.8)
+    )
+    out[2:-2] = iso
+    return out
 
 
 @dataclass(frozen=True, eq=False)

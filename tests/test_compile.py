@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -385,3 +387,34 @@ def test_cli_compile(files, capsys):
 def test_default_config_matches_the_docs():
     c = CompileConfig()
     assert (c.waypoint_tolerance, c.merge_distance, c.path_rate) == (0.01, 0.05, 10.0)
+
+
+def test_tool_offset_recorded_by_detect_moves_the_compiled_points(tmp_path):
+    """detect --tool-offset records the offset; compile applies it to the demo it re-reads."""
+    sim = tmp_path / "sim"
+    run = [sys.executable, "-m", "tacit"]
+    subprocess.run(
+        run + ["simulate", "checkout_scan", "--out", str(sim)], check=True, capture_output=True
+    )
+    specs = {}
+    for name, extra in (("plain", []), ("offset", ["--tool-offset", "0,0,0.1"])):
+        feats, spec = tmp_path / f"{name}.json", tmp_path / f"{name}-spec.json"
+        subprocess.run(
+            run + ["detect", str(sim / "demo.csv"), "--out", str(feats), *extra],
+            check=True,
+            capture_output=True,
+        )
+        doc = json.loads(feats.read_text())
+        for f in doc["features"]:
+            f["approved"] = f["kind"] == "intermediary_point"
+        feats.write_text(json.dumps(doc))
+        subprocess.run(
+            run + ["compile", str(feats), "--out", str(spec)], check=True, capture_output=True
+        )
+        specs[name] = load_spec(spec)
+    # the item is held tilted by 40 deg about x at the scanner: the offset point moves with it
+    a = [c for c in specs["plain"].constraints if c.kind == "waypoint"][0]
+    b = [c for c in specs["offset"].constraints if c.kind == "waypoint"][0]
+    moved = np.subtract(b.position, a.position)
+    assert np.linalg.norm(moved) == pytest.approx(0.1, abs=0.005)
+    assert moved[2] == pytest.approx(0.1 * np.cos(np.radians(40)), abs=0.01)

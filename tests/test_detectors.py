@@ -17,7 +17,6 @@ from features.detectors.signals import (
     choose_half_width,
     estimate_noise,
     prepare,
-    reject_glitches,
 )
 from features.evaluate import evaluate
 from features.io import Feature, read_features, write_features
@@ -109,9 +108,9 @@ def test_glitches_are_isolated_jumps_not_shake_peaks():
     jumped = noisy.copy()
     jumped[[50, 151, 152 + 60]] += [0.0, 0.05, 0.0]  # three isolated 5 cm jumps
     quat = np.tile([0.0, 0.0, 0.0, 1.0], (300, 1))
-    kept = reject_glitches(Trajectory(t, jumped, quat))
+    kept = Trajectory(t, jumped, quat).reject_glitches()
     assert sorted(set(t) - set(kept.t)) == pytest.approx(t[[50, 151, 212]])
-    assert len(reject_glitches(Trajectory(t, noisy, quat))) == 300  # every shake peak stays
+    assert len(Trajectory(t, noisy, quat).reject_glitches()) == 300  # every shake peak stays
 
 
 def test_smoothing_adapts_to_noise_and_rate():

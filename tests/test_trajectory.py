@@ -155,7 +155,7 @@ def test_noise_estimate():
         noisy = Trajectory(
             traj.t, traj.position + rng.normal(0, sigma, traj.position.shape), traj.quat
         )
-        assert noisy.noise() == pytest.approx(sigma, rel=0.1)
+        assert noisy.noise()[0] == pytest.approx(sigma, rel=0.1)
 
 
 def test_tool_offset_moves_reference_point_in_object_frame():

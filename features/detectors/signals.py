@@ -51,7 +51,6 @@ MAX_WINDOW = 1.0  # [s] longest smoothing window
 NOISE_FREE = 1e-6  # [m] or [rad]: below this estimated noise the data is exact (3-sample filter)
 OSC_SIGMAS = 2.5  # [1] raw-minus-smoothed rms beyond this many noise sigmas is oscillation
 OSC_MIN = 0.003  # [m] ... and beyond this (model error of the smoothing on fast reaches)
-GLITCH_SIGMAS = 8.0  # [1] a glitch's residual exceeds this many noise sigmas (and the floor)
 MAX_GAP = 1.0  # [s] tracking gaps longer than this split features (shorter: interpolated)
 
 
@@ -127,106 +126,9 @@ def choose_half_width(sigma: float, rate: float, target: float) -> int:
     return int(m[ok[0]]) if len(ok) else m_max
 
 
-def _interp_residual(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Residual (N-2, k) of each inner sample against the linear interpolation of its two
-    neighbours (irregular timing allowed), and its white-noise gain (N-2, 1)."""
-    w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]  # weight of the previous sample
-    gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
-    return x[1:-1] - (w * x[:-2] + (1.0 - w) * x[2:]), gain
-
-
-def _rotvec_residual(t: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """As ``_interp_residual`` for orientations: rotation vector of conj(q_mid) q_i, where q_mid
-    is the normalised linear interpolation (nlerp) of the neighbours (the steps are small)."""
-    w = ((t[2:] - t[1:-1]) / (t[2:] - t[:-2]))[:, None]
-    gain = np.sqrt(1.0 + w**2 + (1.0 - w) ** 2)
-    q = make_continuous(quat)
-    q_mid = w * q[:-2] + (1.0 - w) * q[2:]
-    q_mid /= np.linalg.norm(q_mid, axis=-1, keepdims=True)
-    d = quat_multiply(quat_conjugate(q_mid), q[1:-1])
-    return 2.0 * d[:, :3] * np.sign(d[:, 3:4] + 1e-300), gain
-
-
-def _mad(x: np.ndarray) -> float:
-    return float(1.4826 * np.median(np.abs(x - np.median(x, axis=0))))
-
-
-def isolated_glitches(res: np.ndarray, gain: np.ndarray, floor: float) -> np.ndarray:
-    """(N,) bool: samples that jump away from both neighbours and back.
-
-    An isolated jump of size D has interpolation residual D and both neighbours about -D/2
-    (opposite direction, half the size); a fast oscillation has neighbours of the same sign
-    (or much smaller ones past Nyquist/2), so a shake's peaks are not mistaken for glitches,
-    as a running-median test at 30 Hz would. Threshold: ``max(floor, GLITCH_SIGMAS sigma)``.
-    """
-    n = len(res) + 2
-    out = np.zeros(n, dtype=bool)
-    if len(res) < 3:
-        return out
-    sigma = _mad(res / gain)
-    mag = np.linalg.norm(res, axis=-1)
-    big = mag > max(floor, GLITCH_SIGMAS * sigma * float(np.median(gain)))
-    prev_dot = np.einsum("ij,ij->i", res[1:-1], res[:-2])
-    next_dot = np.einsum("ij,ij->i", res[1:-1], res[2:])
-    m = mag[1:-1]
-    ratio_p, ratio_n = mag[:-2] / np.maximum(m, 1e-12), mag[2:] / np.maximum(m, 1e-12)
-    iso = (
-        big[1:-1]
-        & (prev_dot < 0)
-        & (next_dot < 0)
-        & (ratio_p > 0.2)
-        & (ratio_p < 0.8)
-        & (ratio_n > 0.2)
-        & (ratio_n < 0.8)
-    )
-    out[2:-2] = iso
-    return out
-
-
-def reject_glitches(
-    traj: Trajectory, jump_min: float = 0.02, flip_min: float = math.radians(15)
-) -> Trajectory:
-    """Drop isolated position jumps and orientation flips (see ``isolated_glitches``), twice
-    (a removed glitch can unmask its neighbour)."""
-    traj = traj.continuous()
-    for _ in range(2):
-        if len(traj) < 7:
-            return traj
-        res_p, gain = _interp_residual(traj.t, traj.position)
-        res_r, _ = _rotvec_residual(traj.t, traj.quat)
-        bad = isolated_glitches(res_p, gain, jump_min) | isolated_glitches(res_r, gain, flip_min)
-        if not bad.any():
-            break
-        traj = traj.select(~bad)
-    return traj
-
-
 def estimate_noise(traj: Trajectory) -> tuple[float, float]:
-    """Position sigma [m] and orientation sigma [rad] per axis, robust (see module docstring)."""
-    if len(traj) < 5:
-        return 0.0, 0.0
-    res_p, gain = _interp_residual(traj.t, traj.position)
-    res_r, _ = _rotvec_residual(traj.t, traj.quat)
-    return _mad(res_p / gain), _mad(res_r / gain)
-
-
-def resample(traj: Trajectory, rate: float | None, max_gap: float) -> Trajectory:
-    """Uniform samples at ``rate`` [Hz] (default: the median rate), as ``Trajectory.resample``
-    but with normalised linear quaternion interpolation between neighbouring samples (exact on
-    the geodesic; between tracker frames the steps are small, and nlerp is 10x faster than
-    SciPy's Slerp on long demos). Samples inside gaps longer than ``max_gap`` are invalid."""
-    rate = traj.rate if rate is None else float(rate)
-    n = int(math.floor(traj.duration * rate + 1e-9)) + 1
-    times = traj.t[0] + np.arange(n) / rate
-    idx = np.clip(np.searchsorted(traj.t, times, side="right"), 1, len(traj) - 1)
-    t0, t1 = traj.t[idx - 1], traj.t[idx]
-    w = np.clip((times - t0) / (t1 - t0), 0.0, 1.0)[:, None]
-    position = (1.0 - w) * traj.position[idx - 1] + w * traj.position[idx]
-    q = make_continuous(traj.quat)
-    quat = (1.0 - w) * q[idx - 1] + w * q[idx]
-    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
-    valid = (t1 - t0) <= max_gap + 1e-9
-    return Trajectory(times, position, quat, valid, traj.source)
+    """Position sigma [m] and orientation sigma [rad] per axis (``Trajectory.noise``)."""
+    return traj.noise()
 
 
 def _savgol(x: np.ndarray, m: int, deriv: int, dt: float) -> np.ndarray:
@@ -245,10 +147,10 @@ def prepare(
     config = config or DetectionConfig()
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise InputError(f"expected a positive rate in Hz, got {rate!r}", "rate")
-    clean = reject_glitches(traj)
+    clean = traj.reject_glitches()
     if len(clean) < 2:
         raise InputError("fewer than 2 valid frames", traj.source)
-    uniform = resample(clean, rate, MAX_GAP)
+    uniform = clean.resample(rate, MAX_GAP)
     if len(uniform) < 5:
         raise InputError(
             f"too short: {len(uniform)} samples after resampling, need at least 5", traj.source
