@@ -34,7 +34,7 @@ os.environ.setdefault("TACIT_QUIET", "1")
 from features.compile import compile_features  # noqa: E402
 from features.config import DetectionConfig  # noqa: E402
 from features.spec import TaskSpec  # noqa: E402
-from features.truth import label  # noqa: E402
+from features.truth import label, labels_document  # noqa: E402
 from perception.errors import InputError, SolverError  # noqa: E402
 from perception.synthetic import RELEVANT, TABLE_TASKS, simulate  # noqa: E402
 from reconstruction.metrics import Checker  # noqa: E402
@@ -59,15 +59,7 @@ def task_spec(task: str, seed: int):
     labels = label(sim.clean, sim.surfaces, sim.segments, config)
     for f in labels:
         f["approved"] = f["kind"] in RELEVANT[task]
-    doc = {
-        "format": "tacit.features",
-        "version": 1,
-        "demo": "demo.csv",
-        "parameters": config.to_dict(),
-        "surfaces": sim.surfaces,
-        "features": labels,
-    }
-    spec, _ = compile_features(doc, sim.demo)
+    spec, _ = compile_features(labels_document(labels, sim.surfaces, config), sim.demo)
     return sim.demo, spec
 
 

@@ -32,21 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from features.io import KINDS
 from features.schemas import validate_features
 from perception.errors import InputError
-
-KINDS = (
-    "intermediary_point",
-    "surface_proximity",
-    "speed_below",
-    "constant_speed",
-    "constant_angular_velocity",
-    "accelerating",
-    "decelerating",
-    "constant_direction",
-    "shaking",
-    "orientation_hold",
-)
 
 
 # ----- non-interactive ---------------------------------------------------------------------

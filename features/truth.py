@@ -130,6 +130,23 @@ def label(
     return out
 
 
+def labels_document(
+    labels: Sequence[dict],
+    surfaces: Sequence[dict],
+    config: DetectionConfig | None = None,
+    demo: str = "demo.csv",
+) -> dict:
+    """A ground-truth labels file (the features format, INTERFACES §3) around ``labels``."""
+    return {
+        "format": "tacit.features",
+        "version": 1,
+        "demo": demo,
+        "parameters": (config or DetectionConfig()).to_dict(),
+        "surfaces": list(surfaces),
+        "features": list(labels),
+    }
+
+
 def _feature(kind: str, t0: float, t1: float, optional: bool, **fields) -> dict:
     return {
         "kind": kind,

@@ -342,17 +342,6 @@ def _merge(detections: dict[int, Detection], found: list[Detection]) -> None:
             detections[d.id] = d
 
 
-def parse_floats(text: str, n: int, flag: str) -> tuple[float, ...]:
-    """``"x,y,z"`` -> floats; wrong count or text raises InputError naming the flag."""
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError as err:
-        raise InputError(f"{flag}: expected {n} comma-separated numbers, got {text!r}") from err
-    if len(values) != n or not all(math.isfinite(v) for v in values):
-        raise InputError(f"{flag}: expected {n} comma-separated numbers, got {text!r}")
-    return values
-
-
 def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> TrackResult:
     """Track the object tag through a video or image folder; see the module docstring."""
     from perception.progress import progress

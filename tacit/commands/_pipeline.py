@@ -9,7 +9,7 @@ from pathlib import Path
 def write_simulation(task, out: Path, seed: int, rate: float, noise: str, video: bool) -> str:
     """Simulate, label and write demo.csv, truth.csv, scene.ply, labels.json; return a summary."""
     from features.config import DetectionConfig
-    from features.truth import label
+    from features.truth import label, labels_document
     from perception.fileio import write_json
     from perception.synthetic import simulate, write_ply
 
@@ -22,17 +22,7 @@ def write_simulation(task, out: Path, seed: int, rate: float, noise: str, video:
     truth = sim.clean.resample(rate)
     truth.write(out / "truth.csv")
     write_ply(out / "scene.ply", sim.scene_points)
-    write_json(
-        out / "labels.json",
-        {
-            "format": "tacit.features",
-            "version": 1,
-            "demo": "demo.csv",
-            "parameters": config.to_dict(),
-            "surfaces": sim.surfaces,
-            "features": labels,
-        },
-    )
+    write_json(out / "labels.json", labels_document(labels, sim.surfaces, config))
     lines = [
         f"tacit simulate: {sim.task} (seed {seed}, {rate:g} Hz, noise {noise}) -> {out}/",
         f"  demo.csv    {len(sim.demo)} frames over {sim.demo.duration:.1f} s",

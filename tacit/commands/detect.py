@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 from perception.errors import InputError
+from tacit.commands._args import floats
 
 DESCRIPTION = """\
 Detect the implicit task features of one demonstration (INTERFACES section 3): intermediary
@@ -20,16 +21,6 @@ approved: null; judge them with `tacit approve`.
 Thresholds: defaults of the contract, overridden by --config FILE (TOML or YAML, tables named
 after the detectors, e.g. [speed_below] threshold = 0.05) and then by flags.
 """
-
-
-def _floats(text: str, count: int, flag: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError as err:
-        raise InputError(f"expected {count} comma-separated numbers, got {text!r}", flag) from err
-    if len(values) != count or not all(math.isfinite(v) for v in values):
-        raise InputError(f"expected {count} comma-separated finite numbers, got {text!r}", flag)
-    return values
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -87,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     )
     traj = Trajectory.read(args.demo)
     if args.tool_offset:
-        traj = traj.with_tool_offset(_floats(args.tool_offset, 3, "--tool-offset"))
+        traj = traj.with_tool_offset(floats(args.tool_offset, 3, "--tool-offset"))
     surfaces = []
     if args.scene:
         from perception.surfaces import load_scene
@@ -98,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     demo = os.path.relpath(Path(args.demo).resolve(), out.resolve().parent)
     params = parameters(config, signals)
     if args.tool_offset:
-        params["tool_offset"] = _floats(args.tool_offset, 3, "--tool-offset")
+        params["tool_offset"] = floats(args.tool_offset, 3, "--tool-offset")
     write_features(
         out, features, demo=demo, parameters=params, surfaces=[surface_to_dict(s) for s in surfaces]
     )

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from perception.errors import InputError
+from tacit.commands._args import floats
 
 DESCRIPTION = """\
 Find the planar surfaces of a scene and write them as surfaces.json (largest first; the first is
@@ -16,16 +16,6 @@ the cloud is back-projected from an RGB-D pair instead (--camera-pose puts it in
 Normals point to the free side: towards the sensor when known (--viewpoint, the RGB-D camera, an
 organised PCD's VIEWPOINT), else +z for horizontal planes, else towards the rest of the scene.
 """
-
-
-def _floats(text: str, count: int, flag: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError as err:
-        raise InputError(f"expected {count} comma-separated numbers, got {text!r}", flag) from err
-    if len(values) != count or not all(math.isfinite(v) for v in values):
-        raise InputError(f"expected {count} comma-separated finite numbers, got {text!r}", flag)
-    return values
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -97,7 +87,7 @@ def _config(args: argparse.Namespace):
         "axes": None if args.axes is None else args.axes.replace("-", "_"),
     }
     if args.viewpoint is not None:
-        overrides["viewpoint"] = tuple(_floats(args.viewpoint, 3, "--viewpoint"))
+        overrides["viewpoint"] = tuple(floats(args.viewpoint, 3, "--viewpoint"))
     return replace(SurfaceConfig(), **{k: v for k, v in overrides.items() if v is not None})
 
 
@@ -128,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
         if args.camera_pose:
             from perception.pose import Pose
 
-            values = np.array(_floats(args.camera_pose, 7, "--camera-pose"))
+            values = np.array(floats(args.camera_pose, 7, "--camera-pose"))
             if not 0.5 <= np.linalg.norm(values[3:]) <= 2.0:
                 raise InputError("quaternion norm must be about 1", "--camera-pose")
             camera2world = Pose.from_pq(values[None, :3], values[None, 3:]).as_matrix()[0]

@@ -67,18 +67,17 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from perception.camera import Camera
     from perception.tags import DetectorConfig
-    from perception.track import TrackConfig, parse_floats, track
+    from perception.track import TrackConfig, track
+    from tacit.commands._args import floats
 
     config = TrackConfig(
         tag_size=args.tag_size,
         object_tag=args.object_tag,
         world_tag=args.world_tag,
         world_tag_size=args.world_tag_size,
-        world_pose=parse_floats(args.world_pose, 7, "--world-pose") if args.world_pose else None,
+        world_pose=floats(args.world_pose, 7, "--world-pose") if args.world_pose else None,
         fps=args.fps,
-        tool_offset=parse_floats(args.tool_offset, 3, "--tool-offset")
-        if args.tool_offset
-        else None,
+        tool_offset=floats(args.tool_offset, 3, "--tool-offset") if args.tool_offset else None,
         detector=DetectorConfig(family=args.family, refine=args.refine),
     )
     camera = Camera.read(args.camera)
