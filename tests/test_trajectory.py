@@ -52,25 +52,25 @@ def test_gaps_extra_columns_order_and_normalisation(tmp_path):
     np.testing.assert_allclose(traj.quat, [[0, 0, 0, 1], [0, 0, 0, 1]])
 
 
-@pytest.mark.parametrize(
-    "text, where, words",
-    [
-        (HEADER + "0,0,0,0,0,0,0,1\n0.1,abc,0,0,0,0,0,1\n", ":3", ["'x'", "number", "'abc'"]),
-        (
-            HEADER + "0,0,0,0,0,0,0,1\n0.2,0,0,0,0,0,0,1\n0.1,0,0,0,0,0,0,1\n",
-            ":4",
-            ["'t'", "increasing"],
-        ),
-        (HEADER + "0,0,0,0,0,0,0,1\n0,0,0,0,0,0,0,1\n", ":3", ["'t'", "increasing"]),
-        ("t,x,y,z,qx,qy,qw\n0,0,0,0,0,0,1\n", ":1", ["missing", "qz"]),
-        (HEADER + "0,0,0,0,0,0,0,0.3\n0.1,0,0,0,0,0,0,1\n", ":2", ["norm", "[0.5, 2]"]),
-        (HEADER + "0,0,0,0,0,0,0,1\n0.1,0,0,0,0,0,0,2.5\n", ":3", ["norm"]),
-        (HEADER + "0,0,0,0,0,0,0,1\n0.1,,,,,,,\n", "", ["fewer than 2 valid frames"]),
-        (HEADER, "", ["fewer than 2 valid frames"]),
-        ("", ":1", ["empty", "header"]),
-        (HEADER + ",0,0,0,0,0,0,1\n0.1,0,0,0,0,0,0,1\n", ":2", ["'t'"]),
-    ],
-)
+BAD = [
+    (HEADER + "0,0,0,0,0,0,0,1\n0.1,abc,0,0,0,0,0,1\n", ":3", ["'x'", "number", "'abc'"]),
+    (
+        HEADER + "0,0,0,0,0,0,0,1\n0.2,0,0,0,0,0,0,1\n0.1,0,0,0,0,0,0,1\n",
+        ":4",
+        ["'t'", "increasing"],
+    ),
+    (HEADER + "0,0,0,0,0,0,0,1\n0,0,0,0,0,0,0,1\n", ":3", ["'t'", "increasing"]),
+    ("t,x,y,z,qx,qy,qw\n0,0,0,0,0,0,1\n", ":1", ["missing", "qz"]),
+    (HEADER + "0,0,0,0,0,0,0,0.3\n0.1,0,0,0,0,0,0,1\n", ":2", ["norm", "[0.5, 2]"]),
+    (HEADER + "0,0,0,0,0,0,0,1\n0.1,0,0,0,0,0,0,2.5\n", ":3", ["norm"]),
+    (HEADER + "0,0,0,0,0,0,0,1\n0.1,,,,,,,\n", "", ["fewer than 2 valid frames"]),
+    (HEADER, "", ["fewer than 2 valid frames"]),
+    ("", ":1", ["empty", "header"]),
+    (HEADER + ",0,0,0,0,0,0,1\n0.1,0,0,0,0,0,0,1\n", ":2", ["'t'"]),
+]
+
+
+@pytest.mark.parametrize("text, where, words", BAD)
 def test_bad_input_names_file_line_and_column(tmp_path, text, where, words):
     path = write(tmp_path, text)
     with pytest.raises(InputError) as err:
@@ -80,6 +80,19 @@ def test_bad_input_names_file_line_and_column(tmp_path, text, where, words):
     for word in words:
         assert word in message, message
     assert "\n" not in message
+
+
+@pytest.mark.parametrize("text, where, words", BAD)
+def test_bad_input_through_the_command_line_is_exit_2(tmp_path, capsys, text, where, words):
+    """Each bad demo file: exit code 2, one line naming file and line, no output file."""
+    from tacit.cli import main
+
+    path = write(tmp_path, text)
+    out = tmp_path / "features.json"
+    assert main(["detect", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{path}{where}" in err and "Traceback" not in err
+    assert not out.exists()
 
 
 def test_missing_and_binary_files(tmp_path):
