@@ -44,6 +44,7 @@ from scipy.spatial.transform import Rotation
 from perception.errors import InputError
 from perception.fileio import atomic_open
 from perception.pose import make_continuous
+from robots.registry import top_grasp
 
 with warnings.catch_warnings():  # meshcat 0.3 imports pyzmq's deprecated tornado ioloop shim
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -131,13 +132,6 @@ def pose_matrix(pose: Any, what: str = "pose") -> np.ndarray:
     )
 
 
-def top_grasp() -> np.ndarray:
-    """The default grasp of INTERFACES section 5: the ee z axis along the object's -z."""
-    object2ee = np.eye(4)
-    object2ee[:3, :3] = Rotation.from_euler("x", np.pi).as_matrix()
-    return object2ee
-
-
 def robot_parts(robot: Any, grasp: Any = None, base: Any = None) -> RobotParts:
     """Read the viewer's needs off a ``robots.registry.Robot`` (or anything with ``model``,
     ``visual_model``, ``ee_frame`` and optionally ``grasp``, ``base``, ``name``).
@@ -162,7 +156,7 @@ def robot_parts(robot: Any, grasp: Any = None, base: Any = None) -> RobotParts:
         visual_model=visual_model,
         collision_model=getattr(robot, "collision_model", None),
         ee_frame=ee_frame,
-        object2ee=top_grasp() if grasp is None else pose_matrix(grasp, "grasp"),
+        object2ee=pose_matrix(top_grasp() if grasp is None else grasp, "grasp"),
         base2world=np.eye(4) if base is None else pose_matrix(base, "base"),
     )
 
