@@ -39,7 +39,7 @@ from scipy.spatial.transform import Rotation
 
 from perception.camera import Camera
 from perception.errors import InputError
-from perception.pose import DualQuaternion
+from perception.pose import DualQuaternion, rotation_angle_between
 from perception.tags import (
     Detection,
     DetectorConfig,
@@ -221,11 +221,6 @@ def _to_matrices(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     return m
 
 
-def _angle(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """Rotation angles (...,) [rad] between quaternions q (..., 4) and ref (4,)."""
-    return 2.0 * np.arccos(np.clip(np.abs(q @ ref), 0.0, 1.0))
-
-
 def estimate_static_pose(
     candidates: list[PoseCandidates], inlier_angle: float
 ) -> tuple[DualQuaternion, int]:
@@ -246,7 +241,7 @@ def estimate_static_pose(
     support = (ang.min(axis=2) < inlier_angle).sum(axis=1)
     best = np.flatnonzero(support == support.max())
     ref = votes[best[np.argmin(vote_err[best])]]
-    a = _angle(quat, ref)  # (F, 2)
+    a = rotation_angle_between(quat, ref)  # (F, 2)
     pick = np.argmin(a, axis=1)
     rows = np.arange(len(candidates))
     inliers = a[rows, pick] < inlier_angle
@@ -275,7 +270,7 @@ def resolve_ambiguity(
         for order in (seg[seg > anchor], seg[seg < anchor][::-1]):
             prev = quat[anchor, 0]
             for k in order:
-                a = _angle(quat[k], prev)
+                a = rotation_angle_between(quat[k], prev)
                 j = int(np.argmin(a))
                 if (
                     a[j] > max_rotation_step
