@@ -192,60 +192,16 @@ def detection_config(parameters: dict, changes: dict):
     return DetectionConfig.from_dict(base, "parameters")
 
 
-def _detector(kind: str) -> Callable:
-    """The detection engineer's per-kind detector ``fn(signals, config) -> list[Feature]``."""
-    import importlib
-
-    candidates = {
-        "speed_below": [("features.detectors.speed", "detect_speed_below")],
-        "constant_speed": [
-            ("features.detectors.speed", "detect_constant_speed"),
-            ("features.detectors.constant", "detect_constant_speed"),
-            ("features.detectors.band", "detect_constant_speed"),
-        ],
-        "constant_angular_velocity": [
-            ("features.detectors.angular", "detect_constant_angular_velocity"),
-            ("features.detectors.constant", "detect_constant_angular_velocity"),
-            ("features.detectors.band", "detect_constant_angular_velocity"),
-        ],
-        "orientation_hold": [
-            ("features.detectors.orientation", "detect_orientation_hold"),
-            ("features.detectors.orientation_hold", "detect_orientation_hold"),
-            ("features.detectors.band", "detect_orientation_hold"),
-        ],
-        "constant_direction": [
-            ("features.detectors.direction", "detect_constant_direction"),
-            ("features.detectors.constant", "detect_constant_direction"),
-            ("features.detectors.band", "detect_constant_direction"),
-        ],
-    }
-    try:
-        registry = importlib.import_module("features.detect")
-        table = getattr(registry, "DETECTORS", None)
-        if isinstance(table, dict) and callable(table.get(kind)):
-            return table[kind]
-    except ImportError:
-        pass
-    for module, name in candidates.get(kind, []):
-        try:
-            fn = getattr(importlib.import_module(module), name, None)
-        except ImportError:
-            continue
-        if callable(fn):
-            return fn
-    raise InputError(f"no detector for {kind} is available to re-run", "approve")
-
-
 def redetect(demo, feature: dict, changes: dict, parameters: dict, surfaces: list) -> list[dict]:
     """Run ``feature``'s detector on ``demo`` with ``changes``; detections overlapping it."""
+    from features.detect import DETECTORS
     from features.detectors.signals import prepare
 
     config = detection_config(parameters, changes)
-    signals = prepare(demo, config)
-    found = _detector(feature["kind"])(signals, config)
+    found = DETECTORS[feature["kind"]](prepare(demo, config), config)
     out = []
     for f in found:
-        d = f.to_dict() if hasattr(f, "to_dict") else dict(f)
+        d = f.to_dict()
         overlap = min(d["t_end"], feature["t_end"]) - max(d["t_start"], feature["t_start"])
         if d["kind"] == feature["kind"] and overlap > 0:
             out.append(d)
@@ -254,11 +210,9 @@ def redetect(demo, feature: dict, changes: dict, parameters: dict, surfaces: lis
 
 # ----- plots ----------------------------------------------------------------------------------
 def plot_signals(demo, parameters: dict):
-    """What the detectors saw (their smoothed signals) when available, else ``kinematics``."""
-    try:
-        from features.detectors.signals import prepare
-    except ImportError:
-        return demo.preprocess().kinematics()
+    """What the detectors saw: their smoothed signals."""
+    from features.detectors.signals import prepare
+
     return prepare(demo, detection_config(parameters, {}))
 
 

@@ -294,18 +294,6 @@ def test_tolerances_table_matches_the_config():
     assert config.speed_below.threshold == 0.3
 
 
-def _real_detector_available() -> bool:
-    try:
-        from features.approve import _detector
-
-        _detector("speed_below")
-        import features.detectors.signals  # noqa: F401
-    except (ImportError, InputError):
-        return False
-    return True
-
-
-@pytest.mark.skipif(not _real_detector_available(), reason="speed detector not in this tree")
 def test_tolerance_change_reruns_the_real_speed_detector():
     """The demo moves at 0.08 m/s: below 0.05 m/s nothing, below 0.12 m/s the slow part."""
     doc = make_doc()
