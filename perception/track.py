@@ -380,7 +380,8 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
         want_world = config.world_tag is not None and (n_frames - 1) % world_stride == 0
         # the object near where it was a moment ago; the whole frame when that fails
         detections: dict[int, Detection] = {}
-        if object_roi is not None and n_frames - 1 - last_seen <= config.search_frames:
+        recent = object_roi is not None and n_frames - 1 - last_seen <= config.search_frames
+        if recent:
             _merge(detections, _detect_in(detector, frame, object_roi, config.object_tag))
         whole = config.object_tag not in detections
         if whole:
@@ -390,7 +391,6 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
             _merge(detections, _detect_in(detector, frame, world_roi, config.world_tag))
         elif want_world and not whole:
             _merge(detections, detector.detect(frame, align={config.world_tag}))
-        recent = object_roi is not None and n_frames - 1 - last_seen <= config.search_frames
         if config.object_tag not in detections and rescue is not None and recent:
             d = _rescue(rescue, detector, frame, object_roi, config)
             if d is not None:
