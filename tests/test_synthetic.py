@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from features.config import DetectionConfig
+from features.schemas import validate_features
 from features.truth import label
 from perception.errors import InputError
 from perception.fileio import read_json
@@ -194,12 +195,7 @@ def test_cli_writes_the_three_files(tmp_path):
     doc = read_json(out / "labels.json")
     assert doc["format"] == "tacit.features" and doc["version"] == 1
     assert all(f["approved"] is True for f in doc["features"])
-    try:
-        from features.schemas import validate_features
-    except ImportError:
-        pass
-    else:
-        validate_features(doc, str(out / "labels.json"))
+    validate_features(doc, str(out / "labels.json"))
     import open3d as o3d
 
     assert len(o3d.io.read_point_cloud(str(out / "scene.ply")).points) > 10000
