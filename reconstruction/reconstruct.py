@@ -259,12 +259,14 @@ def reconstruct_files(
     config: ReconstructionConfig | None = None,
     surfaces: Any = None,
     min_rate: float | None = None,
+    ee_frame: str | None = None,
 ) -> Reconstruction:
     """``tacit reconstruct``: read the files, run :func:`reconstruct`, write the outputs.
 
     Writes ``optimized.csv``, ``cloned.csv`` (with a demo), ``metrics.json`` and ``replay.html``
     into ``out_dir``; each atomically, and none of them when the spec cannot be held.
-    ``min_rate`` [Hz]: refuse knots sparser than this (the command's 20 Hz).
+    ``min_rate`` [Hz]: refuse knots sparser than this (the command's 20 Hz). ``ee_frame``: the
+    robot's end-effector frame (default the registry's, or a URDF's last frame).
     """
     from features.spec import load_spec
     from reconstruction.io import write_joint_csv
@@ -284,7 +286,7 @@ def reconstruct_files(
                 f"{min_rate:g} Hz, i.e. at least {int(np.ceil(t[-1] * min_rate - 1e-9)) + 1} knots",
                 "--knots",
             )
-    arm = load_robot(robot)
+    arm = load_robot(robot, ee_frame=ee_frame)
     demo = Trajectory.read(demo_path) if demo_path is not None else None
     try:
         run = reconstruct(spec, arm, demo, config)

@@ -120,3 +120,14 @@ def test_replays_below_20_hz_are_refused(files, capsys):
     err = capsys.readouterr().err
     assert "--knots" in err and "at least 121 knots" in err
     assert not (files / "x").exists()
+
+
+def test_unknown_ee_frame_exits_2_naming_the_flag(files, capsys):
+    out = files / "out_ee"
+    code = main(["reconstruct", str(files / "spec.json"), "--out", str(out),
+                 "--ee-frame", "no_such_frame"])  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--ee-frame" in err and "'no_such_frame'" in err
+    assert "panda_hand_tcp" in err  # the message lists the known frames
+    assert not out.exists()

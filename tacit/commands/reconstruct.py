@@ -25,6 +25,9 @@ def register(sub) -> None:
     p.add_argument(
         "--robot", default="panda", help="registered robot name or a URDF path (default panda)"
     )
+    p.add_argument(
+        "--ee-frame", help="end-effector frame (default: the registry's, or the URDF's last frame)"
+    )
     knots = p.add_mutually_exclusive_group()
     knots.add_argument("--knots", type=int, help="number of knots K (default: from --rate)")
     knots.add_argument(
@@ -48,7 +51,15 @@ def run(args: argparse.Namespace) -> int:
     config = ReconstructionConfig(
         optimizer=options, replay_html=not args.no_html, plots=not args.no_plots
     )
-    run = reconstruct_files(args.spec, args.out, args.demo, args.robot, config, min_rate=MIN_RATE)
+    run = reconstruct_files(
+        args.spec,
+        args.out,
+        args.demo,
+        args.robot,
+        config,
+        min_rate=MIN_RATE,
+        ee_frame=args.ee_frame,
+    )
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
     return 0
