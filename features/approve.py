@@ -198,7 +198,7 @@ def redetect(demo, feature: dict, changes: dict, parameters: dict, surfaces: lis
     from features.detectors.signals import prepare
 
     config = detection_config(parameters, changes)
-    found = DETECTORS[feature["kind"]](prepare(demo, config), config)
+    found = DETECTORS[feature["kind"]](prepare(demo, config, recorded_rate(parameters)), config)
     out = []
     for f in found:
         d = f.to_dict()
@@ -213,7 +213,31 @@ def plot_signals(demo, parameters: dict):
     """What the detectors saw: their smoothed signals."""
     from features.detectors.signals import prepare
 
-    return prepare(demo, detection_config(parameters, {}))
+    return prepare(demo, detection_config(parameters, {}), recorded_rate(parameters))
+
+
+def recorded_rate(parameters: dict) -> float | None:
+    """The resampling rate [Hz] detect used (``parameters.adapted.rate``), None if not recorded."""
+    adapted = (parameters or {}).get("adapted")
+    rate = adapted.get("rate") if isinstance(adapted, dict) else None
+    return float(rate) if isinstance(rate, int | float) and not isinstance(rate, bool) else None
+
+
+def with_recorded_offset(demo, parameters: dict, where: str = "features"):
+    """``demo`` with the tool offset detect applied (``parameters.tool_offset``), if any."""
+    offset = (parameters or {}).get("tool_offset")
+    if offset is None:
+        return demo
+    if not (
+        isinstance(offset, list)
+        and len(offset) == 3
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in offset)
+    ):
+        raise InputError(
+            f"expected 3 numbers (x, y, z) [m], got {offset!r}",
+            f"{where}: $.parameters.tool_offset",
+        )
+    return demo.with_tool_offset(offset)
 
 
 def plot_feature(feature: dict, signals, path: Path) -> Path:
@@ -271,7 +295,8 @@ HELP = (
 class Session:
     """An interactive approval session over a features document (see the module docstring).
 
-    ``demo``: the demonstration ``Trajectory`` (None: no plots and no re-detection);
+    ``demo``: the demonstration ``Trajectory`` as read (None: no plots and no re-detection); the
+    tool offset and resampling rate that detect recorded in ``parameters`` are applied to it;
     ``plots_dir``: where the PNGs go (None: no plots); ``redetect``: re-runs a detector
     (``features.approve.redetect`` by default; injectable for tests).
     """
@@ -289,7 +314,10 @@ class Session:
         validate_features(doc, where)
         self.doc = copy.deepcopy(doc)
         self.stdin, self.stdout = stdin, stdout
-        self.demo = demo
+        # what detect saw: the reference point moved by the recorded tool offset
+        self.demo = (
+            None if demo is None else with_recorded_offset(demo, doc.get("parameters"), where)
+        )
         self.plots_dir = None if plots_dir is None else Path(plots_dir)
         self.redetect = redetect if redetect is not None else globals()["redetect"]
         self.where = where

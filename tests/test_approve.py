@@ -309,6 +309,30 @@ def test_tolerance_change_reruns_the_real_speed_detector():
     )
 
 
+def test_redetection_sees_the_demo_as_detect_did(monkeypatch):
+    """The recorded tool offset moves the reference point; the recorded rate is the grid's."""
+    import features.detectors.signals as signals
+
+    seen = {}
+    real = signals.prepare
+
+    def spy(demo, config=None, rate=None):
+        seen["position"], seen["rate"] = demo.position.copy(), rate
+        return real(demo, config, rate)
+
+    monkeypatch.setattr(signals, "prepare", spy)
+    doc = make_doc()
+    doc["parameters"].update(tool_offset=[0.0, 0.0, 0.05], adapted={"rate": 25.0})
+    run_session("t\n0.12\nq\n", doc=doc, demo=make_demo())
+    assert seen["rate"] == 25.0
+    np.testing.assert_allclose(
+        seen["position"], make_demo().position + [0.0, 0.0, 0.05], atol=1e-12
+    )
+    doc["parameters"]["tool_offset"] = [0.0, 0.05]
+    with pytest.raises(InputError, match=r"\$\.parameters\.tool_offset: expected 3 numbers"):
+        run_session("q\n", doc=doc, demo=make_demo())
+
+
 # ----- command line ----------------------------------------------------------------------------
 @pytest.fixture
 def files(tmp_path):
