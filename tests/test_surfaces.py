@@ -16,6 +16,7 @@ from perception.surfaces import (
     Surface,
     SurfaceConfig,
     cloud_from_rgbd,
+    extract,
     extract_surfaces,
     load_rgbd_scene,
     load_scene,
@@ -195,8 +196,13 @@ def test_min_area_axes_follow_the_edges():
 
 @pytest.mark.parametrize("sigma", [0.0005, 0.005])
 def test_adaptive_threshold_follows_the_noise(sigma):
-    surfaces = extract_surfaces(table_scene(seed=1, sigma=sigma, board=False))
-    check_plane(surfaces[0], label=f"table sigma={sigma}", **TABLE)
+    found = extract(table_scene(seed=1, sigma=sigma, board=False))
+    # the dominant plane's robust noise estimate is the generator's sigma (on voxel centroids)
+    assert found.noise == pytest.approx(sigma, rel=0.3)
+    cfg = SurfaceConfig()
+    expected = min(max(3.0 * found.noise, cfg.min_threshold), cfg.max_threshold)
+    assert found.threshold == pytest.approx(expected, rel=1e-9)
+    check_plane(found.surfaces[0], label=f"table sigma={sigma}", **TABLE)
 
 
 def test_two_patches_of_one_plane_are_two_surfaces():
