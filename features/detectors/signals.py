@@ -39,6 +39,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from features.config import DetectionConfig
+from features.detectors.common import moving_sum
 from perception.errors import InputError
 from perception.pose import make_continuous, quat_conjugate, quat_multiply
 from perception.trajectory import Trajectory
@@ -172,10 +173,7 @@ def prepare(
     # oscillation the smoothing erased: local rms of raw minus smoothed beyond the noise
     res2 = np.sum((uniform.position - position) ** 2, axis=1)
     half = max(2, m_v)
-    csum = np.concatenate([[0.0], np.cumsum(res2)])
-    idx = np.arange(len(res2))
-    lo_i, hi_i = np.clip(idx - half, 0, None), np.clip(idx + half + 1, None, len(res2))
-    rms = np.sqrt((csum[hi_i] - csum[lo_i]) / (hi_i - lo_i))
+    rms = np.sqrt(moving_sum(res2, half) / moving_sum(np.ones_like(res2), half))
     oscillating = rms > max(OSC_SIGMAS * math.sqrt(3.0) * sigma_p, OSC_MIN)
     q = make_continuous(uniform.quat)
     q_s = _savgol(q, m_w, 0, dt)
