@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,26 +22,21 @@ import numpy as np
 
 from perception.errors import InputError
 from perception.fileio import atomic_open
+from reconstruction.metrics import MetricsConfig
 
 METHOD_COLORS = {"demo": "0.45", "optimized": "#1a33cc", "cloned": "#ff8c1a"}
 
 
 @dataclass(frozen=True)
 class PlotConfig:
-    """Plot sizes and the tolerances drawn where a constraint gives none (the checker's)."""
+    """Plot sizes; the tolerances drawn where a constraint gives none are the checker's."""
 
     width: float = 9.0  # [in]
     height: float = 4.0  # [in]
     dpi: int = 100
     demo_window: float = 0.3  # [s] Savitzky-Golay window of the demonstration's speed
     error_floor: float = 1e-6  # errors below this (or zero) are drawn at this height
-    waypoint_tolerance: float = 0.01  # [m]
-    surface_tolerance: float = 0.002  # [m]
-    speed_tolerance: float = 0.05  # [1] of the limit
-    constant_speed_tolerance: float = 0.15  # [1]
-    direction_tolerance: float = math.radians(10.0)  # [rad]
-    rate_tolerance: float = 0.20  # [1]
-    shaking_tolerance: float = 0.30  # [1]
+    metrics: MetricsConfig = MetricsConfig()  # the tolerances that decide ``held``
 
 
 def object_speed(robot: Any, t: np.ndarray, q: np.ndarray, grasp=None, base=None) -> np.ndarray:
@@ -149,24 +143,28 @@ def plot_speed(
 
 def constraint_tolerance(entry: dict, constraint: dict | None, config: PlotConfig) -> float | None:
     """The tolerance on a metrics entry's ``error`` (its unit) under which it is ``held``."""
-    c = constraint or {}
+    c, m = constraint or {}, config.metrics
+
+    def given(name: str, default: float) -> float:
+        return float(default if c.get(name) is None else c[name])
+
     kind = entry.get("kind")
     if kind == "waypoint":
-        return float(entry.get("tolerance") or c.get("tolerance") or config.waypoint_tolerance)
+        return float(entry.get("tolerance") or given("tolerance", m.waypoint_tolerance))
     if kind == "surface_contact":
-        return config.surface_tolerance
+        return m.surface_tolerance
     if kind == "speed_limit":
-        return config.speed_tolerance * float(c["max_speed"]) if "max_speed" in c else None
+        return m.speed_tolerance * float(c["max_speed"]) if "max_speed" in c else None
     if kind == "constant_speed":
-        return float(c.get("tolerance", config.constant_speed_tolerance))
+        return given("tolerance", m.constant_speed_tolerance)
     if kind == "direction":
-        return float(c.get("tolerance", config.direction_tolerance))
+        return given("tolerance", m.direction_tolerance)
     if kind == "orientation_hold":
         return None  # its error is already the excess over its tolerance: held means 0
     if kind == "angular_velocity":
-        return float(c.get("rate_tolerance", config.rate_tolerance))
+        return given("rate_tolerance", m.rate_tolerance)
     if kind == "shaking":
-        return config.shaking_tolerance
+        return m.amplitude_tolerance  # the error is the larger of frequency and amplitude errors
     return None
 
 

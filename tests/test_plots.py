@@ -58,5 +58,8 @@ def test_plot_reconstruction_writes_the_pngs_beside_metrics(robot, tmp_path):
     # the tolerance of each constraint, in the unit of its error
     assert plots.constraint_tolerance(entry[0], spec["constraints"][0], cfg) == pytest.approx(0.005)
     assert plots.constraint_tolerance(entry[1], spec["constraints"][1], cfg) == pytest.approx(0.01)
+    # a tolerance the spec leaves out (or null) is the checker's, which decides "held"
+    steady = {"id": "s", "kind": "constant_speed", "speed": 0.1, "tolerance": None}
+    assert plots.constraint_tolerance(steady, steady, cfg) == cfg.metrics.constant_speed_tolerance
     # no metrics, no error plot
     assert [p.name for p in plots.plot_reconstruction(tmp_path / "b", robot, t, q)] == ["speed.png"]
