@@ -13,11 +13,7 @@ from features.config import DetectionConfig
 from features.detect import detect
 from features.detectors import common
 from features.detectors.intermediary_point import grid_parameters, voxel_density
-from features.detectors.signals import (
-    choose_half_width,
-    estimate_noise,
-    prepare,
-)
+from features.detectors.signals import choose_half_width, prepare
 from features.evaluate import evaluate
 from features.io import Feature, read_features, write_features
 from features.truth import label
@@ -95,7 +91,7 @@ def test_noise_estimate_on_known_jitter_irregular_sampling():
             Rotation.from_rotvec(rng.normal(0, sigma_r, (len(t), 3))) * Rotation.from_quat(quat)
         ).as_quat(),
     )
-    est_p, est_r = estimate_noise(noisy)
+    est_p, est_r = noisy.noise()
     assert est_p == pytest.approx(sigma_p, rel=0.08)
     assert est_r == pytest.approx(sigma_r, rel=0.08)
 

@@ -91,9 +91,7 @@ def detect_intermediary_points(s: Signals, config: DetectionConfig) -> list[Feat
     start, stop = start[keep], stop[keep]
     if len(start) == 0:
         return []
-    valid_idx = np.flatnonzero(s.valid)
-    if len(valid_idx) == 0:
-        return []
+    valid_idx = np.flatnonzero(s.valid)  # not empty: rest samples are valid
     # the start and the goal rests are not intermediary points (a rest that begins within the
     # filter's edge region of the first valid sample is the start rest; likewise the goal)
     edge = int(round(0.5 * s.window_v / s.dt)) + bridge

@@ -127,11 +127,6 @@ def choose_half_width(sigma: float, rate: float, target: float) -> int:
     return int(m[ok[0]]) if len(ok) else m_max
 
 
-def estimate_noise(traj: Trajectory) -> tuple[float, float]:
-    """Position sigma [m] and orientation sigma [rad] per axis (``Trajectory.noise``)."""
-    return traj.noise()
-
-
 def _savgol(x: np.ndarray, m: int, deriv: int, dt: float) -> np.ndarray:
     n = len(x)
     win = min(2 * m + 1, n if n % 2 else n - 1)
@@ -156,7 +151,7 @@ def prepare(
         raise InputError(
             f"too short: {len(uniform)} samples after resampling, need at least 5", traj.source
         )
-    sigma_p, sigma_r = estimate_noise(clean)
+    sigma_p, sigma_r = clean.noise()
     rate = uniform.rate
     dt = 1.0 / rate
     m_v = choose_half_width(sigma_p, rate, config.motion.v_rest / K_SPEED)

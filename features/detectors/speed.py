@@ -62,15 +62,6 @@ def detect_speed_below(s: Signals, config: DetectionConfig) -> list[Feature]:
     return out
 
 
-def speed_rate_noise(s: Signals) -> float:
-    """Noise of d|v|/dt after smoothing [m/s^2] (SG second-derivative gain)."""
-    from scipy.signal import savgol_coeffs
-
-    n = max(5, int(round(s.window_v / s.dt)) | 1)
-    c = savgol_coeffs(n, 2, deriv=2, delta=s.dt)
-    return float(s.sigma_p * np.linalg.norm(c))
-
-
 def speed_extrema(v: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:
     """Significant extrema of a speed profile (N,): indices and kinds (+1 max, -1 min).
 
