@@ -90,12 +90,11 @@ class MotionBuilder:
     """Appends primitives to a dense (``DENSE_RATE``) noise-free object2world motion."""
 
     def __init__(self, position: Any, orientation: Any = (0.0, 0.0, 0.0, 1.0)):
-        self._t = [0.0]
-        self._p = [np.asarray(position, dtype=float).reshape(3)]
-        self._q = [Rotation.from_quat(np.asarray(orientation, dtype=float)).as_quat()]
+        p0 = np.asarray(position, dtype=float).reshape(3)
+        q0 = Rotation.from_quat(np.asarray(orientation, dtype=float)).as_quat()
         self._chunks_t: list[np.ndarray] = [np.zeros(1)]
-        self._chunks_p: list[np.ndarray] = [self._p[0][None]]
-        self._chunks_q: list[np.ndarray] = [self._q[0][None]]
+        self._chunks_p: list[np.ndarray] = [p0[None]]
+        self._chunks_q: list[np.ndarray] = [q0[None]]
         self.segments: list[Segment] = []
 
     # ----- state --------------------------------------------------------------------------
