@@ -198,14 +198,6 @@ class DualQuaternion:
     def inverse(self) -> DualQuaternion:
         return self.conjugate()
 
-    def normalized(self) -> DualQuaternion:
-        """Project onto unit dual quaternions (unit real part, dual orthogonal to it)."""
-        norm = np.linalg.norm(self.real, axis=-1, keepdims=True)
-        real = self.real / norm
-        dual = self.dual / norm
-        dual = dual - np.sum(real * dual, axis=-1, keepdims=True) * real
-        return DualQuaternion(real, dual)
-
     def transform_points(self, points: np.ndarray) -> np.ndarray:
         """Map points (N, 3) or (3,) from the source frame to the target frame of each pose."""
         points = np.atleast_2d(np.asarray(points, dtype=float))
