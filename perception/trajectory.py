@@ -351,13 +351,7 @@ def read_csv(path: str | os.PathLike) -> Trajectory:
     fast = _split_simple(text)
     if fast is not None:
         names, rows, lines = fast
-        names = [h.strip() for h in names]
-        missing = [c for c in COLUMNS if c not in names]
-        if missing:
-            raise InputError(
-                f"missing column(s) {','.join(missing)}: header must contain t,x,y,z,qx,qy,qz,qw",
-                f"{path}:1",
-            )
+        names = _header(names, path)
         width = len(names)
         cols = {c: _parse_column(rows[names.index(c) :: width], lines, c, path) for c in COLUMNS}
         return _validated(cols, lines, path)
@@ -373,13 +367,7 @@ def read_csv(path: str | os.PathLike) -> Trajectory:
             ) from None
         except (UnicodeDecodeError, csv.Error) as err:
             raise InputError(f"not a UTF-8 CSV file ({err})", f"{path}:1") from err
-        names = [h.strip() for h in header]
-        missing = [c for c in COLUMNS if c not in names]
-        if missing:
-            raise InputError(
-                f"missing column(s) {','.join(missing)}: header must contain t,x,y,z,qx,qy,qz,qw",
-                f"{path}:1",
-            )
+        names = _header(header, path)
         index = [names.index(c) for c in COLUMNS]
         width = max(index) + 1
         rows, lines = [], []
@@ -402,6 +390,18 @@ def read_csv(path: str | os.PathLike) -> Trajectory:
         for name, i in zip(COLUMNS, index, strict=True)
     }
     return _validated(cols, lines, path)
+
+
+def _header(cells: list[str], path: Path) -> list[str]:
+    """The stripped column names; a missing required column raises naming line 1."""
+    names = [h.strip() for h in cells]
+    missing = [c for c in COLUMNS if c not in names]
+    if missing:
+        raise InputError(
+            f"missing column(s) {','.join(missing)}: header must contain t,x,y,z,qx,qy,qz,qw",
+            f"{path}:1",
+        )
+    return names
 
 
 def _split_simple(text: str) -> tuple[list[str], list[str], list[int]] | None:
