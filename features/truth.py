@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from features.config import DetectionConfig
+from features.detectors import common
 from perception.trajectory import Trajectory
 
 LABEL_RATE = 25.0  # [Hz] decimation for the greedy band searches
@@ -29,9 +30,8 @@ LABEL_RATE = 25.0  # [Hz] decimation for the greedy band searches
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs of True in a boolean array, as inclusive index pairs (start, end)."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    start, stop = common.runs(mask)
+    return list(zip(start.tolist(), (stop - 1).tolist(), strict=True))
 
 
 def longest_intervals(
@@ -79,10 +79,6 @@ def longest_intervals(
         return solve(lo, best[0] - 1) + [best] + solve(best[1] + 1, hi)
 
     return solve(0, n - 1)
-
-
-def _near(value: float, threshold: float, margin: float) -> bool:
-    return abs(value - threshold) <= margin * abs(threshold)
 
 
 class _Exact:
@@ -266,7 +262,7 @@ def _acceleration(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
                 1 - margin
             ):
                 continue
-            optional = _near(dur, ac.min_duration, margin) and dur < ac.min_duration * (1 + margin)
+            optional = dur < ac.min_duration * (1 + margin)
             optional |= abs(rate) < ac.min_acceleration * (1 + margin)
             out.append(_feature(kind, ex.t[a], ex.t[b], optional, acceleration=round(rate, 5)))
     return out
