@@ -642,14 +642,16 @@ def build_problem(
     nlp = {"x": x, "p": p_all, "f": objective, "g": g_all}
     key = _signature(kin, options, k_count, dt, b.signature, reference is not None)
     cached = _SOLVER_CACHE.get(key)
+    # the key holds id(kin); the entry keeps kin alive, so that no later Kinematics (another
+    # base or grasp, baked into the FK) can take over that id and be served this solver
     if cached is None:
         callback = IterationCallback(x.numel(), g_all.numel(), p_all.numel())
         solver_options = _ipopt_options(options)
         solver_options["iteration_callback"] = callback
         solver = ca.nlpsol("reconstruction", "ipopt", nlp, solver_options)
         _SOLVER_CACHE.clear()  # one compiled solver kept: the last layout
-        cached = _SOLVER_CACHE[key] = (solver, callback)
-    solver, callback = cached
+        cached = _SOLVER_CACHE[key] = (solver, callback, kin)
+    solver, callback, _ = cached
     check_function = ca.Function("checks", [x, p_all], [ca.vertcat(*b.check_exprs)]).expand()
     pose_function = ca.Function("poses", [x], [pos, rot_h])
 
@@ -683,7 +685,7 @@ def build_problem(
     )
 
 
-_SOLVER_CACHE: dict[tuple, tuple[ca.Function, IterationCallback]] = {}
+_SOLVER_CACHE: dict[tuple, tuple[ca.Function, IterationCallback, Any]] = {}
 
 
 class IterationCallback(ca.Callback):
