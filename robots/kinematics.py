@@ -231,11 +231,6 @@ class Kinematics:
         return ca.vertcat(ca.horzcat(rot, p), ca.SX(np.array([[0.0, 0.0, 0.0, 1.0]])))
 
     # ----- conveniences --------------------------------------------------------------------
-    def frame_function(self, frame: str, offset: pin.SE3 | None = None) -> ca.Function:
-        """A new ``q -> (p, R)`` Function of another frame (build once, reuse)."""
-        p, rot = self.frame_pose_sx(frame, offset)
-        return ca.Function(f"fk_{frame}", [self.q], [p, rot], ["q"], ["p", "R"])
-
     def evaluate(self, q: np.ndarray, which: str = "fk") -> tuple[np.ndarray, ...] | np.ndarray:
         """Numeric batch evaluation for checking: ``q`` (N, nq) -> arrays with a leading N axis.
 
