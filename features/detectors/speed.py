@@ -191,15 +191,12 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
 
     hard = (K_HARD - K_BAND) * s.speed_noise_b
 
-    def outside(seg: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Excess beyond the soft band (noise slack), per sample."""
-        return np.maximum(seg - ((1 + tol) * m + slack), ((1 - tol) * m - slack) - seg)
-
     def check(block: np.ndarray) -> np.ndarray:
         seg = v[block]
         a, b = block[:, 0], block[:, -1] + 1
-        m = (csum[b] - csum[a]) / (b - a)
-        excess = outside(seg, m[:, None])
+        m = ((csum[b] - csum[a]) / (b - a))[:, None]
+        # excess beyond the soft band (noise slack), per sample
+        excess = np.maximum(seg - ((1 + tol) * m + slack), ((1 - tol) * m - slack) - seg)
         return (
             (bad[b] == bad[a])
             & (excess.max(axis=1) <= hard)
@@ -207,12 +204,7 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
         )
 
     def ok(i: int, j: int) -> bool:
-        if bad[j + 1] != bad[i]:
-            return False
-        seg = v[i : j + 1]
-        m = (csum[j + 1] - csum[i]) / (j + 1 - i)
-        excess = outside(seg, m)
-        return bool(excess.max() <= hard and (excess > 0).sum() <= OUTLIERS * len(seg))
+        return bool(check(np.arange(i, j + 1)[None, :])[0])
 
     out = []
     for a, b in greedy_intervals(len(t), min_len, check, ok, moving):
