@@ -239,15 +239,18 @@ def _distortion_maps(camera: Camera, pad: int) -> tuple[np.ndarray, np.ndarray] 
 
 
 def _open_writer(out_dir: Path, fps: float, size: tuple[int, int]):
-    """An mp4v ``video.mp4`` writer, or MJPG ``video.avi`` if this OpenCV cannot write mp4v."""
+    """An mp4v ``video.mp4`` writer, or MJPG ``video.avi`` if this OpenCV cannot write mp4v:
+    (writer, the partial file it writes, the final path to rename it to once complete)."""
     import cv2
 
     for name, fourcc in ((VIDEO_NAME, "mp4v"), ("video.avi", "MJPG")):
         path = out_dir / name
-        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), fps, size)
+        partial = path.with_name(f".{path.stem}.partial{path.suffix}")  # keeps the container
+        writer = cv2.VideoWriter(str(partial), cv2.VideoWriter_fourcc(*fourcc), fps, size)
         if writer.isOpened():
-            return writer, path
+            return writer, partial, path
         writer.release()
+        partial.unlink(missing_ok=True)
     raise InputError("this OpenCV build cannot write mp4v or MJPG video", str(out_dir))
 
 
@@ -510,14 +513,20 @@ def render_video(
         rng,
     )
     camera_file = out_dir / CAMERA_NAME
-    writer, video = _open_writer(out_dir, fps, camera.size)
+    writer, partial, video = _open_writer(out_dir, fps, camera.size)
     phase = rng.uniform(0.0, 2.0 * math.pi, 2)
+    done = False
     try:
         for k in progress(range(n_frames), "render", total=n_frames):
             ideal = scene.frame(sub_poses[k])
             writer.write(scene.finish(ideal, k / fps, nuisance, rng, phase))
+        done = True
     finally:
         writer.release()
+        if done:  # nothing half-written: the video appears only when complete
+            os.replace(partial, video)
+        else:
+            partial.unlink(missing_ok=True)
     camera.write(camera_file)
     truth = Trajectory(t_frames - t_frames[0], truth_p, truth_q, source=f"{traj.source} (frames)")
     return RenderResult(
