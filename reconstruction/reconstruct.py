@@ -135,12 +135,13 @@ def anchor_path(spec: Any, t: np.ndarray) -> Trajectory:
 def start_configuration(robot: Any, object2world: np.ndarray, config: ReconstructionConfig):
     """Joint positions (nq,) reaching the object pose ``object2world`` (4, 4): from the home
     configuration, else the best of ``ik_restarts`` seeded random seeds inside the limits."""
-    from reconstruction.cloning import ee_targets, solve_ik
+    from reconstruction.cloning import CloningConfig, ee_targets, solve_ik
 
     ee2world = robot.base.homogeneous @ ee_targets(robot, object2world)[0]
+    weight = CloningConfig().orientation_weight  # [m/rad], as the clone weighs them
 
     def score(sol):
-        return sol[1] + 0.2 * sol[2]  # [m] + [m/rad] * [rad], as the clone weighs them
+        return sol[1] + weight * sol[2]  # [m] + [m/rad] * [rad]
 
     best = solve_ik(robot, ee2world)
     if score(best) < 1e-4:
