@@ -3,13 +3,14 @@ orientation hold.
 
 "A maximal interval where every sample stays within a band around the interval's own mean" has
 no unique answer on a curve (an arc is covered by many overlapping 20-degree pieces), so the
-segmentation is fixed as a left-maximal greedy search, the same rule the ground truth uses
-(``features.truth``): the earliest start ``i`` from which the criterion holds for ``min_len``
-samples, extended as far right as it holds (gallop, then bisect), then the search resumes after
-the interval's end. The scan for start points is vectorised (the criterion of every window of
-``min_len`` samples is evaluated at once on strided views, in chunks); extension costs
-``O(log L)`` vectorised checks per interval, so the whole search is ``O(N min_len)`` numpy work
-plus a Python step per interval, not per sample.
+segmentation is fixed as a left-maximal greedy search: the earliest start ``i`` from which the
+criterion holds for ``min_len`` samples, extended as far right as it holds (gallop, then bisect),
+then the search resumes after the interval's end. (The ground truth, ``features.truth``, takes
+the longest interval first instead; the start refinement below recovers it when an earliest
+start only caught a ramp sample.) The scan for start points is vectorised (the criterion of
+every window of ``min_len`` samples is evaluated at once on index arrays, in growing chunks);
+extension costs ``O(log L)`` vectorised checks per interval, so the whole search is
+``O(N min_len)`` numpy work plus a Python step per interval, not per sample.
 
 The criteria themselves compare against the true motion's band widened by the noise the
 smoothed signal still carries (``slack``), so that noise alone does not break a true interval.
