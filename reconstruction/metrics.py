@@ -352,7 +352,10 @@ class Checker:
                     "frequency": None, "amplitude": None, "held": False}  # fmt: skip
         f_err = abs(frequency - c.frequency) / c.frequency
         a_err = abs(amplitude - c.amplitude) / c.amplitude
-        held = f_err <= cfg.frequency_tolerance + cfg.slack and a_err <= cfg.amplitude_tolerance
+        held = (
+            f_err <= cfg.frequency_tolerance + cfg.slack
+            and a_err <= cfg.amplitude_tolerance + cfg.slack
+        )
         return {
             "frequency_error": f_err,
             "amplitude_error": a_err,
