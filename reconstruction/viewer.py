@@ -724,7 +724,7 @@ def write_replay_html(
     )
     out = Path(out_dir) / "replay.html"
     out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(out, "w") as f:
+    with atomic_open(out, "w", encoding="utf-8") as f:  # the page says charset utf-8
         f.write(scene.static_html())
     return out
 
