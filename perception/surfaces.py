@@ -744,30 +744,35 @@ def load_scene(path: str | os.PathLike, config: SurfaceConfig | None = None) -> 
 
 def read_intrinsics(path: str | os.PathLike):
     """``open3d.camera.PinholeCameraIntrinsic`` from an Open3D camera JSON (``width``,
-    ``height``, column-major ``intrinsic_matrix``) or a tacit ``camera.json`` (``fx, fy, cx, cy,
-    width, height``; distortion is ignored: depth images are taken as rectified)."""
+    ``height``, column-major ``intrinsic_matrix``) or any camera file ``Camera.read`` takes (a
+    tacit ``camera.json``, an OpenCV/ROS calibration YAML); distortion is ignored: depth images
+    are taken as rectified."""
     import open3d as o3d
 
-    data = read_json(path)
+    from perception.camera import Camera
+
     where = str(path)
+    data = read_json(path) if Path(path).suffix.lower() == ".json" else None
+    if data is None or (isinstance(data, dict) and "fx" in data):
+        camera = Camera.read(path)
+        return o3d.camera.PinholeCameraIntrinsic(
+            camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy
+        )
     if not isinstance(data, dict):
         raise InputError("expected a JSON object of camera intrinsics", where)
     try:
         width, height = int(data["width"]), int(data["height"])
-        if "intrinsic_matrix" in data:
-            k = _numbers(data["intrinsic_matrix"], (9,), f"{where}: intrinsic_matrix")
-            k = k.reshape(3, 3).T  # Open3D stores it column-major
-            fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
-        else:
-            fx, fy, cx, cy = (float(data[key]) for key in ("fx", "fy", "cx", "cy"))
+        k = _numbers(data["intrinsic_matrix"], (9,), f"{where}: intrinsic_matrix")
     except KeyError as err:
         raise InputError(
             f"missing field {err.args[0]!r}: expected width, height and intrinsic_matrix "
-            "(Open3D) or fx, fy, cx, cy (tacit camera.json)",
+            "(Open3D) or fx, fy, cx, cy, width, height, dist (tacit camera.json)",
             where,
         ) from err
     except (TypeError, ValueError) as err:
         raise InputError(f"expected numbers ({err})", where) from err
+    k = k.reshape(3, 3).T  # Open3D stores it column-major
+    fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
     if width <= 0 or height <= 0 or fx <= 0 or fy <= 0:
         raise InputError(
             f"expected positive width, height, fx, fy; got {width}, {height}, {fx}, {fy}", where

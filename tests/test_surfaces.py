@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from perception.camera import Camera
 from perception.errors import InputError
 from perception.surfaces import (
     Surface,
@@ -20,6 +21,7 @@ from perception.surfaces import (
     extract_surfaces,
     load_rgbd_scene,
     load_scene,
+    read_intrinsics,
     read_surfaces,
     write_surfaces,
 )
@@ -532,6 +534,16 @@ def test_bad_rgbd_and_flags(tmp_path, capsys):
         err = capsys.readouterr().err
         assert message in err, (args, err)
     assert not out.exists()
+    # a tacit camera.json (Camera.read) gives the same intrinsics as the Open3D file
+    tacit_json = tmp_path / "camera.json"
+    Camera(525.0, 525.0, 319.5, 239.5, 640, 480).write(tacit_json)
+    np.testing.assert_array_equal(
+        read_intrinsics(tacit_json).intrinsic_matrix, read_intrinsics(intr).intrinsic_matrix
+    )
+    no_height = tmp_path / "nodist.json"
+    no_height.write_text(json.dumps({"fx": 525, "fy": 525, "cx": 0, "cy": 0, "width": 640}))
+    with pytest.raises(InputError, match="missing field 'height'"):
+        read_intrinsics(no_height)
     bad = tmp_path / "intr.json"
     bad.write_text(json.dumps({"width": 640}))
     with pytest.raises(InputError, match="missing field 'height'"):
