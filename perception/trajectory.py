@@ -465,14 +465,25 @@ def write_csv(traj: Trajectory, path: str | os.PathLike) -> None:
 
 
 def _read_npz(path: Path) -> Trajectory:
+    """A ``.npz`` with arrays t (N,), position (N, 3), quat (N, 4) and optionally valid (N,)."""
     try:
         data = np.load(path)
         t, position, quat = data["t"], data["position"], data["quat"]
         valid = data["valid"] if "valid" in data else None
+        traj = Trajectory(t, position, quat, valid, str(path))
     except FileNotFoundError as err:
         raise InputError("file not found", str(path)) from err
     except KeyError as err:
         raise InputError(f"missing array {err}: expected t, position, quat", str(path)) from err
     except (OSError, ValueError) as err:
         raise InputError(f"not a readable .npz file ({err})", str(path)) from err
-    return Trajectory(t, position, make_continuous(quat), valid, str(path))
+    if len(traj) < 2 or not np.all(np.diff(traj.t) > 0.0):
+        raise InputError("array 't': expected at least 2 strictly increasing times", str(path))
+    norm = np.linalg.norm(traj.quat, axis=-1)
+    finite = np.isfinite(traj.t).all() and np.isfinite(traj.position).all()
+    if not finite or not np.all((norm >= QUAT_NORM_RANGE[0]) & (norm <= QUAT_NORM_RANGE[1])):
+        raise InputError(
+            "arrays 'position', 'quat': expected finite poses, quaternion norms in [0.5, 2]",
+            str(path),
+        )
+    return replace(traj, quat=make_continuous(traj.quat / norm[:, None]))

@@ -185,3 +185,20 @@ def test_tool_offset_moves_reference_point_in_object_frame():
         np.tile([0, -0.1, 0], (100, 1)),
         atol=1e-12,
     )
+
+
+def test_bad_npz_is_an_input_error(tmp_path):
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
+    cases = {
+        "short.npz": (dict(t=np.arange(5.0), position=np.zeros((4, 3)), quat=q), "differ"),
+        "t.npz": (dict(t=np.array([0, 1, 1, 2, 3.0]), position=np.zeros((5, 3)), quat=q), "'t'"),
+        "norm.npz": (dict(t=np.arange(5.0), position=np.zeros((5, 3)), quat=0.1 * q), "norm"),
+        "keys.npz": (dict(t=np.arange(5.0), quat=q), "missing array"),
+    }
+    for name, (arrays, word) in cases.items():
+        np.savez(tmp_path / name, **arrays)
+        with pytest.raises(InputError, match=word) as err:
+            Trajectory.read(tmp_path / name)
+        assert str(err.value).startswith(str(tmp_path / name)), err.value
+    np.savez(tmp_path / "ok.npz", t=np.arange(5.0), position=np.zeros((5, 3)), quat=2.0 * q)
+    np.testing.assert_allclose(Trajectory.read(tmp_path / "ok.npz").quat, q)
