@@ -111,8 +111,10 @@ def match_kind(kind: str, truth: Sequence[Feature], detected: Sequence[Feature])
     matched_d = np.zeros(len(detected), bool)
     matched_t = np.zeros(len(truth), bool)
     if ok.any():
-        # required matches dominate (weight >= 3), then any match (>= 1), then IoU (< 1)
-        weight = np.where(ok, 1.0 + 2.0 * req[None, :] + iou * 0.999, 0.0)
+        # lexicographic: a required match outweighs any number of other matches and IoUs, a
+        # match any sum of IoUs (with k possible matches: k + 1 > k + k / (k + 1) > 1 > sum iou)
+        k = min(ok.shape) + 1.0
+        weight = np.where(ok, k * req[None, :] + 1.0 + iou / k, 0.0)
         rows, cols = linear_sum_assignment(weight, maximize=True)
         for r, c in zip(rows, cols, strict=True):
             if not ok[r, c]:

@@ -76,6 +76,17 @@ def test_required_truth_wins_the_assignment():
     assert (s.tp, s.fn, s.ignored) == (1, 0, 0) and s.matches[0].truth == "req"
 
 
+def test_most_matches_win_over_higher_iou():
+    # twenty detections each matching their truth at IoU 0.6, or the previous truth at IoU 1:
+    # twenty matches beat nineteen perfect ones
+    s = 0.25  # (1 - s) / (1 + s) = 0.6
+    truth = [f("constant_speed", (i + 1) * s, (i + 1) * s + 1, f"t{i}") for i in range(20)]
+    dets = [f("constant_speed", i * s, i * s + 1, f"d{i}") for i in range(20)]
+    score = match_kind("constant_speed", truth, dets)
+    assert (score.tp, score.fp, score.fn) == (20, 0, 0)
+    assert all(m.iou == pytest.approx(0.6) for m in score.matches)
+
+
 def test_tables_print_counts():
     scores = evaluate([f("shaking", 0, 2)], [f("shaking", 0, 2), f("shaking", 5, 6)])
     text = confusion_table(scores["shaking"])
