@@ -281,7 +281,7 @@ class _Scene:
         self.K[0, 2] += self.pad
         self.K[1, 2] += self.pad
         self.maps = _distortion_maps(camera, self.pad)
-        self.object_patch = None
+        self.object_patch = None  # _composite (the world tag, below) compares against it
         self._resized: dict[int, np.ndarray] = {}
 
         # table: a 5 m x 5 m texture around the workspace

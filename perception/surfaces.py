@@ -447,7 +447,7 @@ def _patches(
     patches = []
     for label in range(1, count + 1):
         area = float(cells_per_label[label]) * cell * cell
-        if label and points_per_label[label] >= config.min_points and area >= config.min_area:
+        if points_per_label[label] >= config.min_points and area >= config.min_area:
             mine = point_labels == label
             if np.count_nonzero(mine) >= 3:
                 patches.append(_Patch(points[mine], int(points_per_label[label]), area))
