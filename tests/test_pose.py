@@ -75,12 +75,9 @@ def test_log_exp_match_pinocchio_log6_exp6(poses):
     for i in np.flatnonzero(ok):
         np.testing.assert_allclose(twist[i], pin.log6(se3(a.as_matrix()[i])).vector, atol=1e-12)
     np.testing.assert_allclose(DualQuaternion.exp(twist).as_matrix(), a.as_matrix(), atol=1e-12)
-    small = DualQuaternion.exp(np.full((4, 6), 1e-9))
-    for i, m in enumerate(small.as_matrix()):
-        np.testing.assert_allclose(
-            m, pin.exp6(pin.Motion(np.full(6, 1e-9))).homogeneous, atol=1e-15
-        )
-        del i
+    small = DualQuaternion.exp(np.full((4, 6), 1e-9)).as_matrix()
+    reference = pin.exp6(pin.Motion(np.full(6, 1e-9))).homogeneous
+    np.testing.assert_allclose(small, np.tile(reference, (4, 1, 1)), atol=1e-15)
 
 
 def test_sclerp_matches_pinocchio_and_slerp(poses):
