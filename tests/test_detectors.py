@@ -72,6 +72,12 @@ def test_run_statistics_and_hysteresis_of_moving():
     assert moving.astype(int).tolist() == [0, 1, 1, 1, 0, 0, 0, 0]
 
 
+def test_alternating_extrema_keep_the_most_extreme_of_a_run():
+    values = np.array([0.0, 3.0, 1.0, 5.0, 0.5, -2.0, 0.0, -1.0, 2.0])
+    ext, kind = common.alternating_extrema(np.array([8, 1, 3]), np.array([7, 5]), values)
+    assert ext.tolist() == [3, 5, 8] and kind.tolist() == [1, -1, 1]
+
+
 def test_interval_iou():
     iou = common.interval_iou([[0, 2], [5, 6]], [[1, 3], [0, 2], [10, 11]])
     np.testing.assert_allclose(iou, [[1 / 3, 1.0, 0.0], [0.0, 0.0, 0.0]], atol=1e-12)

@@ -116,6 +116,24 @@ def merge_close(start: np.ndarray, stop: np.ndarray, max_gap: int) -> Runs:
     return start[first], stop[last]
 
 
+def alternating_extrema(
+    peaks: np.ndarray, valleys: np.ndarray, values: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Peaks and valleys (indices into ``values`` (N,)) in time order, alternating: of each run
+    of equal kind only the most extreme is kept. Returns indices and kinds (+1 peak, -1 valley).
+    """
+    ext = np.concatenate([peaks, valleys]).astype(np.int64)
+    kind = np.concatenate([np.ones(len(peaks)), -np.ones(len(valleys))])
+    order = np.argsort(ext, kind="stable")
+    ext, kind = ext[order], kind[order]
+    if len(ext) == 0:
+        return ext, kind
+    group = np.concatenate([[0], np.cumsum(kind[1:] != kind[:-1])])
+    best = np.lexsort((-values[ext] * kind, group))
+    first = best[np.concatenate([[True], group[best][1:] != group[best][:-1]])]
+    return ext[first], kind[first]
+
+
 def interval_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Time intersection over union of intervals ``a`` (n, 2) and ``b`` (m, 2) -> (n, m)."""
     a = np.asarray(a, dtype=float).reshape(-1, 2)

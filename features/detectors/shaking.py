@@ -33,7 +33,7 @@ import numpy as np
 from scipy.signal import butter, find_peaks, sosfiltfilt
 
 from features.config import DetectionConfig
-from features.detectors.common import margin_score, moving_sum, runs
+from features.detectors.common import alternating_extrema, margin_score, moving_sum, runs
 from features.detectors.signals import Signals
 from features.io import Feature
 
@@ -97,17 +97,7 @@ def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, 
     min_dist = max(1, int(0.8 * s.rate / (2.0 * sh.max_frequency * (1 + FREQ_SLACK))))
     peaks, _ = find_peaks(x, prominence=prominence, distance=min_dist)
     troughs, _ = find_peaks(-x, prominence=prominence, distance=min_dist)
-    ext = np.concatenate([peaks, troughs])
-    kind = np.concatenate([np.ones(len(peaks)), -np.ones(len(troughs))])
-    order = np.argsort(ext)
-    ext, kind = ext[order], kind[order]
-    if len(ext) < sh.min_reversals:
-        return []
-    # alternate peaks and troughs: of each run of equal kind keep the most extreme
-    group = np.concatenate([[0], np.cumsum(kind[1:] != kind[:-1])])
-    order = np.lexsort((-x[ext] * kind, group))
-    first = order[np.concatenate([[True], group[order][1:] != group[order][:-1]])]
-    ext, kind = ext[first], kind[first]
+    ext, kind = alternating_extrema(peaks, troughs, x)
     if len(ext) < sh.min_reversals:
         return []
     # 3D turn at each extremum: the chords over the quarter period before and after it

@@ -20,7 +20,13 @@ from __future__ import annotations
 import numpy as np
 
 from features.config import DetectionConfig
-from features.detectors.common import close_gaps, margin_score, moving_mask, runs
+from features.detectors.common import (
+    alternating_extrema,
+    close_gaps,
+    margin_score,
+    moving_mask,
+    runs,
+)
 from features.detectors.signals import Signals
 from features.io import Feature
 
@@ -74,16 +80,7 @@ def speed_extrema(v: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndar
 
     peaks, _ = find_peaks(np.concatenate([[-np.inf], v, [-np.inf]]), prominence=prominence)
     valleys, _ = find_peaks(np.concatenate([[-np.inf], -v, [-np.inf]]), prominence=prominence)
-    ext = np.concatenate([peaks, valleys]) - 1
-    kind = np.concatenate([np.ones(len(peaks)), -np.ones(len(valleys))])
-    order = np.argsort(ext, kind="stable")
-    ext, kind = ext[order], kind[order]
-    if len(ext) == 0:
-        return ext, kind
-    group = np.concatenate([[0], np.cumsum(kind[1:] != kind[:-1])])
-    best = np.lexsort((-v[ext] * kind, group))
-    first = best[np.concatenate([[True], group[best][1:] != group[best][:-1]])]
-    return ext[first], kind[first]
+    return alternating_extrema(peaks - 1, valleys - 1, v)
 
 
 def detect_acceleration(s: Signals, config: DetectionConfig) -> list[Feature]:
