@@ -337,7 +337,7 @@ def read_csv(path: str | os.PathLike) -> Trajectory:
     """Read a demonstration CSV; every bad input raises ``InputError`` naming file and line."""
     path = Path(path)
     try:
-        handle = open(path, newline="", encoding="utf-8")
+        handle = open(path, newline="", encoding="utf-8-sig")  # a BOM (Excel) is not part of t
     except FileNotFoundError as err:
         raise InputError("file not found", str(path)) from err
     except OSError as err:

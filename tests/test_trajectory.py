@@ -95,6 +95,12 @@ def test_bad_input_through_the_command_line_is_exit_2(tmp_path, capsys, text, wh
     assert not out.exists()
 
 
+def test_utf8_bom_header(tmp_path):
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + (HEADER + "0,1,2,3,0,0,0,1\n1,1,2,3,0,0,0,1\n").encode())
+    np.testing.assert_allclose(Trajectory.read(path).position, [[1, 2, 3], [1, 2, 3]])
+
+
 def test_missing_and_binary_files(tmp_path):
     with pytest.raises(InputError, match="file not found"):
         Trajectory.read(tmp_path / "nope.csv")
