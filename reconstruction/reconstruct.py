@@ -34,6 +34,8 @@ from perception.trajectory import Trajectory
 from reconstruction.problem import OptimizerOptions, build_problem
 from reconstruction.solve import Result, solve
 
+MIN_REPLAY_RATE = 20.0  # [Hz] INTERFACES §5: replays are written at least this densely
+
 
 @dataclass(frozen=True)
 class ReconstructionConfig:
@@ -233,7 +235,10 @@ def reconstruct(
         demo = demo_in_spec_time(demo)
         reference = smoothed_reference(demo, config.reference_window)
         q_start = start_configuration(robot, _first_pose(reference), config)
-        cloned = clone(robot, demo, q_start=q_start)
+        # the clone replays the raw samples; a tracker slower than the contract's 20 Hz replay
+        # rate is sampled up (linearly, noise and all) so that cloned.csv is at least 20 Hz too
+        raw = demo if demo.rate >= MIN_REPLAY_RATE else demo.resample(MIN_REPLAY_RATE, np.inf)
+        cloned = clone(robot, raw, q_start=q_start)
     problem = build_problem(spec, robot, config.optimizer, reference)
     q_init = warm_start(problem, spec, robot, reference, config)
     result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()

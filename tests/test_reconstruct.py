@@ -131,3 +131,23 @@ def test_unknown_ee_frame_exits_2_naming_the_flag(files, capsys):
     assert err.count("\n") == 1 and "--ee-frame" in err and "'no_such_frame'" in err
     assert "panda_hand_tcp" in err  # the message lists the known frames
     assert not out.exists()
+
+
+def test_a_slow_tracker_is_cloned_at_20_hz_at_least(tmp_path):
+    """INTERFACES §5: cloned.csv is at least 20 Hz even when the demo was tracked at 12 Hz."""
+    from features.compile import compile_features
+    from features.truth import label, labels_document
+    from perception.synthetic import simulate
+
+    sim = simulate("checkout_scan", seed=0, rate=12.0, noise="low")
+    labels = [f for f in label(sim.clean, sim.surfaces, sim.segments)
+              if f["kind"] == "intermediary_point"]  # fmt: skip
+    spec, _ = compile_features(labels_document(labels, sim.surfaces), sim.demo)
+    save_spec(spec, tmp_path / "spec.json")
+    sim.demo.write(tmp_path / "demo.csv")
+    out = tmp_path / "out"
+    cmd = ["reconstruct", str(tmp_path / "spec.json"), "--demo", str(tmp_path / "demo.csv"),
+           "--no-html", "--no-plots", "--out", str(out)]  # fmt: skip
+    assert main(cmd) == 0
+    t, _, _ = read_joint_csv(out / "cloned.csv")
+    assert np.median(np.diff(t)) <= 1 / 20 + 1e-9 and len(t) > 20 * sim.demo.duration * 0.95
