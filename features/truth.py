@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from features import io
 from features.config import DetectionConfig
 from features.detectors import common
 from perception.trajectory import Trajectory
@@ -120,8 +121,8 @@ def label(
     counts: dict[str, int] = {}
     out = []
     for f in sorted(found, key=lambda f: (f["t_start"], f["kind"])):
-        k = counts.get(f["kind"], 0)
-        counts[f["kind"]] = k + 1
+        k = counts.get(f["kind"], 0) + 1  # ids as features.io.assign_ids: <kind>-<k>, k from 1
+        counts[f["kind"]] = k
         out.append({"id": f"{f['kind']}-{k}", **f, "approved": True, "score": 1.0})
     return out
 
@@ -134,8 +135,8 @@ def labels_document(
 ) -> dict:
     """A ground-truth labels file (the features format, INTERFACES §3) around ``labels``."""
     return {
-        "format": "tacit.features",
-        "version": 1,
+        "format": io.FORMAT,
+        "version": io.VERSION,
         "demo": demo,
         "parameters": (config or DetectionConfig()).to_dict(),
         "surfaces": list(surfaces),
