@@ -47,10 +47,26 @@ def oracle(features_path: Path, labels_path: Path, relevant: tuple[str, ...]) ->
     return accept, reject
 
 
+class _StepFailed(Exception):
+    """A verb of the pipeline failed; it has printed its own one-line reason."""
+
+    def __init__(self, code: int):
+        super().__init__(code)
+        self.code = code
+
+
+def _step(title: str, argv: list[str]) -> None:
+    from tacit.cli import main
+
+    print(f"\n== {title}: tacit {' '.join(argv)}", flush=True)
+    code = main(argv)
+    if code:
+        raise _StepFailed(code)
+
+
 def run(args: argparse.Namespace) -> int:
     from perception.errors import InputError
     from perception.synthetic import RELEVANT, TASKS
-    from tacit.cli import main
     from tacit.commands._pipeline import write_simulation
 
     if args.task not in TASKS:
@@ -59,55 +75,29 @@ def run(args: argparse.Namespace) -> int:
         )
     out = Path(args.out)
     start = time.perf_counter()
-
-    def step(title: str, argv: list[str]) -> None:
-        print(f"\n== {title}: tacit {' '.join(argv)}", flush=True)
-        code = main(argv)
-        if code:
-            raise SystemExit(code)
-
     print(f"== simulate {args.task}", flush=True)
     print(write_simulation(args.task, out, args.seed, args.rate, args.noise, False))
     demo, labels = str(out / "demo.csv"), out / "labels.json"
     features, approved, spec = out / "features.json", out / "approved.json", out / "spec.json"
-    step(
-        "detect",
-        [
-            "detect",
-            demo,
-            "--scene",
-            str(out / "scene.ply"),
-            "--out",
-            str(features),
-            "--plot",
-            str(out / "features.png"),
-        ],
-    )
-    accept, reject = oracle(features, labels, RELEVANT[args.task])
-    print(
-        f"\n== oracle: the ground truth approves {len(accept)} feature(s) of kinds "
-        f"{', '.join(RELEVANT[args.task])}; rejects {len(reject)}"
-    )
-    argv = ["approve", str(features), "--out", str(approved), "--no-plots"]
-    if accept:
-        argv += ["--accept", *accept]
-    if reject:
-        argv += ["--reject", *reject]
-    step("approve", argv)
-    step("compile", ["compile", str(approved), "--out", str(spec)])
-    step(
-        "reconstruct",
-        [
-            "reconstruct",
-            str(spec),
-            "--demo",
-            demo,
-            "--robot",
-            args.robot,
-            "--out",
-            str(out / "reconstruction"),
-        ],
-    )
+    try:
+        _step("detect", ["detect", demo, "--scene", str(out / "scene.ply"),
+                         "--out", str(features), "--plot", str(out / "features.png")])  # fmt: skip
+        accept, reject = oracle(features, labels, RELEVANT[args.task])
+        print(
+            f"\n== oracle: the ground truth approves {len(accept)} feature(s) of kinds "
+            f"{', '.join(RELEVANT[args.task])}; rejects {len(reject)}"
+        )
+        argv = ["approve", str(features), "--out", str(approved), "--no-plots"]
+        if accept:
+            argv += ["--accept", *accept]
+        if reject:
+            argv += ["--reject", *reject]
+        _step("approve", argv)
+        _step("compile", ["compile", str(approved), "--out", str(spec)])
+        _step("reconstruct", ["reconstruct", str(spec), "--demo", demo, "--robot", args.robot,
+                              "--out", str(out / "reconstruction")])  # fmt: skip
+    except _StepFailed as failed:
+        return failed.code
     print(
         f"\ntacit demo: done in {time.perf_counter() - start:.1f} s; results in {out}/",
         file=sys.stderr,
