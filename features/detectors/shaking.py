@@ -45,7 +45,7 @@ FREQ_SLACK = 0.2  # [1] relative slack on the frequency band for swing spacing
 
 
 def band_activity(
-    s: Signals, config: DetectionConfig, raw_position: np.ndarray | None = None
+    s: Signals, config: DetectionConfig
 ) -> tuple[np.ndarray, np.ndarray, float, float] | None:
     """Band-passed positions (N, 3) [m], their moving energy (N,) [m^2] over one slowest
     period, the candidate threshold [m^2] and the band's per-axis noise variance [m^2]; None
@@ -53,7 +53,7 @@ def band_activity(
     threshold the object oscillates (it is not at rest, whether or not the swing qualifies as
     shaking)."""
     sh = config.shaking
-    pos = s.position_raw if raw_position is None else raw_position
+    pos = s.position_raw
     n = len(pos)
     nyq = 0.5 * s.rate
     lo = 0.7 * sh.min_frequency
@@ -69,11 +69,9 @@ def band_activity(
     return r, energy, thresh, noise_axis
 
 
-def detect_shaking(
-    s: Signals, config: DetectionConfig, raw_position: np.ndarray | None = None
-) -> list[Feature]:
+def detect_shaking(s: Signals, config: DetectionConfig) -> list[Feature]:
     sh = config.shaking
-    band = band_activity(s, config, raw_position)
+    band = band_activity(s, config)
     if band is None:
         return []
     r, energy, thresh, noise_axis = band
