@@ -137,13 +137,12 @@ class DetectionConfig:
                         where,
                     )
                 default = getattr(section, key)
-                if isinstance(default, int) and not isinstance(default, bool):
-                    ok = isinstance(value, int) and not isinstance(value, bool)
-                else:
-                    ok = isinstance(value, int | float) and not isinstance(value, bool)
-                if not ok or not math.isfinite(value) or value < 0:
+                integer = isinstance(default, int)
+                ok = isinstance(value, int if integer else int | float)
+                if isinstance(value, bool) or not ok or not math.isfinite(value) or value < 0:
+                    want = "integer" if integer else "number"
                     raise InputError(
-                        f"'{name}.{key}': expected a non-negative number, got {value!r}", where
+                        f"'{name}.{key}': expected a non-negative {want}, got {value!r}", where
                     )
                 values[key] = type(default)(value)
             updates[name] = replace(section, **values)

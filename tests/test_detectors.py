@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +82,26 @@ def test_alternating_extrema_keep_the_most_extreme_of_a_run():
 def test_interval_iou():
     iou = common.interval_iou([[0, 2], [5, 6]], [[1, 3], [0, 2], [10, 11]])
     np.testing.assert_allclose(iou, [[1 / 3, 1.0, 0.0], [0.0, 0.0, 0.0]], atol=1e-12)
+
+
+# ----- configuration -----------------------------------------------------------------------
+def test_config_file_tables_and_overrides(tmp_path):
+    (tmp_path / "c.yaml").write_text(
+        "speed_below:\n  threshold: 0.05\nshaking:\n  min_reversals: 6\n"
+    )
+    config = DetectionConfig.load(tmp_path / "c.yaml").with_overrides(motion__v_rest=0.03)
+    assert config.speed_below.threshold == 0.05 and config.shaking.min_reversals == 6
+    assert config.motion.v_rest == 0.03 and config.constant_speed.tolerance == 0.15
+    for table, message in (
+        ({"speed": {}}, "unknown section 'speed': expected one of motion, "),
+        ({"speed_below": {"limit": 1}}, "'speed_below.limit' is not a setting: expected one of "),
+        ({"shaking": {"min_reversals": 4.5}}, "non-negative integer, got 4.5"),
+        ({"shaking": {"min_reversals": True}}, "non-negative integer, got True"),
+        ({"motion": {"v_rest": -0.1}}, "non-negative number, got -0.1"),
+        ({"motion": {"v_rest": float("nan")}}, "non-negative number, got nan"),
+    ):
+        with pytest.raises(InputError, match=re.escape(message)):
+            DetectionConfig.from_dict(table, "c.toml")
 
 
 # ----- noise and adaptive thresholds -------------------------------------------------------
