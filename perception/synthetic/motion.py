@@ -54,6 +54,7 @@ def _trapezoid(total: float, cruise_speed: float, ramp: float, tau: np.ndarray) 
     """Distance covered at times tau of a move of length ``total`` [m or rad] at ``cruise_speed``
     with cosine speed ramps of ``ramp`` s: speed v(t) = v (1 - cos(pi t / ramp)) / 2 while ramping.
     """
+    cruise_speed = _reachable_speed(total, cruise_speed, ramp)
     ramp_dist = cruise_speed * ramp / 2.0  # distance covered during one ramp
     cruise = max(total - 2.0 * ramp_dist, 0.0) / cruise_speed
     t1, t2 = ramp, ramp + cruise
@@ -74,7 +75,13 @@ def _trapezoid(total: float, cruise_speed: float, ramp: float, tau: np.ndarray) 
     return out
 
 
+def _reachable_speed(total: float, cruise_speed: float, ramp: float) -> float:
+    """The cruise speed, lowered for a move so short that its two ramps alone would overshoot."""
+    return min(cruise_speed, total / ramp) if total > 0 else cruise_speed
+
+
 def _trapezoid_duration(total: float, cruise_speed: float, ramp: float) -> float:
+    cruise_speed = _reachable_speed(total, cruise_speed, ramp)
     return 2.0 * ramp + max(total - cruise_speed * ramp, 0.0) / cruise_speed
 
 
@@ -188,6 +195,11 @@ class MotionBuilder:
         p0, r0 = self.position, self.orientation
         k = _unit(axis, "rotate.axis")
         c = p0 if center is None else np.asarray(center, dtype=float).reshape(3)
+        if duration <= 2.0 * ramp:
+            raise InputError(
+                f"expected a duration longer than its two {ramp:g} s ramps, got {duration:g} s",
+                "rotate.duration",
+            )
         angle_total = rate * (duration - ramp)  # trapezoid of total duration ``duration``
 
         def fn(tau):
