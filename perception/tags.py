@@ -32,6 +32,17 @@ FAMILIES = {
     "tag25h9": "DICT_APRILTAG_25h9",
     "tag16h5": "DICT_APRILTAG_16h5",
 }
+
+
+def family_size(family: str) -> int:
+    """How many tag ids a family has (tag36h11: 587)."""
+    import cv2
+
+    return int(
+        cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, FAMILIES[family])).bytesList.shape[0]
+    )
+
+
 REFINEMENTS = {
     "ecc": "CORNER_REFINE_APRILTAG",  # then whole-tag template alignment (TagDetector.align)
     "apriltag": "CORNER_REFINE_APRILTAG",

@@ -46,6 +46,7 @@ from perception.tags import (
     PoseCandidates,
     Rectifier,
     TagDetector,
+    family_size,
     perimeter,
     tag_pose_candidates,
 )
@@ -86,6 +87,13 @@ class TrackConfig:
             )
         if self.world_tag is not None and self.world_tag == self.object_tag:
             raise InputError("--world-tag must differ from --object-tag")
+        count = family_size(self.detector.family)
+        for flag, tag in (("--object-tag", self.object_tag), ("--world-tag", self.world_tag)):
+            if tag is not None and not 0 <= tag < count:
+                raise InputError(
+                    f"{flag}: expected an id of {self.detector.family} in [0, {count - 1}], "
+                    f"got {tag}"
+                )
         if self.world_pose is not None:
             if self.world_tag is None:
                 raise InputError("--world-pose places the world tag: it needs --world-tag")

@@ -356,3 +356,20 @@ def test_camera_for_another_image_size_is_exit_2(rendered, tmp_path, capsys):
     ]
     assert main(args) == 2
     assert "640x480" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag, value", [("--object-tag", "587"), ("--world-tag", "-1")])
+def test_tag_id_outside_the_family_is_exit_2_before_reading(
+    rendered, tmp_path, capsys, flag, value
+):
+    ids = {"--object-tag": "0", flag: value}
+    argv = ["track", str(rendered.video), "--camera", str(rendered.camera_file), "--tag-size",
+            "0.04", "--out", str(tmp_path / "o.csv")]  # fmt: skip
+    for name, tag in ids.items():
+        argv += [name, tag]
+    if flag == "--world-tag":
+        argv += ["--world-tag-size", "0.1"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and flag in err and "[0, 586]" in err
+    assert not (tmp_path / "o.csv").exists()
