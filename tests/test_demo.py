@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from features.io import read_features
 from features.spec import load_spec
 from perception.fileio import read_json
@@ -54,8 +56,12 @@ def test_demo_runs_the_whole_pipeline(tmp_path):
     assert "held" in done.stdout and "optimized" in done.stdout
 
 
-def test_demo_rejects_an_unknown_task(tmp_path):
-    cmd = [sys.executable, "-m", "tacit", "demo", "--task", "juggle", "--out", str(tmp_path)]
+@pytest.mark.parametrize(
+    "flags, words", [(["--task", "juggle"], "unknown task"), (["--robot", "r2d2"], "unknown robot")]
+)
+def test_demo_rejects_bad_flags_before_any_work(tmp_path, flags, words):
+    out = tmp_path / "demo"
+    cmd = [sys.executable, "-m", "tacit", "demo", *flags, "--out", str(out)]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2 and "unknown task" in done.stderr
-    assert done.stderr.count("\n") == 1
+    assert done.returncode == 2 and words in done.stderr
+    assert done.stderr.count("\n") == 1 and not out.exists()
