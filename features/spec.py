@@ -47,7 +47,7 @@ import numpy as np
 
 from features.schemas import validate_spec
 from perception.errors import InputError
-from perception.fileio import atomic_open, read_json
+from perception.fileio import atomic_open, read_json, read_text
 
 FORMAT = "tacit.spec"
 VERSION = 1
@@ -422,12 +422,7 @@ def read_yaml(path: Path) -> Any:
     """Parse a YAML file; syntax errors are ``InputError`` naming file, line and column."""
     import yaml
 
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise InputError("file not found", str(path)) from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"cannot read file ({err})", str(path)) from err
+    text = read_text(path)
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as err:

@@ -37,17 +37,25 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
         handle.write("\n")
 
 
+def read_text(path: str | os.PathLike) -> str:
+    """A UTF-8 text file; a missing or unreadable file is an ``InputError`` naming it."""
+    from perception.errors import InputError
+
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError as err:
+        raise InputError("file not found", str(path)) from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"cannot read file ({err})", str(path)) from err
+
+
 def read_json(path: str | os.PathLike) -> Any:
     """Read a JSON file; a missing or malformed file is an ``InputError`` naming it."""
     from perception.errors import InputError
 
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise InputError("file not found", str(path)) from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"cannot read file ({err})", str(path)) from err
+    text = read_text(path)
     try:
         return json.loads(text)
     except json.JSONDecodeError as err:
