@@ -25,6 +25,7 @@ from perception.surfaces import (
     read_surfaces,
     write_surfaces,
 )
+from perception.synthetic.scene import box_points
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "pointclouds"
 TUM = DATA / "open3d"
@@ -48,22 +49,7 @@ def rectangle(rng, centre, axes, half, sigma, density=20000.0):
     return np.asarray(centre) + uv @ axes + rng.normal(0, sigma, (n, 1)) * normal
 
 
-def box(rng, centre, size, sigma, density=20000.0):
-    """Points on the top and four sides of a box standing on z = 0."""
-    parts = []
-    c, s = np.asarray(centre, float), np.asarray(size, float)
-    for axis in range(3):
-        for sign in (-1.0, 1.0):
-            if axis == 2 and sign < 0:
-                continue
-            others = [a for a in range(3) if a != axis]
-            n = int(density * s[others[0]] * s[others[1]]) + 1
-            pts = np.tile(c, (n, 1))
-            pts[:, axis] += sign * s[axis] / 2 + rng.normal(0, sigma, n)
-            for a in others:
-                pts[:, a] += rng.uniform(-s[a] / 2, s[a] / 2, n)
-            parts.append(pts)
-    return np.concatenate(parts)
+box = box_points  # the generator's clutter: top and four sides of a box on z = 0
 
 
 TABLE = {"centre": [0.55, 0.0, 0.0], "axes": [[1, 0, 0], [0, 1, 0]], "half": (0.35, 0.45)}

@@ -84,7 +84,7 @@ class Scene:
         """Points (M, 3) [m]: planes, box clutter (five faces each), 1 % outliers."""
         parts = [p.sample(rng, sigma) for p in self.planes]
         for centre, size in self.boxes:
-            parts.append(_box_points(rng, centre, size, sigma))
+            parts.append(box_points(rng, centre, size, sigma))
         pts = np.concatenate(parts)
         n_out = len(pts) // 100
         lo, hi = np.array([0.1, -0.5, -0.05]), np.array([0.9, 0.5, 0.7])
@@ -92,7 +92,7 @@ class Scene:
         return np.concatenate([pts, outliers])
 
 
-def _box_points(rng, centre, size, sigma, density=20000.0) -> np.ndarray:
+def box_points(rng, centre, size, sigma, density=20000.0) -> np.ndarray:
     """Points on the top and the four sides of a box standing on the table."""
     c, s = np.asarray(centre, float), np.asarray(size, float)
     faces = []
