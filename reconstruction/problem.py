@@ -70,9 +70,13 @@ from features.constraints.base import (
 )
 from features.constraints.knots import Extra, KnotContext, dot
 from features.spec import TaskSpec
+from reconstruction.placement import BaseVariables
 
 if TYPE_CHECKING:
+    import pinocchio as pin
+
     from core.trajectory import Trajectory
+    from reconstruction.placement import BasePlan
     from robots.registry import Robot
 
 
@@ -201,6 +205,8 @@ class Problem:
     options: OptimizerOptions
     judge: JudgeConfig
     free_knots: np.ndarray  # (K,) bool: knots no constraint covers (pulled to the reference)
+    slack_scale: np.ndarray  # (n_slack,) one tolerance of each owner in its slack's unit
+    placement: BaseVariables  # the base: fixed (parameters) or chosen (decision variables)
     source: str = "<spec>"
 
     @property
@@ -223,11 +229,13 @@ class Problem:
         if q_init.shape != (self.knots, self.nq):
             raise ValueError(f"q_init has shape {q_init.shape}, expected {(self.knots, self.nq)}")
         n_slack = len(self.owners)
-        x0 = np.concatenate([q_init.reshape(-1), np.zeros(n_slack), np.zeros(self.n_extra)])
+        x0 = np.concatenate(
+            [q_init.reshape(-1), np.zeros(n_slack), np.zeros(self.n_extra), self.placement.guess]
+        )
         x0 = np.clip(x0, self.x_lb, self.x_ub)
         if self.extras:
             position = self.object_positions(x0)
-            start = len(x0) - self.n_extra
+            start = self.knots * self.nq + n_slack
             for extra, offset in self.extras:
                 n = extra.symbol.numel()
                 x0[start + offset : start + offset + n] = extra.guess(position)
@@ -242,15 +250,22 @@ class Problem:
         """The decision vector of joint positions ``q`` (K, nq) as they are (not clipped), zero
         slacks and the extra variables ``extra`` (default: the constraints' guesses)."""
         q = np.asarray(q, dtype=float)
-        x = np.concatenate([q.reshape(-1), np.zeros(len(self.owners)), np.zeros(self.n_extra)])
+        x = np.concatenate(
+            [q.reshape(-1), np.zeros(len(self.owners)), np.zeros(self.n_extra),
+             self.placement.guess]
+        )  # fmt: skip
+        start = self.knots * self.nq + len(self.owners)
         if extra is not None:
-            x[len(x) - self.n_extra :] = np.asarray(extra, float)
+            x[start : start + self.n_extra] = np.asarray(extra, float)
         elif self.extras:
             position = self.object_positions(x)
-            start = len(x) - self.n_extra
             for e, offset in self.extras:
                 x[start + offset : start + offset + e.symbol.numel()] = e.guess(position)
         return x
+
+    def base_pose(self, x: np.ndarray) -> pin.SE3:
+        """base2world of a solution: the robot's own, or the one the optimiser chose."""
+        return self.placement.pose(x)
 
     def relaxed_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """``(x_lb, x_ub)`` with the slacks free up to ``slack_max``: for the diagnosis."""
@@ -338,6 +353,7 @@ def build_problem(
     reference: Trajectory | None = None,
     cache: SolverCache | None = None,
     judge: JudgeConfig | None = None,
+    base: BasePlan | None = None,
 ) -> Problem:
     """Lay the spec out over knots and build the NLP; a pure function of its inputs.
 
@@ -353,6 +369,10 @@ def build_problem(
     cache : SolverCache, optional
         Where to find (and keep) the compiled solver of this structure; None compiles afresh.
     judge : the tolerances that decide held (default ``JudgeConfig()``, as the metrics').
+    base : reconstruction.placement.BasePlan, optional
+        A base the optimiser chooses (``--base auto``): its x, y, z and yaw become decision
+        variables with their rows (``reconstruction.placement.BaseVariables``). None: the
+        base is ``robot.base``, a parameter.
     """
     options = options or OptimizerOptions()
     judge = judge or JudgeConfig()
@@ -363,16 +383,15 @@ def build_problem(
     h = np.diff(t)  # (K-1,) [s] knot spacings
 
     x_q = ca.MX.sym("q", nq, k_count)
-    # the base placement is a parameter (a decision variable for a solver that places the arm);
-    # the grasp is part of the structure: its zeros make the Hessian 30 % cheaper
-    base_p = ca.MX.sym("base_p", 3)
-    base_r = ca.MX.sym("base_R", 3, 3)
+    # the base placement is a parameter, or decision variables when the optimiser places the
+    # arm (reconstruction.placement); the grasp is part of the structure: its zeros make the
+    # Hessian 30 % cheaper
+    placement = BaseVariables(robot, base)
     grasp = (ca.DM(robot.grasp.translation), ca.DM(robot.grasp.rotation))
-    pos, rot_h = kin.object_pose.map(k_count)(x_q, base_p, base_r, *grasp)
+    pos, rot_h = kin.object_pose.map(k_count)(x_q, placement.position, placement.rotation, *grasp)
     rv = ca.reshape(rot_h, 9, k_count)  # column k = vec(R_k)
     ctx = KnotContext(t, pos, rv, options, judge)
-    ctx.adopt_param(base_p, robot.base.translation)
-    ctx.adopt_param(base_r, robot.base.rotation)
+    placement.attach(ctx, pos)
 
     # --- the anchors and the constraints, each writing its own rows ---------------------------
     covered = np.zeros(k_count, bool)
@@ -388,7 +407,7 @@ def build_problem(
         ctx.end()
 
     # --- joint limits ----------------------------------------------------------------------
-    q_lo, q_hi, v_max, a_max = _joint_limits(robot, options)
+    q_lo, q_hi, v_max, a_max = joint_limits(robot, options)
     inv_h = ctx.global_param("inverse_spacing", 1.0 / h)  # (K-1, 1)
     qd = (x_q[:, 1:] - x_q[:, :-1]) * ca.repmat(inv_h.T, nq, 1)
     ctx.between(qd, np.repeat(-v_max[:, None], k_count - 1, 1),
@@ -432,10 +451,15 @@ def build_problem(
         objective = objective + ca.sum2(pull * time)
     owners = list(ctx.owners.values())
     slacks = ca.vertcat(*[o.slack for o in owners])
-    objective = objective + param("slack_weight", options.slack_weight) * ca.sum1(slacks)
+    # each slack counted in its constraint's tolerances (Constraint.slack_scale): the relaxed
+    # problem gives up least, relative to what each allows, and its slacks rank alike; the
+    # tightest tolerance weighs slack_weight (larger weights cost IPOPT many refactorisations)
+    scale = slack_scales(spec, owners, options, judge)
+    weights = param("slack_weights", options.slack_weight * scale.min() / scale)
+    objective = objective + ca.dot(weights, slacks)
 
     extras = ctx.extras
-    x = ca.vertcat(ca.vec(x_q), slacks, *[e.symbol for e in extras])
+    x = ca.vertcat(ca.vec(x_q), slacks, *[e.symbol for e in extras], placement.symbol)
     p_all = ctx.parameter_symbol()
     g_all = ca.vertcat(*ctx.rows)
     signature = (
@@ -446,6 +470,7 @@ def build_problem(
         tuple(pulled),
         options.rest_at_ends,
         (options.max_iter, options.tol, options.verbose),
+        placement.signature(),
     )
 
     def compile_solver() -> tuple[ca.Function, IterationCallback]:
@@ -469,9 +494,13 @@ def build_problem(
     n_extra = sum(e.symbol.numel() for e in extras)
     offsets = np.r_[0, np.cumsum([e.symbol.numel() for e in extras])][:-1]
     n_slack = len(owners)
-    x_lb = np.concatenate([np.tile(q_lo, k_count), np.zeros(n_slack), np.full(n_extra, -np.inf)])
+    x_lb = np.concatenate(
+        [np.tile(q_lo, k_count), np.zeros(n_slack), np.full(n_extra, -np.inf), placement.lb]
+    )
     # slacks fixed at zero (IPOPT then removes them): the rows are hard at their aims
-    x_ub = np.concatenate([np.tile(q_hi, k_count), np.zeros(n_slack), np.full(n_extra, np.inf)])
+    x_ub = np.concatenate(
+        [np.tile(q_hi, k_count), np.zeros(n_slack), np.full(n_extra, np.inf), placement.ub]
+    )
     return Problem(
         spec=spec,
         solver=solver,
@@ -491,6 +520,8 @@ def build_problem(
             Owner(o.id, o.kind, slack_index[o.id], tuple(owner_rows[o.id])) for o in owners
         ),
         slack_max=np.array([o.slack_upper for o in owners], float),
+        slack_scale=scale,
+        placement=placement,
         extras=tuple((e, int(off)) for e, off in zip(extras, offsets, strict=True)),
         n_extra=n_extra,
         options=options,
@@ -538,6 +569,22 @@ class IterationCallback(ca.Callback):
         return [0]
 
 
+def slack_scales(
+    spec: TaskSpec, owners: list, options: OptimizerOptions, judge: JudgeConfig
+) -> np.ndarray:
+    """One tolerance of every owner (anchors and constraints, in slack order) in its slack's
+    unit: the anchors' ``start_tolerance`` [m], each constraint's ``slack_scale``."""
+    constraints = {c.id: c for c in spec.constraints}
+    scale = []
+    for o in owners:
+        c = constraints.get(o.id)
+        if c is None or (o.id in ("start", "goal") and o.kind == o.id):
+            scale.append(options.start_tolerance)
+        else:
+            scale.append(max(float(c.slack_scale(judge)), 1e-9))
+    return np.asarray(scale, float)
+
+
 def _ipopt_options(options: OptimizerOptions) -> dict:
     ipopt = {
         "max_iter": int(options.max_iter),
@@ -555,7 +602,7 @@ def _ipopt_options(options: OptimizerOptions) -> dict:
     return {"ipopt": ipopt, "print_time": bool(options.verbose), "expand": True}
 
 
-def _joint_limits(
+def joint_limits(
     robot: Robot, options: OptimizerOptions
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Position bounds (nq,) shrunk by ``joint_margin``, velocity (nq,) and acceleration (nq,)."""

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pinocchio as pin
 from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -38,8 +39,22 @@ from core.fileio import staged_folder
 from core.trajectory import Trajectory
 from features.constraints.base import JudgeConfig
 from features.spec import TaskSpec
+from reconstruction.feasibility import (
+    conflict_failures,
+    raise_failures,
+    reach_failures,
+    speed_failures,
+)
 from reconstruction.methods import Replay
-from reconstruction.problem import OptimizerOptions, Problem, SolverCache, build_problem
+from reconstruction.placement import PlacementConfig, plan_base
+from reconstruction.problem import (
+    OptimizerOptions,
+    Problem,
+    SolverCache,
+    build_problem,
+    joint_limits,
+    knot_times,
+)
 from reconstruction.solve import Result, solve
 
 if TYPE_CHECKING:
@@ -59,6 +74,9 @@ class ReconstructionConfig:
     warm_start_window: float = 0.5  # [s] Savitzky-Golay window of the warm start's joints
     ik_restarts: int = 8  # [1] random IK seeds tried when the home seed misses the first pose
     ik_seed: int = 0  # seed of those restarts
+    # None: the robot's own base (the default world's origin, or --base POSE); a
+    # PlacementConfig: --base auto, the base chosen for the task (reconstruction.placement)
+    placement: PlacementConfig | None = None
     replay_html: bool = True  # write replay.html (meshcat page)
     plots: bool = True  # write speed.png and errors.png beside metrics.json
     show_progress: bool = True  # IPOPT iterations as a progress bar on stderr
@@ -249,40 +267,75 @@ def warm_start(
 
 
 # ----- the pipeline -------------------------------------------------------------------------
+PLACE_HINT = (
+    "place the robot nearer with --base x,y,z,qx,qy,qz,qw, or let tacit choose a place with "
+    "--base auto"
+)
+
+
 def reconstruct(
     spec: TaskSpec,
     robot: Robot,
     demo: Trajectory | None = None,
     config: ReconstructionConfig | None = None,
     cache: SolverCache | None = None,
+    surfaces: Any = None,
 ) -> Reconstruction:
-    """Clone (with a demo) and optimise, then judge both; writes nothing.
+    """Optimise and (with a demo) clone, then judge both; writes nothing.
 
     ``demo``: the raw demonstration (object2world, any time origin). ``cache``: compiled solvers
-    to reuse (see :class:`reconstruction.problem.SolverCache`). Raises ``InputError`` when the
-    spec cannot be held and ``SolverError`` when IPOPT fails for another reason; a replay that
-    converged but misses a constraint by the independent check is returned (its metrics say so).
+    to reuse (see :class:`reconstruction.problem.SolverCache`). ``surfaces``: the scene's (for
+    the plane a chosen base stands on). The robot stands at ``robot.base``, or where
+    ``config.placement`` chooses (``reconstruction.placement``); the returned
+    ``Reconstruction.robot`` is placed where the replays were computed, the clone's too.
+
+    Before the solve, what the spec demands is checked against the arm and against itself
+    (``reconstruction.feasibility``: places out of reach, a speed limit between places too far
+    apart, a speed the joints cannot give at the warm start's poses, ...). Raises ``InputError``
+    naming the constraint when the spec cannot be held and ``SolverError`` when IPOPT fails for
+    another reason; a replay that converged but misses a constraint by the independent check is
+    returned (its metrics say so).
     """
     from reconstruction.cloning import clone
     from reconstruction.metrics import metrics_document
 
     config = config or ReconstructionConfig()
-    cloned = None
+    options, judge = config.optimizer, config.judge
     reference = None
     if demo is not None:
         demo = demo_in_spec_time(demo)
         reference = smoothed_reference(demo, config.reference_window)
+    raise_failures(conflict_failures(spec, options, judge))
+    plan = None
+    if config.placement is not None:
+        guide = reference if reference is not None else anchor_path(spec, knot_times(spec, options))
+        plan = plan_base(
+            spec, robot, guide, surfaces, options, judge, config.placement, config.ik_seed
+        )
+        robot = robot.placed(base=plan.pose)
+    else:
+        raise_failures(reach_failures(spec, robot, options, judge), hint=PLACE_HINT)
+    # the search's base is a parameter like a given one; with ``optimise`` the NLP moves it
+    chosen = plan if plan is not None and plan.optimise else None
+    problem = build_problem(spec, robot, options, reference, cache, judge, base=chosen)
+    q_init = warm_start(problem, spec, robot, reference, config)
+    velocity = joint_limits(robot, options)[2]
+    raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
+    result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()
+    if chosen is not None:  # where the optimiser put it; the clone stands there too
+        robot = robot.placed(base=problem.base_pose(result.x))
+
+    cloned = None
+    if demo is not None:
         q_start = start_configuration(robot, _first_pose(reference), config)
         # the clone replays the raw samples; a tracker slower than the contract's 20 Hz replay
         # rate is sampled up (linearly, noise and all) so that cloned.csv is at least 20 Hz too
         raw = demo if demo.rate >= MIN_REPLAY_RATE else demo.resample(MIN_REPLAY_RATE, np.inf)
         cloned = clone(robot, raw, q_start=q_start)
-    problem = build_problem(spec, robot, config.optimizer, reference, cache, config.judge)
-    q_init = warm_start(problem, spec, robot, reference, config)
-    result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()
 
     run = Reconstruction(spec, robot, result, cloned, {})
     metrics = metrics_document(robot, spec, run.replays(), config.judge)
+    metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
     metrics["optimized"]["solver"] = {
         "status": result.status,
         "iterations": result.iterations,
@@ -304,6 +357,8 @@ def reconstruct_files(
     ee_frame: str | None = None,
     demo: Trajectory | None = None,
     demo_reader: dict | None = None,
+    base: pin.SE3 | str | None = None,
+    grasp: pin.SE3 | str | None = None,
 ) -> Reconstruction:
     """``tacit reconstruct``: read the files, run :func:`reconstruct`, write the outputs.
 
@@ -314,7 +369,11 @@ def reconstruct_files(
     robot's end-effector frame (default the registry's, or a URDF's last frame). ``demo``: the
     demonstration already read from ``demo_path`` (any source ``perception.readers`` takes),
     with ``demo_reader`` its reader options (``ReadOptions.to_parameters``), recorded in
-    ``metrics.json`` so that ``tacit view`` reads it the same way.
+    ``metrics.json`` so that ``tacit view`` reads it the same way. ``base``: base2world, or
+    ``"auto"`` (chosen for the task, ``config.placement`` or its defaults), None: the default
+    world's origin. ``grasp``: object2ee, or ``"ee"`` (the demonstration is the ee's own pose:
+    the identity), None: the robot's top grasp. ``surfaces``: the scene's (``surfaces.json``
+    entries), drawn in ``replay.html`` and the planes a chosen base may stand on.
     """
     from features.spec import load_spec
     from robots.registry import load_robot
@@ -332,13 +391,19 @@ def reconstruct_files(
                 f"{min_rate:g} Hz, i.e. at least {int(np.ceil(t[-1] * min_rate - 1e-9)) + 1} knots",
                 "--knots",
             )
-    arm = load_robot(robot, ee_frame=ee_frame)
+    from reconstruction.placement import AUTO, EE
+
+    auto = isinstance(base, str) and base == AUTO
+    if auto and config.placement is None:
+        config = replace(config, placement=PlacementConfig())
+    held = pin.SE3.Identity() if isinstance(grasp, str) and grasp == EE else grasp
+    arm = load_robot(robot, ee_frame=ee_frame, base=None if auto else base, grasp=held)
     if config.replay_html:
         arm.require_meshes()  # before the solve, not after it
     if demo is None and demo_path is not None:
         demo = Trajectory.read(demo_path)
     try:
-        run = reconstruct(spec, arm, demo, config)
+        run = reconstruct(spec, arm, demo, config, surfaces=surfaces)
     except InputError as err:
         if err.where in (None, "<spec>"):
             raise InputError(err.reason, str(spec_path)) from err
@@ -358,10 +423,15 @@ def reconstruct_files(
                 if v
             },
             **({"demo_reader": demo_reader} if demo_reader and demo_path else {}),
+            "placement": {
+                **run.metrics["placement"],
+                **({} if base is not None or config.placement else {"base": "default"}),
+                "grasp": grasp if isinstance(grasp, str) else ("top" if grasp is None else "given"),
+            },
         },
     )
     with staged_folder(out) as stage:  # all the outputs, or none of them
-        _write_outputs(stage, run, arm, spec, demo, surfaces, config)
+        _write_outputs(stage, run, run.robot, spec, demo, surfaces, config)
         names = sorted(p.name for p in stage.iterdir())
     return replace(run, files={name: out / name for name in names})
 

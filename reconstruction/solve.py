@@ -38,10 +38,16 @@ class Violation:
     kind: str
     measure: Measure
     slack: float  # [constraint unit] the constraint's slack
+    scale: float = 1.0  # [constraint unit] one of its tolerances in the slack's unit
 
     @property
     def excess(self) -> float:
         return self.measure.excess()
+
+    @property
+    def relative_slack(self) -> float:
+        """The slack in the constraint's own tolerances (``Constraint.slack_scale``)."""
+        return self.slack / max(self.scale, 1e-12)
 
     def message(self) -> str:
         m = self.measure
@@ -81,17 +87,23 @@ class Result:
 
     @property
     def violations(self) -> list[Violation]:
-        """Missed measures of relaxed constraints, the most relaxed first (the constraint the
-        penalised problem gave up on most is the likeliest cause; constraints dragged along by
-        it come after)."""
+        """Missed measures of relaxed constraints, the most relaxed first, relative to each
+        constraint's tolerance (the slack over ``Constraint.slack_scale``, which the relaxed
+        problem also penalises in): the constraint the penalised problem gave up on most, in
+        what it allows, is the likeliest cause; those dragged along by it come after."""
         slack = self.problem.judge.slack
+        scale = self.problem.slack_scale
+        index = {o.id: o.slack for o in self.problem.owners}
         out = [
-            Violation(v.id, v.kind, m, v.slack)
+            Violation(v.id, v.kind, m, v.slack, float(scale[index[v.id]]))
             for v in self.verdicts
             for m in v.verdict.measures
             if not m.held(slack) and v.slack > SLACK_TOLERANCE
         ]
-        return sorted(out, key=lambda v: (-v.slack, -v.excess / max(v.measure.tolerance, 1e-9)))
+        return sorted(
+            out,
+            key=lambda v: (-v.relative_slack, -v.excess / max(v.measure.tolerance, 1e-9)),
+        )
 
     @property
     def missed(self) -> list[str]:

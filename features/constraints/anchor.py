@@ -15,7 +15,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from features.constraints.base import Measure, ObjectMotion, Quat, Vec3, Verdict
+from features.constraints.base import (
+    Attitude,
+    Measure,
+    ObjectMotion,
+    Place,
+    Quat,
+    Vec3,
+    Verdict,
+)
 
 if TYPE_CHECKING:
     from features.constraints.knots import Aims, KnotContext
@@ -45,6 +53,14 @@ class Anchor:
         tolerance = ctx.param("rotation_tolerance", aims.start_orientation_tolerance)
         ctx.within_angle(knot, rotation, tolerance, aim, slack)
         ctx.end()
+
+    def demands(self, t: float, aims: Aims) -> tuple[Place, Attitude]:
+        """The object at the anchor's pose at time ``t`` [s] (its first or last sample), within
+        the optimiser's start tolerances."""
+        return (
+            Place((t,), (self.position,), aims.start_tolerance),
+            Attitude(t, t, self.orientation, aims.start_orientation_tolerance),
+        )
 
     def errors(self, motion: ObjectMotion) -> dict[str, float]:
         """``position_error`` [m] and ``orientation_error`` [rad] at the anchor's sample."""

@@ -32,6 +32,7 @@ from features.constraints.base import (
     JudgeConfig,
     Measure,
     ObjectMotion,
+    Turn,
     Vec3,
     Verdict,
     angle,
@@ -139,6 +140,14 @@ class AngularVelocity(Constraint):
         across = w - ca.mtimes(a, along)
         cone = ca.tan(aim * ctx.param("axis_tolerance", axis_tol))
         ctx.leq(ca.sum1(across**2) - (cone * along + slack) ** 2)
+
+    def slack_scale(self, config: JudgeConfig) -> float:
+        """The slack is an angular speed [rad/s]: the rate band is ``rate_tolerance * rate``."""
+        return self.tolerances(config)[1] * abs(self.rate)
+
+    def demands(self, config: JudgeConfig) -> tuple:
+        rate_tol = self.tolerances(config)[1]
+        return (Turn(self.t_start, self.t_end, abs(self.rate) * (1.0 - rate_tol)),)
 
     # ----- judge ----------------------------------------------------------------------------
     def judge(self, motion: ObjectMotion, inside: np.ndarray, config: JudgeConfig) -> Verdict:

@@ -10,7 +10,10 @@ frozen dataclass subclass of :class:`Constraint` that owns, for its kind,
 - its optimiser rows (``rows``, CasADi, on a :class:`features.constraints.knots.KnotContext`:
   symbolic object poses at the knots, no robot);
 - its independent judge (``judge``, NumPy, on an :class:`ObjectMotion`);
-- how it is drawn (``drawing``: a neutral :class:`Drawing` that the viewer and the plots render).
+- how it is drawn (``drawing``: a neutral :class:`Drawing` that the viewer and the plots render);
+- what it demands of any arm, in neutral terms (``demands``: places, paces, turns, headings,
+  attitudes), which ``reconstruction.feasibility`` checks against the robot and against each
+  other before the solve, and the unit its slack is ranked in (``slack_scale``).
 
 A subclass that sets ``kind`` registers itself (``__init_subclass__``); the package's
 ``__init__`` imports every module in the package, so adding a kind is adding one file (plus its
@@ -217,6 +220,22 @@ class Constraint:
         t = np.array([self.t_start, self.t_start + 1.0])
         motion = ObjectMotion.from_poses(t, np.tile(np.eye(4), (2, 1, 1)))
         return self.judge(motion, np.ones(2, bool), config).measures
+
+    def slack_scale(self, config: JudgeConfig) -> float:
+        """What one tolerance of this constraint is in its slack's unit (m, m/s, rad, rad/s):
+        the relaxed problem penalises and ranks slacks in these units, so that a constraint
+        relaxed by ten of its tolerances comes before one relaxed by one. Default: the
+        tolerance of its first measure (kinds whose slack is in another unit override it)."""
+        t = np.array([self.t_start, self.t_start + 1.0])
+        motion = ObjectMotion.from_poses(t, np.tile(np.eye(4), (2, 1, 1)))
+        return float(self.judge(motion, np.ones(2, bool), config).measures[0].tolerance)
+
+    # ----- what it demands of an arm ----------------------------------------------------------
+    def demands(self, config: JudgeConfig) -> tuple[Demand, ...]:
+        """What holding this constraint asks of any arm, at the judge's tolerances
+        (:class:`Place`, :class:`Pace`, :class:`Turn`, :class:`Heading`, :class:`Attitude`,
+        :class:`AxisAttitude`); none by default."""
+        return ()
 
     # ----- drawing ----------------------------------------------------------------------------
     def drawing(self) -> Drawing:
@@ -553,3 +572,75 @@ class Drawing:
     spheres: tuple[Sphere, ...] = ()
     planes: tuple[PlaneDrawing, ...] = ()
     speed_lines: tuple[SpeedLine, ...] = ()
+
+
+# ----- demands: what a constraint asks of any arm --------------------------------------------
+# Neutral, as drawings are: ``reconstruction.feasibility`` checks them against the robot (its
+# reach, its joint velocity limits at the poses) and against each other (a speed limit between
+# two places too far apart for it) before the solve, so that a spec that cannot be held is
+# refused naming the constraint that asks for the impossible. All at the judge's tolerances.
+@dataclass(frozen=True)
+class Place:
+    """The object's reference point within ``tolerance`` [m] of ``points`` (M, 3) [m] at the
+    times ``t`` (M,) [s] (a waypoint: its position at both ends of its dwell)."""
+
+    t: tuple[float, ...]
+    points: tuple[Vec3, ...]
+    tolerance: float
+
+
+@dataclass(frozen=True)
+class Pace:
+    """The object's speed over ``t_start``..``t_end`` [s]: at least ``min_speed`` [m/s] at some
+    sample of it (a constant speed: at every sample), at most ``max_speed`` at every sample."""
+
+    t_start: float
+    t_end: float
+    min_speed: float = 0.0
+    max_speed: float = math.inf
+
+
+@dataclass(frozen=True)
+class Turn:
+    """The object's angular speed at least ``min_rate`` [rad/s] over ``t_start``..``t_end``."""
+
+    t_start: float
+    t_end: float
+    min_rate: float
+
+
+@dataclass(frozen=True)
+class Heading:
+    """While moving over ``t_start``..``t_end``, the velocity within ``angle`` [rad] of the
+    unit ``direction`` (world): every displacement inside the interval lies in that cone."""
+
+    t_start: float
+    t_end: float
+    direction: Vec3
+    angle: float
+
+
+@dataclass(frozen=True)
+class Attitude:
+    """The object's orientation within ``tolerance`` [rad] of ``orientation`` (qx, qy, qz, qw,
+    object2world) over ``t_start``..``t_end``."""
+
+    t_start: float
+    t_end: float
+    orientation: Quat
+    tolerance: float
+
+
+@dataclass(frozen=True)
+class AxisAttitude:
+    """The object's ``axis`` (unit, object frame) within ``tolerance`` [rad] of the world
+    ``direction`` over ``t_start``..``t_end``; rotation about it free."""
+
+    t_start: float
+    t_end: float
+    axis: Vec3
+    direction: Vec3
+    tolerance: float
+
+
+Demand = Place | Pace | Turn | Heading | Attitude | AxisAttitude

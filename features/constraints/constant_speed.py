@@ -28,6 +28,7 @@ from features.constraints.base import (
     JudgeConfig,
     Measure,
     ObjectMotion,
+    Pace,
     SpeedLine,
     Verdict,
     largest,
@@ -97,6 +98,14 @@ class ConstantSpeed(Constraint):
         v2 = ca.sum1(ctx.velocity(index) ** 2)
         ctx.leq(v2 - (speed + band + slack) ** 2)
         ctx.leq((speed - band - slack) ** 2 - v2)
+
+    def slack_scale(self, config: JudgeConfig) -> float:
+        """The slack is a speed [m/s]: the band is ``band * speed``."""
+        return self.band(config) * self.speed
+
+    def demands(self, config: JudgeConfig) -> tuple:
+        band = self.band(config)
+        return (Pace(self.t_start, self.t_end, self.speed * (1 - band), self.speed * (1 + band)),)
 
     # ----- judge ----------------------------------------------------------------------------
     def judge(self, motion: ObjectMotion, inside: np.ndarray, config: JudgeConfig) -> Verdict:

@@ -30,6 +30,7 @@ from features.constraints.base import (
     CompileContext,
     Constraint,
     Draft,
+    Heading,
     JudgeConfig,
     Measure,
     ObjectMotion,
@@ -117,6 +118,13 @@ class Direction(Constraint):
         perp2 = ca.sum1(v_perp**2)
         lateral = perp2 / (ca.sqrt(perp2 + eps**2) + eps)
         ctx.leq(lateral - ca.tan(aim * ctx.param("tolerance", tol)) * v_par - ctx.slack())
+
+    def slack_scale(self, config: JudgeConfig) -> float:
+        """The slack is a lateral speed [m/s]: the cone's width at the slowest speed judged."""
+        return math.tan(self.cone(config)) * config.v_rest
+
+    def demands(self, config: JudgeConfig) -> tuple:
+        return (Heading(self.t_start, self.t_end, self.direction, self.cone(config)),)
 
     # ----- judge ----------------------------------------------------------------------------
     def judge(self, motion: ObjectMotion, inside: np.ndarray, config: JudgeConfig) -> Verdict:

@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from features.constraints.base import (
+    Attitude,
     CompileConfig,
     CompileContext,
     Constraint,
@@ -93,6 +94,9 @@ class OrientationHold(Constraint):
     def path_keys(self):
         q = np.asarray(self.orientation)
         return [], [(self.t_start, q), (self.t_end, q)]
+
+    def demands(self, config: JudgeConfig) -> tuple:
+        return (Attitude(self.t_start, self.t_end, self.orientation, self.tolerance),)
 
     # ----- judge ----------------------------------------------------------------------------
     def judge(self, motion: ObjectMotion, inside: np.ndarray, config: JudgeConfig) -> Verdict:

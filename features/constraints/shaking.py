@@ -40,6 +40,7 @@ from features.constraints.base import (
     JudgeConfig,
     Measure,
     ObjectMotion,
+    Pace,
     Vec3,
     Verdict,
     rounded,
@@ -282,6 +283,16 @@ class Shaking(Constraint):
     def warm_start_window(self) -> float:
         """A quarter period: smoothing the warm start's joints over less keeps the shake."""
         return 0.25 / self.frequency
+
+    def slack_scale(self, config: JudgeConfig) -> float:
+        """The slack is a distance [m]: the band is ``amplitude_tolerance * amplitude``."""
+        return config.amplitude_tolerance * self.amplitude
+
+    def demands(self, config: JudgeConfig) -> tuple:
+        """A sinusoid's peak speed is ``2 pi f A``: at the lowest frequency and amplitude held."""
+        f = self.frequency * (1.0 - config.frequency_tolerance)
+        a = self.amplitude * (1.0 - config.amplitude_tolerance)
+        return (Pace(self.t_start, self.t_end, min_speed=2.0 * math.pi * f * a),)
 
     # ----- judge ----------------------------------------------------------------------------
     def judge(self, motion: ObjectMotion, inside: np.ndarray, config: JudgeConfig) -> Verdict:

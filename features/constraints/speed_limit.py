@@ -27,6 +27,7 @@ from features.constraints.base import (
     JudgeConfig,
     Measure,
     ObjectMotion,
+    Pace,
     SpeedLine,
     Verdict,
     largest,
@@ -88,6 +89,10 @@ class SpeedLimit(Constraint):
         limit = ctx.param("max_speed", self.max_speed) * ctx.param("band", band)
         v = ctx.velocity(index)
         ctx.leq(ca.sum1(v**2) - (aim * limit + ctx.slack()) ** 2)
+
+    def demands(self, config: JudgeConfig) -> tuple:
+        top = self.max_speed * (1.0 + config.speed_tolerance)
+        return (Pace(self.t_start, self.t_end, max_speed=top),)
 
     # ----- judge ----------------------------------------------------------------------------
     def judge(self, motion: ObjectMotion, inside: np.ndarray, config: JudgeConfig) -> Verdict:

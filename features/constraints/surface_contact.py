@@ -32,6 +32,7 @@ from features.constraints.base import (
     JudgeConfig,
     Measure,
     ObjectMotion,
+    Place,
     PlaneDrawing,
     Vec3,
     Verdict,
@@ -266,6 +267,11 @@ class SurfaceContact(Constraint):
     def path_keys(self):
         times, points = self.targets()
         return list(zip(times, points, strict=True)), []
+
+    def demands(self, config: JudgeConfig) -> tuple:
+        times, points = self.targets()
+        tolerance = math.hypot(config.surface_tolerance, config.path_tolerance)
+        return (Place(tuple(times), tuple(map(tuple, points)), tolerance),)
 
     # ----- judge ----------------------------------------------------------------------------
     def judge(self, motion: ObjectMotion, inside: np.ndarray, config: JudgeConfig) -> Verdict:

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from features.constraints.base import (
+    Attitude,
     CompileConfig,
     CompileContext,
     Constraint,
@@ -30,6 +31,7 @@ from features.constraints.base import (
     JudgeConfig,
     Measure,
     ObjectMotion,
+    Place,
     Quat,
     Sphere,
     Vec3,
@@ -131,6 +133,14 @@ class Waypoint(Constraint):
             return positions, []
         q = np.asarray(self.orientation)
         return positions, [(self.t_start, q), (self.t_end, q)]
+
+    def demands(self, config: JudgeConfig) -> tuple:
+        ends = (self.t_start, self.t_end)
+        out: list = [Place(ends, (self.position, self.position), self.tolerance)]
+        if self.orientation is not None:
+            tolerance = self.rotation_tolerance(config)
+            out.append(Attitude(self.t_start, self.t_end, self.orientation, tolerance))
+        return tuple(out)
 
     # ----- judge ----------------------------------------------------------------------------
     def judge(self, motion: ObjectMotion, inside: np.ndarray, config: JudgeConfig) -> Verdict:

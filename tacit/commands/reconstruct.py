@@ -41,6 +41,26 @@ def register(sub) -> None:
     p.add_argument(
         "--ee-frame", help="end-effector frame (default: the registry's, or the URDF's last frame)"
     )
+    p.add_argument(
+        "--base",
+        metavar="x,y,z,qx,qy,qz,qw|auto",
+        help="robot base pose in the world (default: the world origin); auto: chosen for the "
+        "task, upright, on the lowest support surface known (a table of the spec or --scene) "
+        "or at or below the demonstration's lowest point, clear of the demonstrated path, the "
+        "whole task within 90 %% of the arm's reach (docs/formats.md, Base placement)",
+    )
+    p.add_argument(
+        "--grasp",
+        metavar="x,y,z,qx,qy,qz,qw|ee",
+        help="object pose in the ee frame (default: a top grasp, the ee z along the object's "
+        "-z); ee: the demonstration is the end effector's own pose (kinesthetic teaching)",
+    )
+    p.add_argument(
+        "--scene",
+        metavar="SCENE",
+        help="point cloud (PLY/PCD/XYZ), surfaces.json or features.json of the scene: its "
+        "surfaces are drawn in replay.html, and --base auto stands on the lowest table in it",
+    )
     knots = p.add_mutually_exclusive_group()
     knots.add_argument("--knots", type=int, help="number of knots K (default: from --rate)")
     knots.add_argument(
@@ -73,6 +93,15 @@ def run(args: argparse.Namespace) -> int:
     if args.demo is None and options.given():
         raise InputError("reader flags apply to --demo, and no --demo was given", "--demo")
     demo = None if args.demo is None else load_demo(args, args.demo, "reconstruct")
+    base = parse_placement(args.base, "auto", "--base")
+    grasp = parse_placement(args.grasp, "ee", "--grasp")
+    surfaces = None
+    if args.scene is not None:
+        from features.io import surface_to_dict
+        from perception.surfaces import load_scene
+
+        positions = None if demo is None else demo.position[demo.valid]
+        surfaces = [surface_to_dict(s) for s in load_scene(args.scene, demo=positions)]
     run = reconstruct_files(
         args.spec,
         args.out,
@@ -83,6 +112,9 @@ def run(args: argparse.Namespace) -> int:
         ee_frame=args.ee_frame,
         demo=demo,
         demo_reader=options.to_parameters(),
+        base=base,
+        grasp=grasp,
+        surfaces=surfaces,
     )
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
@@ -95,3 +127,25 @@ def run(args: argparse.Namespace) -> int:
         )
         return EXIT_MISSED
     return 0
+
+
+def parse_placement(text: str | None, word: str, flag: str):
+    """``None``, the keyword ``word`` (``auto``, ``ee``), or a pose ``x,y,z,qx,qy,qz,qw`` as a
+    ``pinocchio.SE3``; anything else is an ``InputError`` naming ``flag``."""
+    if text is None:
+        return None
+    if text.strip().lower() == word:
+        return word
+    import pinocchio as pin
+    from scipy.spatial.transform import Rotation
+
+    from core.errors import InputError
+    from core.pose import check_pose7
+    from tacit.commands._args import floats
+
+    try:
+        values = floats(text, 7, flag)
+    except InputError as err:
+        raise InputError(f"expected x,y,z,qx,qy,qz,qw or {word}, got {text!r}", flag) from err
+    position, quat = check_pose7(values, flag)
+    return pin.SE3(Rotation.from_quat(quat).as_matrix(), position)
