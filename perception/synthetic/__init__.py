@@ -30,6 +30,7 @@ __all__ = [
     "SyntheticDemo",
     "from_script",
     "load_script",
+    "moved",
     "simulate",
     "write_ply",
 ]
@@ -92,4 +93,45 @@ def simulate(
     points = scene.point_cloud(rng, sigma=0.0 if noise == "none" else 0.002)
     return SyntheticDemo(
         name, seed, rate, noise, clean, demo, tuple(builder.segments), scene, points
+    )
+
+
+def moved(sim: SyntheticDemo, world2frame: np.ndarray) -> SyntheticDemo:
+    """The same demonstration recorded in another frame: every pose, the scene's points and its
+    true planes moved by the rigid transform ``world2frame`` (4, 4) (the default world's pose in
+    that frame, as a demonstration recorded in another robot's base frame is). The rotation
+    must keep z up (a turn about z): the world frame of every stage is z up."""
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation
+
+    from perception.synthetic.scene import PlaneTruth
+
+    transform = np.asarray(world2frame, float)
+    rot, shift = transform[:3, :3], transform[:3, 3]
+    tilt = float(np.degrees(np.arccos(np.clip(rot[2, 2], -1.0, 1.0))))
+    if tilt > 1e-6:
+        raise InputError(
+            f"the rotation must be about z (the world stays z up), got a tilt of {tilt:.3g} deg",
+            "--move",
+        )
+    turn = Rotation.from_matrix(rot)
+
+    def move(traj: Trajectory) -> Trajectory:
+        quat = traj.quat.copy()
+        seen = np.all(np.isfinite(quat), axis=1)  # gaps stay gaps
+        quat[seen] = (turn * Rotation.from_quat(quat[seen])).as_quat()
+        return replace(traj, position=traj.position @ rot.T + shift, quat=quat)
+
+    planes = [
+        PlaneTruth(p.id, rot @ p.point + shift, rot @ p.normal, p.axes @ rot.T, p.half, p.density)
+        for p in sim.scene.planes
+    ]
+    # the clutter is already in the points; the moved scene keeps the true planes only
+    return replace(
+        sim,
+        clean=move(sim.clean),
+        demo=move(sim.demo),
+        scene=Scene(planes),
+        scene_points=sim.scene_points @ rot.T + shift,
     )

@@ -101,9 +101,10 @@ def static_html(recorder: SceneRecorder, title: str = "tacit replay") -> str:
         raise RuntimeError(f"{MESHCAT_BUNDLE} cannot be inlined: it contains </script>")
     commands = json.dumps([base64.b64encode(m).decode("ascii") for m in recorder.packed()])
     legend = "<br>".join(
-        f'<span style="background:#{_hex(rgb):06x}"></span>{html.escape(label)}'
-        for label, rgb in recorder.legend
-    )
+        [f'<span style="background:#{_hex(rgb):06x}"></span>{html.escape(label)}'
+         for label, rgb in recorder.legend]
+        + [html.escape(note) for note in recorder.notes]
+    )  # fmt: skip
     return _PAGE.format(
         title=html.escape(title), bundle=bundle, commands=commands, legend=legend,
         arms=json.dumps(recorder.arms),

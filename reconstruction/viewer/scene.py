@@ -15,7 +15,10 @@ The scene (all in the meshcat tree under ``/meshcat``):
   plane no listed surface already shows);
 - ``task/surfaces/<id>``: a thin box per surface of ``surfaces.json``, in the surface-contact
   colour when a constraint holds the object to it;
-- ``task/start``, ``task/goal``: small spheres.
+- ``task/start``, ``task/goal``: small spheres;
+- ``task/base``: the base's axes (x red, y green, z blue); the page's legend says where the base
+  stands and what the grasp is (:func:`placement_notes`), and a base away from the world origin
+  is taken out of the view (the root's transform), so the camera looks at the arm and its task.
 
 The arms are animated at real timing: one meshcat ``Animation`` whose key times are the samples'
 own times (key = t * fps, meshcat divides by fps), so irregular sampling replays faithfully.
@@ -77,6 +80,7 @@ class ViewerConfig:
     surface_margin: float = 0.05  # [m] around the in-plane path, for a plane with no extent
     waypoint_min_radius: float = 0.01  # [m] sphere radius when the tolerance is smaller
     marker_radius: float = 0.012  # [m] start and goal spheres
+    base_axis_length: float = 0.2  # [m] of the base's drawn axes
     camera_position: tuple[float, float, float] = (1.05, -0.9, 0.7)  # [m] world, looks at origin
     repetitions: int = 1000  # animation loops before it stops
 
@@ -108,6 +112,7 @@ class SceneRecorder:
         self.web_url = None
         self.legend: list[tuple[str, tuple[float, float, float]]] = []  # shown by the page
         self.arms: list[str] = []  # meshcat names of the arms (the page probes their objects)
+        self.notes: list[str] = []  # lines of text under the legend (the base and the grasp)
 
     # the ViewerWindow interface that meshcat.Visualizer and pinocchio use
     def send(self, command: Any) -> None:
@@ -467,6 +472,52 @@ def _add_task(
             task[key].set_transform(_translation(np.asarray(ends[key], float)))
 
 
+def placement_notes(robot: Robot) -> list[str]:
+    """The base and the grasp the replays were computed for, in words (the page shows them)."""
+    base = robot.base.homogeneous
+    yaw = math.degrees(math.atan2(base[1, 0], base[0, 0]))
+    tilt = math.degrees(math.acos(float(np.clip(base[2, 2], -1.0, 1.0))))
+    x, y, z = base[:3, 3]
+    where = f"base at ({x:.3f}, {y:.3f}, {z:.3f}) m, yaw {yaw:.1f} deg"
+    if tilt > 1e-6:
+        where += f", tilted {tilt:.1f} deg"
+    grasp = robot.grasp.homogeneous
+    top = np.diag([1.0, -1.0, -1.0])
+    if np.allclose(grasp, np.eye(4), atol=1e-9):
+        held = "grasp: ee (the demonstration is the end effector's own pose)"
+    elif np.allclose(grasp[:3, :3], top, atol=1e-9) and np.allclose(grasp[:3, 3], 0, atol=1e-9):
+        held = "grasp: top (the ee z axis along the object's -z)"
+    else:
+        angle = math.degrees(Rotation.from_matrix(grasp[:3, :3]).magnitude())
+        gx, gy, gz = grasp[:3, 3]
+        held = f"grasp: object at ({gx:.3f}, {gy:.3f}, {gz:.3f}) m in the ee frame, {angle:.1f} deg"
+    return [where, held]
+
+
+def _add_placement(vis: Any, robot: Robot, recorder: SceneRecorder, config: ViewerConfig) -> None:
+    """The base's axes (``task/base``: x red, y green, z blue) and the base and grasp in the
+    page's legend; the scene is shown from the base (its position and yaw taken out, a base at
+    the world origin changes nothing), so that the camera looks at the arm and its task
+    wherever the demonstration was recorded."""
+    base = robot.base.homogeneous
+    length, width = config.base_axis_length, 0.008
+    for i, color in enumerate(((0.9, 0.1, 0.1), (0.1, 0.7, 0.1), (0.1, 0.2, 0.9))):
+        size = [width, width, width]
+        size[i] = length
+        offset = np.eye(4)
+        offset[i, 3] = length / 2
+        node = vis["task/base"][("x", "y", "z")[i]]
+        node.set_object(mg.Box(size), mg.MeshLambertMaterial(color=_hex(color)))
+        node.set_transform(base @ offset)
+    yaw = math.atan2(base[1, 0], base[0, 0])
+    view = np.eye(4)
+    view[:3, :3] = Rotation.from_euler("z", -yaw).as_matrix()
+    view[:3, 3] = -view[:3, :3] @ base[:3, 3]
+    if not np.allclose(view, np.eye(4), atol=1e-12):
+        vis.set_transform(view)
+    recorder.notes = placement_notes(robot)
+
+
 def _set_camera(vis: Any, config: ViewerConfig) -> None:
     """Look at the world origin from ``camera_position``. Meshcat's camera rig is
     ``/Cameras/default/rotated`` (x by +90 deg: three.js is y up) and the camera ``<object>``
@@ -523,6 +574,7 @@ def build_replay_scene(
     constraints, ends = drawable(spec)
     drawings = [c.drawing() for c in constraints]
     _add_task(vis, drawings, ends, demo, _surface_list(surfaces), replay_paths, methods, config)
+    _add_placement(vis, robot, recorder, config)
     _set_camera(vis, config)
     recorder.arms = methods
     recorder.legend = [

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from core.errors import InputError
 
 
@@ -16,6 +18,26 @@ def floats(text: str, count: int, flag: str) -> tuple[float, ...]:
     if len(values) != count or not all(math.isfinite(v) for v in values):
         raise InputError(f"expected {count} comma-separated finite numbers, got {text!r}", flag)
     return values
+
+
+def pose(text: str, flag: str, alternative: str = "") -> np.ndarray:
+    """``"x,y,z,qx,qy,qz,qw"`` -> a homogeneous matrix (4, 4) (metres, scalar-last unit
+    quaternion, normalised as ``core.pose.check_pose7`` does); anything else is an InputError
+    naming the flag (and the ``alternative`` keyword it also takes)."""
+    from scipy.spatial.transform import Rotation
+
+    from core.pose import check_pose7
+
+    expected = "x,y,z,qx,qy,qz,qw" + (f" or {alternative}" if alternative else "")
+    try:
+        values = floats(text, 7, flag)
+    except InputError as err:
+        raise InputError(f"expected {expected}, got {text!r}", flag) from err
+    position, quat = check_pose7(values, flag)
+    matrix = np.eye(4)
+    matrix[:3, :3] = Rotation.from_quat(quat).as_matrix()
+    matrix[:3, 3] = position
+    return matrix
 
 
 # ----- demonstration sources (perception.readers) ------------------------------------------

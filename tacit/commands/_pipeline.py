@@ -6,14 +6,27 @@ from collections import Counter
 from pathlib import Path
 
 
-def write_simulation(task, out: Path, seed: int, rate: float, noise: str, video: bool) -> str:
-    """Simulate, label and write demo.csv, truth.csv, scene.ply, labels.json; return a summary."""
+def write_simulation(
+    task, out: Path, seed: int, rate: float, noise: str, video: bool, move=None
+) -> str:
+    """Simulate, label and write demo.csv, truth.csv, scene.ply, labels.json; return a summary.
+
+    ``move``: world2frame (4, 4), the generated world moved into another frame (a demonstration
+    recorded elsewhere: ``perception.synthetic.moved``), before it is labelled."""
     from core.fileio import write_json
     from features.config import DetectionConfig
     from features.truth import label, labels_document
     from perception.synthetic import simulate, write_ply
 
     sim = simulate(task, seed=seed, rate=rate, noise=noise)
+    if move is not None:
+        from perception.synthetic import moved
+
+        if video:
+            from core.errors import InputError
+
+            raise InputError("a video is rendered in the default world only", "--video")
+        sim = moved(sim, move)
     config = DetectionConfig()
     labels = label(sim.clean, sim.surfaces, sim.segments, config)
     out = Path(out)
@@ -24,7 +37,8 @@ def write_simulation(task, out: Path, seed: int, rate: float, noise: str, video:
     write_ply(out / "scene.ply", sim.scene_points)
     write_json(out / "labels.json", labels_document(labels, sim.surfaces, config))
     lines = [
-        f"tacit simulate: {sim.task} (seed {seed}, {rate:g} Hz, noise {noise}) -> {out}/",
+        f"tacit simulate: {sim.task} (seed {seed}, {rate:g} Hz, noise {noise}) -> {out}/"
+        + ("" if move is None else " moved into another frame"),
         f"  demo.csv    {len(sim.demo)} frames over {sim.demo.duration:.1f} s",
         f"  scene.ply   {len(sim.scene_points)} points, {len(sim.surfaces)} true surface(s)",
         f"  labels.json {len(labels)} true features"

@@ -42,6 +42,24 @@ def register(sub) -> None:
     p.add_argument(
         "--noise", default="default", choices=["none", "low", "default", "high"], help="noise"
     )
+    p.add_argument(
+        "--move",
+        metavar="x,y,z,qx,qy,qz,qw",
+        help="a demonstration recorded elsewhere: the generated world moved by this rigid "
+        "transform (a turn about z and a shift), replayed with --base auto unless --base says "
+        "otherwise; e.g. 0.8,0.5,-0.2,0,0,0.7071,0.7071",
+    )
+    p.add_argument(
+        "--base",
+        metavar="x,y,z,qx,qy,qz,qw|auto",
+        help="robot base pose, as tacit reconstruct takes it (default: the world origin; auto "
+        "with --move)",
+    )
+    p.add_argument(
+        "--grasp",
+        metavar="x,y,z,qx,qy,qz,qw|ee",
+        help="object pose in the ee frame, as tacit reconstruct takes it (default: top grasp)",
+    )
     p.set_defaults(run=run)
 
 
@@ -102,10 +120,27 @@ def run(args: argparse.Namespace) -> int:
 
     # an unknown robot, a bad URDF or a mesh that cannot be found: refused before any work
     load_robot(args.robot).require_meshes()
+    move = None
+    if args.move is not None:
+        from tacit.commands._args import pose
+
+        move = pose(args.move, "--move")
+    base = args.base or ("auto" if move is not None else None)
+    placing = []
+    if base is not None:
+        from tacit.commands.reconstruct import parse_placement
+
+        parse_placement(base, "auto", "--base")  # refused before any work
+        placing += ["--base", base]
+    if args.grasp is not None:
+        from tacit.commands.reconstruct import parse_placement
+
+        parse_placement(args.grasp, "ee", "--grasp")
+        placing += ["--grasp", args.grasp]
     out = Path(args.out)
     start = time.perf_counter()
     print(f"== simulate {args.task}", flush=True)
-    print(write_simulation(task, out, args.seed, args.rate, args.noise, False))
+    print(write_simulation(task, out, args.seed, args.rate, args.noise, False, move=move))
     demo, labels = str(out / "demo.csv"), out / "labels.json"
     features, approved, spec = out / "features.json", out / "approved.json", out / "spec.json"
     try:
@@ -124,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
         _step("approve", argv)
         _step("compile", ["compile", str(approved), "--out", str(spec)])
         _step("reconstruct", ["reconstruct", str(spec), "--demo", demo, "--robot", args.robot,
+                              "--scene", str(features), *placing,
                               "--out", str(out / "reconstruction")])  # fmt: skip
     except _StepFailed as failed:
         return failed.code

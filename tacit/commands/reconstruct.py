@@ -137,15 +137,7 @@ def parse_placement(text: str | None, word: str, flag: str):
     if text.strip().lower() == word:
         return word
     import pinocchio as pin
-    from scipy.spatial.transform import Rotation
 
-    from core.errors import InputError
-    from core.pose import check_pose7
-    from tacit.commands._args import floats
+    from tacit.commands._args import pose
 
-    try:
-        values = floats(text, 7, flag)
-    except InputError as err:
-        raise InputError(f"expected x,y,z,qx,qy,qz,qw or {word}, got {text!r}", flag) from err
-    position, quat = check_pose7(values, flag)
-    return pin.SE3(Rotation.from_quat(quat).as_matrix(), position)
+    return pin.SE3(pose(text, flag, word))

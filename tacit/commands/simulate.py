@@ -25,6 +25,13 @@ def register(sub) -> None:
         help="tracker noise level (default: default)",
     )
     p.add_argument("--video", action="store_true", help="also render video + camera.json")
+    p.add_argument(
+        "--move",
+        metavar="x,y,z,qx,qy,qz,qw",
+        help="record the demonstration in another frame: the generated world (demo, scene, "
+        "labels) moved by this rigid transform, a turn about z and a shift (the default "
+        "world's pose in that frame); replay it with reconstruct --base auto",
+    )
     p.set_defaults(run=run)
 
 
@@ -43,6 +50,13 @@ def run(args: argparse.Namespace) -> int:
                 "TASK",
             )
         task = load_script(path)
-    summary = write_simulation(task, args.out, args.seed, args.rate, args.noise, args.video)
+    move = None
+    if args.move is not None:
+        from tacit.commands._args import pose
+
+        move = pose(args.move, "--move")
+    summary = write_simulation(
+        task, args.out, args.seed, args.rate, args.noise, args.video, move=move
+    )
     print(summary)
     return 0
