@@ -36,8 +36,9 @@ from features.compile import compile_features  # noqa: E402
 from features.config import DetectionConfig  # noqa: E402
 from features.spec import TaskSpec  # noqa: E402
 from features.truth import label, labels_document  # noqa: E402
-from perception.synthetic import RELEVANT, TABLE_TASKS, simulate  # noqa: E402
+from perception.synthetic import RELEVANT, TABLE_TASKS, moved, simulate  # noqa: E402
 from reconstruction.metrics import Checker  # noqa: E402
+from reconstruction.placement import PlacementConfig  # noqa: E402
 from reconstruction.problem import OptimizerOptions, SolverCache, build_problem  # noqa: E402
 from reconstruction.reconstruct import (  # noqa: E402
     ReconstructionConfig,
@@ -52,15 +53,30 @@ from robots.registry import load_robot  # noqa: E402
 MOVE = 0.05  # [m] how far the goal is moved
 
 
-def task_spec(task: str, seed: int):
-    """The demonstration and the compiled spec of the approved ground truth."""
+def task_spec(task: str, seed: int, move: np.ndarray | None = None, surfaces: bool = False):
+    """The demonstration and the compiled spec of the approved ground truth (``move``: the
+    generated world moved into another frame first, world2frame (4, 4)); with ``surfaces``
+    also the scene's true surfaces."""
     sim = simulate(task, seed=seed, rate=60.0, noise="default")
+    if move is not None:
+        sim = moved(sim, move)
     config = DetectionConfig()
     labels = label(sim.clean, sim.surfaces, sim.segments, config)
     for f in labels:
         f["approved"] = f["kind"] in RELEVANT[task]
     spec, _ = compile_features(labels_document(labels, sim.surfaces, config), sim.demo)
-    return sim.demo, spec
+    return (sim.demo, spec, sim.surfaces) if surfaces else (sim.demo, spec)
+
+
+def foreign_frame(task: str, seed: int) -> np.ndarray:
+    """A known rigid transform (world2frame (4, 4)) per task and seed: a turn about z anywhere
+    in a full turn, a shift up to 1.5 m across and 0.4 m up or down."""
+    rng = np.random.default_rng([seed, sum(map(ord, task))])
+    out = np.eye(4)
+    yaw = rng.uniform(-np.pi, np.pi)
+    out[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+    out[:3, 3] = rng.uniform([-1.5, -1.5, -0.4], [1.5, 1.5, 0.4])
+    return out
 
 
 def moved_spec(spec: TaskSpec) -> tuple[TaskSpec, str]:
@@ -74,11 +90,11 @@ def moved_spec(spec: TaskSpec) -> tuple[TaskSpec, str]:
     return TaskSpec.from_dict(doc), "goal"
 
 
-def run_case(robot, demo, spec, config, cache):
+def run_case(robot, demo, spec, config, cache, surfaces=None):
     """Metrics of both methods, or the optimiser's failure message."""
     start = time.process_time()
     try:
-        run = reconstruct(spec, robot, demo, config, cache)
+        run = reconstruct(spec, robot, demo, config, cache, surfaces=surfaces)
     except (InputError, SolverError) as err:
         from reconstruction.cloning import clone
 
@@ -150,6 +166,61 @@ def print_scenario(name: str, cases: list[dict], failures: list[str], n_cases: i
     )
 
 
+def reaches(robot, spec, metrics) -> float:
+    """The largest distance [m] of any place of the spec (start, goal, waypoints, surface paths)
+    from the shoulder of the base found, over the arm's reach: at most the margin (0.9)."""
+    from scipy.spatial.transform import Rotation
+
+    from reconstruction.placement import places_of
+    from robots.reach import reach_of
+
+    base = np.eye(4)
+    base[:3, :3] = Rotation.from_quat(metrics["base"][3:]).as_matrix()
+    base[:3, 3] = metrics["base"][:3]
+    reach = reach_of(robot)
+    shoulder = reach.shoulder_in_world(base)
+    places = places_of(spec, OptimizerOptions(), Checker(robot, spec).config)
+    distance = np.linalg.norm(places.points - shoulder, axis=1) - places.tolerance
+    return float(distance.max() / reach.radius)
+
+
+def foreign_frames(robot, tasks: list[str], seeds: int, optimise: bool) -> None:
+    """Every task moved into a known other frame and replayed with the base chosen (auto)."""
+    config = ReconstructionConfig(
+        replay_html=False, show_progress=False, placement=PlacementConfig(optimise=optimise)
+    )
+    how = "base x, y, z, yaw NLP variables" if optimise else "the search's base"
+    print(f"\n## moved into another frame, --base auto ({how})")
+    cases, failures, times = [], [], []
+    for task in tasks:
+        for seed in range(seeds):
+            move = foreign_frame(task, seed)
+            demo, spec, surfaces = task_spec(task, seed, move, surfaces=True)
+            metrics, failure, cpu = run_case(robot, demo, spec, config, None, surfaces)
+            cases.append(metrics)
+            yaw = np.degrees(np.arctan2(move[1, 0], move[0, 0]))
+            tag = f"{task} seed {seed} (turned {yaw:.0f} deg, moved {np.round(move[:3, 3], 2)})"
+            if failure:
+                failures.append(f"{tag}: {failure}")
+                print(f"  {tag}: FAILED {failure}")
+                continue
+            o, place = metrics["optimized"], metrics["placement"]
+            times.append((spec.duration, o["solve_time"], place["search_time"]))
+            print(
+                f"  {tag:58s} held {o['held']}/{o['total']}, solve {o['solve_time']:.2f} s, "
+                f"{o['solver']['iterations']} it, search {place['search_time']:.2f} s, places "
+                f"within {reaches(robot, spec, metrics):.2f} of the reach, stands on "
+                f"{place['stands_on']}; cloned held {metrics['cloned']['held']}"
+            )
+    print_scenario("moved into another frame", cases, failures, len(cases))
+    if times:
+        arr = np.array(times)
+        print(
+            f"solve time: median {np.median(arr[:, 1]):.2f} s, max {arr[:, 1].max():.2f} s; "
+            f"base search: median {np.median(arr[:, 2]):.2f} s, max {arr[:, 2].max():.2f} s"
+        )
+
+
 def knots_sweep(robot, knots: list[int]) -> None:
     """Solve time of write_board (seed 0) against the number of knots."""
     demo, spec = task_spec("write_board", 0)
@@ -183,13 +254,32 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--tasks", default=",".join(TABLE_TASKS))
     parser.add_argument("--knots", default="50,100,200,400,800")
+    parser.add_argument(
+        "--scenarios",
+        default="demonstrated,moved,foreign,knots",
+        help="which to run: demonstrated and moved (a goal moved 5 cm), foreign (each task "
+        "moved into another frame, --base auto), knots (the knot sweep)",
+    )
+    parser.add_argument(
+        "--placement",
+        choices=("search", "nlp", "both"),
+        default="search",
+        help="--base auto in the foreign scenario: the search's base, the base as NLP "
+        "variables, or both one after the other",
+    )
     args = parser.parse_args()
+    which = set(args.scenarios.split(","))
     robot = load_robot("panda")
+    tasks = args.tasks.split(",")
+    if "foreign" in which:
+        for mode in ("search", "nlp") if args.placement == "both" else (args.placement,):
+            foreign_frames(robot, tasks, args.seeds, optimise=mode == "nlp")
+
     config = ReconstructionConfig(replay_html=False, show_progress=False)
     scenarios = {"as demonstrated": ([], [], []), "goal moved 5 cm": ([], [], [])}
     cache = SolverCache(size=1)  # a moved goal has its spec's layout: its solver is reused
     print(f"reconstruction benchmark: tasks {args.tasks}, {args.seeds} seeds, Panda, 20 Hz knots")
-    for task in args.tasks.split(","):
+    for task in tasks if which & {"demonstrated", "moved"} else ():
         for seed in range(args.seeds):
             demo, spec = task_spec(task, seed)
             moved, moved_id = moved_spec(spec)
@@ -210,6 +300,8 @@ def main() -> int:
                 c = metrics["cloned"]
                 print(f"  {tag:40s} optimised {opt}; cloned held {c['held']}/{c['total']}")
     for name, (cases, failures, times) in scenarios.items():
+        if not cases:
+            continue
         print_scenario(name, cases, failures, len(cases))
         if times:
             arr = np.array(times)
@@ -217,7 +309,8 @@ def main() -> int:
                 f"solve time: median {np.median(arr[:, 1]):.2f} s, max {arr[:, 1].max():.2f} s "
                 f"(demos {arr[:, 0].min():.1f}-{arr[:, 0].max():.1f} s)"
             )
-    knots_sweep(robot, [int(k) for k in args.knots.split(",")])
+    if "knots" in which:
+        knots_sweep(robot, [int(k) for k in args.knots.split(",")])
     return 0
 
 

@@ -74,11 +74,13 @@ class PlacementConfig:
     support_tilt: float = math.radians(15.0)  # [rad] a support's normal from the world z
     support_slack: float = 0.02  # [m] a support may lie this far above the lowest point
     grid: int = 41  # [1] candidate positions per side of the search grid
-    candidates: int = 4  # [1] best candidates tried by IK along the demonstrated path
+    candidates: int = (
+        12  # [1] best candidates tried by IK at the task's poses along the demonstrated path
+    )
     path_rate: float = 5.0  # [Hz] demonstrated points for the clearance rows and the IK trial
     ik_position: float = 0.01  # [m] the IK trial tracks the path this closely ...
     ik_orientation: float = math.radians(5.0)  # [rad] ... and this closely
-    optimise: bool = True  # base x, y, z, yaw decision variables of the NLP (else the guess)
+    optimise: bool = False  # base x, y, z, yaw decision variables of the NLP (else the guess)
     optimise_yaw: bool = True  # with ``optimise``: the yaw too (else the search's)
 
 
@@ -145,14 +147,17 @@ class BasePlan:
 
 # ----- the places, the path and the support --------------------------------------------------
 @dataclass(frozen=True)
-class _Places:
+class Places:
+    """Every place the task holds the object to (``Constraint.demands``' ``Place``s, the
+    anchors'), flat: one row per point with its tolerance and owner."""
+
     points: np.ndarray  # (M, 3) [m]
     tolerance: np.ndarray  # (M,) [m]
     owner: np.ndarray  # (M,) constraint ids
     kinds: dict[str, str]
 
 
-def _places(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> _Places:
+def places_of(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> Places:
     from reconstruction.feasibility import owned_demands
 
     points, tol, owner, kinds = [], [], [], {}
@@ -163,7 +168,7 @@ def _places(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> _Places:
                 tol.append(o.demand.tolerance)
                 owner.append(o.id)
             kinds[o.id] = o.kind
-    return _Places(np.asarray(points, float), np.asarray(tol), np.asarray(owner), kinds)
+    return Places(np.asarray(points, float), np.asarray(tol), np.asarray(owner), kinds)
 
 
 def _planes(spec: TaskSpec, surfaces: Any) -> list[tuple[np.ndarray, np.ndarray, str]]:
@@ -249,7 +254,7 @@ def _enclosing(
 
 
 def _no_base_serves(
-    places: _Places, reach: Reach, support, z_range, limit: float, robot: Robot, rule: str
+    places: Places, reach: Reach, support, z_range, limit: float, robot: Robot, rule: str
 ) -> InputError:
     """The error naming the constraint whose places widen the smallest ball the most."""
     radius, _ = _enclosing(places.points, places.tolerance, reach.shoulder, support, z_range)
@@ -300,7 +305,7 @@ def plan_base(
     config = config or PlacementConfig()
     start = time.perf_counter()
     reach = reach_of(robot)
-    places = _places(spec, aims, judge)
+    places = places_of(spec, aims, judge)
     path = _path_points(guide, config.path_rate)
     everything = np.concatenate([places.points, path])
     support = support_of(spec, surfaces, everything, config)
@@ -328,7 +333,20 @@ def plan_base(
             f"and reaches it and the rest of the task within {limit:.3g} m of the shoulder",
             "<spec>",
         )
-    guess, tried = _try_by_ik(robot, guide, candidates, config, ik_seed)
+    keys = keys_of(spec, robot, guide, aims, judge)
+    guess, tried, failed = _try_by_ik(robot, keys, candidates, config, ik_seed)
+    if guess is None:
+        kinds = {**places.kinds}
+        owner = max(failed, key=lambda o: failed[o])
+        others = sorted(o for o in failed if o != owner)
+        also = f" (also out of reach from some: {', '.join(others)})" if others else ""
+        raise InputError(
+            f"constraint {owner} ({kinds.get(owner, owner)}) cannot be held: from none of the "
+            f"{tried} base placements of {robot.name} tried ({rule}, every place within "
+            f"{limit:.3g} m of the shoulder) can the arm reach it with the pose it needs "
+            f"(first out of reach from {failed[owner]} of them){also}",
+            "<spec>",
+        )
     return BasePlan(
         guess=guess,
         support=support,
@@ -345,7 +363,7 @@ def plan_base(
     )
 
 
-def _farthest_owner(places: _Places, reach: Reach, support, z_range) -> str:
+def _farthest_owner(places: Places, reach: Reach, support, z_range) -> str:
     _, base = _enclosing(places.points, places.tolerance, reach.shoulder, support, z_range)
     s = base + np.array([0.0, 0.0, reach.height])
     d = np.linalg.norm(places.points - s, axis=1) - places.tolerance
@@ -353,7 +371,7 @@ def _farthest_owner(places: _Places, reach: Reach, support, z_range) -> str:
 
 
 def _grid(
-    places: _Places,
+    places: Places,
     path: np.ndarray,
     reach: Reach,
     support: Support | None,
@@ -396,39 +414,113 @@ def _grid(
     return [np.array([x[i], y[i], z[i], yaw[i]]) for i in order]
 
 
-def _try_by_ik(
+@dataclass(frozen=True)
+class _Key:
+    """A pose the arm must reach: ``t`` [s], ``ee2world`` (4, 4) target of the ee, whether its
+    orientation counts (``oriented``: the spec holds the object's orientation there), the
+    angle allowed [rad], and the constraint (or anchor) it comes from."""
+
+    t: float
+    ee2world: np.ndarray
+    oriented: bool
+    angle: float
+    owner: str
+
+
+def keys_of(
+    spec: TaskSpec,
     robot: Robot,
     guide: Trajectory,
+    aims: Aims,
+    judge: JudgeConfig,
+    per_owner: int = 6,
+) -> list[_Key]:
+    """The poses the task pins, in time order: every place (at most ``per_owner`` of each
+    constraint, evenly in time) with the orientation an attitude of the spec holds there
+    (its tightest), else the guide's orientation and the position alone."""
+    from scipy.spatial.transform import Rotation
+
+    from features.constraints.base import Attitude
+    from reconstruction.feasibility import owned_demands
+
+    demands = owned_demands(spec, aims, judge)
+    attitudes = [o.demand for o in demands if isinstance(o.demand, Attitude)]
+    object2ee_inv = robot.grasp.inverse().homogeneous
+    keys = []
+    for o in demands:
+        if not isinstance(o.demand, Place):
+            continue
+        t_all = np.asarray(o.demand.t, float)
+        pick = np.unique(np.linspace(0, len(t_all) - 1, min(per_owner, len(t_all))).round())
+        for k in pick.astype(int):
+            t, p = float(t_all[k]), np.asarray(o.demand.points[k], float)
+            held = [a for a in attitudes if a.t_start - 1e-9 <= t <= a.t_end + 1e-9]
+            pose = np.eye(4)
+            pose[:3, 3] = p
+            if held:
+                tight = min(held, key=lambda a: a.tolerance)
+                pose[:3, :3] = Rotation.from_quat(tight.orientation).as_matrix()
+                angle, oriented = tight.tolerance, True
+            else:
+                quat = guide.sample(np.array([t]))[1][0]
+                pose[:3, :3] = Rotation.from_quat(quat).as_matrix()
+                angle, oriented = math.pi, False
+            keys.append(_Key(t, pose @ object2ee_inv, oriented, angle, o.id))
+    return sorted(keys, key=lambda k: k.t)
+
+
+def _serves(
+    robot: Robot, keys: list[_Key], config: PlacementConfig, rng: np.random.Generator
+) -> str | None:
+    """None when damped least-squares IK reaches every key from this robot's base (warm-started
+    key to key in time order, from home or a few random seeds when that fails); else the owner
+    of the first key it cannot reach."""
+    from robots.ik import DLSSolver, IKConfig
+
+    oriented = DLSSolver(robot, IKConfig(iterations=60))
+    free = DLSSolver(robot, IKConfig(iterations=60, orientation_weight=0.0))
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+    world2base = robot.base.inverse()
+    q = robot.q_home.copy()
+    for key in keys:
+        target = world2base * pin.SE3(key.ee2world)
+        solver = oriented if key.oriented else free
+        seeds = [q, robot.q_home] + [rng.uniform(lo, hi) for _ in range(3)]
+        for seed in seeds:
+            qk, _ = solver.solve(np.clip(seed, lo, hi), target, 300 if seed is not q else 60)
+            err, _ = solver.error(qk, target)
+            ok_p = np.linalg.norm(robot.ee_placements(qk)[0, :3, 3] - key.ee2world[:3, 3])
+            ok_r = np.linalg.norm(err[3:])
+            if ok_p <= config.ik_position and (
+                not key.oriented or ok_r <= min(key.angle, config.ik_orientation)
+            ):
+                q = qk
+                break
+        else:
+            return key.owner
+    return None
+
+
+def _try_by_ik(
+    robot: Robot,
+    keys: list[_Key],
     candidates: list[np.ndarray],
     config: PlacementConfig,
     ik_seed: int,
-) -> tuple[np.ndarray, int]:
-    """The first candidate whose IK tracks the guide (at ``path_rate``) within the trial's
-    tolerances, else the one that tracks it best; and how many were tried."""
-    from core.trajectory import Trajectory
-    from reconstruction.cloning import clone
-    from reconstruction.reconstruct import ReconstructionConfig, start_configuration
-    from robots.ik import IKConfig
-
-    t = np.arange(guide.t[0], guide.t[-1] + 1e-9, 1.0 / config.path_rate)
-    path = Trajectory(t, *guide.sample(t))
-    seeds = ReconstructionConfig(ik_seed=ik_seed, ik_restarts=2)
-    ik = IKConfig(iterations=30)
-    best, best_score = candidates[0], math.inf
+) -> tuple[np.ndarray | None, int, dict[str, int]]:
+    """The first candidate from which IK reaches every key (:func:`_serves`), how many were
+    tried, and per owner how often it was the first key out of reach (None: no candidate)."""
+    rng = np.random.default_rng(ik_seed)
+    failed: dict[str, int] = {}
     tried = 0
     for candidate in candidates[: max(1, config.candidates)]:
         tried += 1
-        placed = robot.placed(base=base_pose(*candidate))
-        q0 = start_configuration(placed, path.poses[np.array([0])].as_matrix(), seeds)
-        track = clone(placed, path, ik, q_start=q0)
-        pos = float(track.position_error.max())
-        rot = float(track.orientation_error.max())
-        if pos <= config.ik_position and rot <= config.ik_orientation:
-            return candidate, tried
-        score = pos / config.ik_position + rot / config.ik_orientation
-        if score < best_score:
-            best, best_score = candidate, score
-    return best, tried
+        owner = _serves(robot.placed(base=base_pose(*candidate)), keys, config, rng)
+        if owner is None:
+            return candidate, tried, failed
+        failed[owner] = failed.get(owner, 0) + 1
+    return None, tried, failed
 
 
 # ----- 3. the NLP side -----------------------------------------------------------------------
