@@ -262,26 +262,28 @@ def _attitude_failures(demands: list[Owned], spec: TaskSpec) -> list[Failure]:
         allowed = da.tolerance + db.tolerance
         if isinstance(da, Attitude) and isinstance(db, Attitude):
             off = _angle_between(da.orientation, db.orientation)
-            what = f"its orientation is {off:.3g} rad from {{other}}'s"
+            what = f"{a.id}'s and {b.id}'s orientations are {off:.3g} rad apart"
         elif isinstance(da, Attitude):
             axis = Rotation.from_quat(da.orientation).apply(db.axis)
             off = math.acos(float(np.clip(axis @ np.asarray(db.direction), -1.0, 1.0)))
-            what = f"its axis and {{other}}'s orientation are {off:.3g} rad apart"
+            what = f"{a.id}'s orientation puts {b.id}'s axis {off:.3g} rad from its direction"
         else:
             axes = math.acos(float(np.clip(np.dot(da.axis, db.axis), -1.0, 1.0)))
             dirs = math.acos(float(np.clip(np.dot(da.direction, db.direction), -1.0, 1.0)))
             off = abs(axes - dirs)
-            what = f"its axis and {{other}}'s are {axes:.3g} rad apart, their directions {dirs:.3g}"
+            what = (
+                f"{a.id}'s and {b.id}'s axes are {axes:.3g} rad apart, their directions "
+                f"{dirs:.3g} rad"
+            )
         if off <= allowed + 1e-9:
             continue
         # name a constraint before an anchor, the first of two constraints
-        named, other = sorted((a, b), key=lambda o: (o.id in ("start", "goal"), order[o.id]))
+        named = min((a, b), key=lambda o: (o.id in ("start", "goal"), order[o.id]))
         out.append(
             Failure(
                 named.id,
                 named.kind,
-                what.format(other=other.id)
-                + f" while both hold ({max(da.t_start, db.t_start):.3g}-"
+                what + f" while both hold ({max(da.t_start, db.t_start):.3g}-"
                 f"{min(da.t_end, db.t_end):.3g} s), more than the {allowed:.3g} rad their "
                 "tolerances allow",
                 off / allowed - 1.0,

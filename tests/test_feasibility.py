@@ -72,7 +72,14 @@ CASES = {
         edited(extra={"id": "tilted", "kind": "orientation_hold", "t_start": 0.0,
                       "t_end": 1.0, "orientation": TILTED, "tolerance": math.radians(5)}),
         "tilted",
-        "from start's",
+        "start's and tilted's orientations are 1.57 rad apart",
+    ),
+    "axis_hold": (
+        edited(extra={"id": "sideways", "kind": "axis_hold", "t_start": 0.0, "t_end": 1.0,
+                      "axis": [0, 0, 1], "direction": [1, 0, 0],
+                      "tolerance": math.radians(15)}),
+        "sideways",
+        "start's orientation puts sideways's axis 1.57 rad from its direction",
     ),
     "angular_velocity": (
         edited(extra={"id": "spin", "kind": "angular_velocity", "t_start": REACH[0],

@@ -3,16 +3,19 @@
 The scene (all in the meshcat tree under ``/meshcat``):
 
 - ``<method>``: one arm per method (``reconstruction.methods``), in the mapping's order: the
-  optimised replay with its own (visual) meshes, solid; every other method (naive cloning, any
-  baseline) translucent in its colour, with the coarser collision meshes;
+  optimised replay with its own (visual) meshes, solid; every other method (naive cloning, a
+  DMP, keyframes: ``reconstruction.baselines``) translucent in its colour, with the coarser
+  collision meshes; each can be switched off with its object path (its legend checkbox in
+  ``replay.html``, or its node under meshcat's *Open Controls*);
 - ``<method>/object``: the grasped object, a small box held at the grasp (object2ee);
 - ``task/demo_path``: the demonstrated object path (grey line), ``task/<method>_path``: each
   replay's object path, from the robot's forward kinematics;
 - ``task/constraints/<kind>/<id>``: the stretch of the demonstrated path inside each
   constraint's time interval, in its kind's colour (the page has a legend);
-- the spheres and planes each constraint's drawing asks for (``Constraint.drawing``):
+- the spheres, planes and cones each constraint's drawing asks for (``Constraint.drawing``):
   ``task/waypoints/<id>`` (radius the tolerance), ``task/surfaces/<id>`` (a surface-contact
-  plane no listed surface already shows);
+  plane no listed surface already shows), ``task/cones/<id>/cone`` and ``.../arrow`` (an axis
+  hold's cone of allowed axis directions, apex on the path, and an arrow along its direction);
 - ``task/surfaces/<id>``: a thin box per surface of ``surfaces.json``, in the surface-contact
   colour when a constraint holds the object to it;
 - ``task/start``, ``task/goal``: small spheres;
@@ -46,7 +49,7 @@ from scipy.spatial.transform import Rotation
 from core.errors import InputError
 from core.pose import check_pose7, make_continuous
 from features.constraints import KINDS
-from features.constraints.base import Drawing, PlaneDrawing
+from features.constraints.base import Cone, Drawing, PlaneDrawing
 from features.spec import drawable
 from reconstruction.methods import DEMO_COLOR, Replay, style
 
@@ -113,6 +116,9 @@ class SceneRecorder:
         self.legend: list[tuple[str, tuple[float, float, float]]] = []  # shown by the page
         self.arms: list[str] = []  # meshcat names of the arms (the page probes their objects)
         self.notes: list[str] = []  # lines of text under the legend (the base and the grasp)
+        # legend label -> the meshcat paths its checkbox shows and hides (a method's arm and
+        # its object path)
+        self.toggles: dict[str, list[str]] = {}
 
     # the ViewerWindow interface that meshcat.Visualizer and pinocchio use
     def send(self, command: Any) -> None:
@@ -390,6 +396,30 @@ def _draw_plane(
     _surface_box(vis, path, frame, center, tuple(hi - lo), config, color)
 
 
+def _draw_cone(node: Any, cone: Cone, apex: np.ndarray, color: tuple) -> None:
+    """A translucent cone of ``cone.half_angle`` about ``cone.direction``, apex at ``apex`` (3,)
+    [m], and a thin arrow along the direction. Meshcat's cylinders lie along their y axis,
+    centred on the origin; a top radius of 0 makes a cone whose apex is at +y."""
+    d = np.asarray(cone.direction, float)
+    d = d / np.linalg.norm(d)
+    frame = _plane_frame(d)  # columns u, v, d
+    length = float(cone.length)
+    radius = length * math.tan(min(float(cone.half_angle), math.radians(80.0)))
+    opening = np.eye(4)  # y -> -d: the apex (+y) at the bottom, the cone opens along d
+    opening[:3, :3] = np.column_stack([frame[:, 0], -d, np.cross(frame[:, 0], -d)])
+    opening[:3, 3] = apex + d * length / 2
+    material = mg.MeshLambertMaterial(color=_hex(color), transparent=True, opacity=0.35)
+    node["cone"].set_object(mg.Cylinder(length, radiusTop=0.0, radiusBottom=radius), material)
+    node["cone"].set_transform(opening)
+    shaft = np.eye(4)  # y -> d
+    shaft[:3, :3] = np.column_stack([frame[:, 0], d, np.cross(frame[:, 0], d)])
+    shaft[:3, 3] = apex + d * 0.6 * length
+    node["arrow"].set_object(
+        mg.Cylinder(1.2 * length, radius=0.002), mg.MeshLambertMaterial(color=_hex(color))
+    )
+    node["arrow"].set_transform(shaft)
+
+
 def _translation(xyz: np.ndarray) -> np.ndarray:
     matrix = np.eye(4)
     matrix[:3, 3] = xyz
@@ -464,6 +494,10 @@ def _add_task(
             fallback = None if inside is None else path_xyz[inside]
             _draw_plane(vis, f"task/{plane.group}/{d.id}", plane, d.color, fallback, config)
             drawn.append((normal / np.linalg.norm(normal), point))
+        for cone in d.cones:
+            if path_xyz is not None and path_t is not None and len(path_t):
+                apex = np.array([np.interp(cone.t, path_t, path_xyz[:, i]) for i in range(3)])
+                _draw_cone(task[f"{cone.group}/{d.id}"], cone, apex, d.color)
     for key, color in (("start", (0.1, 0.7, 0.1)), ("goal", (0.8, 0.1, 0.1))):
         if key in ends:
             task[key].set_object(
@@ -577,11 +611,11 @@ def build_replay_scene(
     _add_placement(vis, robot, recorder, config)
     _set_camera(vis, config)
     recorder.arms = methods
-    recorder.legend = [
-        (f"{name} ({'translucent' if style(name, methods).ghost else 'solid'})",
-         style(name, methods).color)
-        for name in methods
-    ]  # fmt: skip
+    recorder.legend = []
+    for name in methods:
+        label = f"{name} ({'translucent' if style(name, methods).ghost else 'solid'})"
+        recorder.legend.append((label, style(name, methods).color))
+        recorder.toggles[label] = [scene.arms[name], vis["task"][f"{name}_path"].path.lower()]
     if demo is not None:
         recorder.legend.append(("demonstration", DEMO_COLOR))
     labels = {d.label: d.color for d in drawings}
