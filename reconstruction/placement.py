@@ -74,12 +74,12 @@ class PlacementConfig:
     support_tilt: float = math.radians(15.0)  # [rad] a support's normal from the world z
     support_slack: float = 0.02  # [m] a support may lie this far above the lowest point
     grid: int = 41  # [1] candidate positions per side of the search grid
-    candidates: int = (
-        12  # [1] best candidates tried by IK at the task's poses along the demonstrated path
-    )
-    path_rate: float = 5.0  # [Hz] demonstrated points for the clearance rows and the IK trial
-    ik_position: float = 0.01  # [m] the IK trial tracks the path this closely ...
-    ik_orientation: float = math.radians(5.0)  # [rad] ... and this closely
+    candidates: int = 12  # [1] best candidates tried by IK at the task's poses
+    branches: int = 3  # [1] start configurations the IK trial follows the path from
+    path_rate: float = 5.0  # [Hz] demonstrated points the base keeps clear of
+    trial_rate: float = 2.0  # [Hz] demonstrated poses the IK trial follows between the places
+    ik_position: float = 0.01  # [m] the IK trial reaches each pose this closely ...
+    ik_orientation: float = math.radians(5.0)  # [rad] ... and this closely where it counts
     optimise: bool = False  # base x, y, z, yaw decision variables of the NLP (else the guess)
     optimise_yaw: bool = True  # with ``optimise``: the yaw too (else the search's)
 
@@ -125,6 +125,30 @@ class BasePlan:
     search_time: float
     tried: int = 0  # candidates tried by IK
     optimise_yaw: bool = True
+    q_start: np.ndarray | None = None  # (nq,) [rad] where the IK trial started the path from
+    # (times (M,) [s], object2world rotations (M, 3, 3)) along the path the trial followed
+    followed: tuple[np.ndarray, np.ndarray] | None = None
+
+    def followed_path(self, reference: Trajectory) -> Trajectory:
+        """``reference`` with the orientations the IK trial followed the path with (between
+        its keys by Slerp): the warm start's guide. The rotation about a held axis is free,
+        and so is the orientation where nothing holds it; the demonstrated one (another
+        robot's wrist, a person's hand) may not suit this arm at all (its wrist at a limit),
+        while the trial's is one this arm holds, continuous from the start to the goal. The
+        positions, and the reference the free knots are pulled to, stay the demonstration's."""
+        if self.followed is None:
+            return reference
+        from dataclasses import replace
+
+        from scipy.spatial.transform import Rotation, Slerp
+
+        times, rotations = self.followed
+        keep = np.r_[True, np.diff(times) > 1e-9]
+        if keep.sum() < 2:
+            return reference
+        slerp = Slerp(times[keep], Rotation.from_matrix(rotations[keep]))
+        t = np.clip(reference.t, times[keep][0], times[keep][-1])
+        return replace(reference, quat=slerp(t).as_quat())
 
     @property
     def pose(self) -> pin.SE3:
@@ -141,6 +165,8 @@ class BasePlan:
             "reach_limit": self.limit,
             "clearance": self.clearance,
             "optimised": self.optimise,
+            "candidates_tried": self.tried,
+            "follows_the_path": self.followed is not None,
             "search_time": self.search_time,
         }  # fmt: skip
 
@@ -333,8 +359,8 @@ def plan_base(
             f"and reaches it and the rest of the task within {limit:.3g} m of the shoulder",
             "<spec>",
         )
-    keys = keys_of(spec, robot, guide, aims, judge)
-    guess, tried, failed = _try_by_ik(robot, keys, candidates, config, ik_seed)
+    keys = keys_of(spec, robot, guide, aims, judge, path_rate=config.trial_rate)
+    guess, trial, tried, failed = _try_by_ik(robot, keys, candidates, config, ik_seed)
     if guess is None:
         kinds = {**places.kinds}
         owner = max(failed, key=lambda o: failed[o])
@@ -359,6 +385,8 @@ def plan_base(
         optimise=config.optimise,
         search_time=time.perf_counter() - start,
         tried=tried,
+        q_start=trial.q_start,
+        followed=_followed(robot, guess, keys, trial, config, np.random.default_rng(ik_seed)),
         optimise_yaw=config.optimise_yaw,
     )
 
@@ -416,15 +444,21 @@ def _grid(
 
 @dataclass(frozen=True)
 class _Key:
-    """A pose the arm must reach: ``t`` [s], ``ee2world`` (4, 4) target of the ee, whether its
-    orientation counts (``oriented``: the spec holds the object's orientation there), the
-    angle allowed [rad], and the constraint (or anchor) it comes from."""
+    """A pose the arm must reach at ``t`` [s]: the ee at ``ee2world`` (4, 4), how much of its
+    orientation counts (``hold``: "pose" where an attitude of the spec holds the orientation,
+    "axis" where an axis hold holds one axis: ``axis`` (3,) in the ee frame within ``angle``
+    [rad] of the world ``direction`` (3,), "none" where the orientation is free), the
+    constraint (or anchor) it comes from, and whether it is a place of the task (else a sample
+    of the demonstrated path between them)."""
 
     t: float
     ee2world: np.ndarray
-    oriented: bool
+    hold: str
     angle: float
     owner: str
+    place: bool = True
+    axis: np.ndarray | None = None
+    direction: np.ndarray | None = None
 
 
 def keys_of(
@@ -434,18 +468,38 @@ def keys_of(
     aims: Aims,
     judge: JudgeConfig,
     per_owner: int = 6,
+    path_rate: float = 2.0,
 ) -> list[_Key]:
     """The poses the task pins, in time order: every place (at most ``per_owner`` of each
-    constraint, evenly in time) with the orientation an attitude of the spec holds there
-    (its tightest), else the guide's orientation and the position alone."""
+    constraint, evenly in time), and the demonstrated path at ``path_rate`` [Hz] between them,
+    each with what the spec holds of its orientation there (the tightest hold)."""
     from scipy.spatial.transform import Rotation
 
-    from features.constraints.base import Attitude
+    from features.constraints.base import Attitude, AxisAttitude
     from reconstruction.feasibility import owned_demands
 
     demands = owned_demands(spec, aims, judge)
-    attitudes = [o.demand for o in demands if isinstance(o.demand, Attitude)]
+    holds = [o for o in demands if isinstance(o.demand, Attitude | AxisAttitude)]
+    grasp = robot.grasp.homogeneous
     object2ee_inv = robot.grasp.inverse().homogeneous
+
+    def key(t: float, p: np.ndarray, owner: str, place: bool) -> _Key:
+        held = [a for a in holds if a.demand.t_start - 1e-9 <= t <= a.demand.t_end + 1e-9]
+        pose = np.eye(4)
+        pose[:3, 3] = p
+        pose[:3, :3] = Rotation.from_quat(guide.sample(np.array([t]))[1][0]).as_matrix()
+        if not held:
+            return _Key(t, pose @ object2ee_inv, "none", math.pi, owner, place)
+        tight = min(held, key=lambda a: a.demand.tolerance)
+        owner = owner if place else tight.id
+        d = tight.demand
+        if isinstance(d, Attitude):
+            pose[:3, :3] = Rotation.from_quat(d.orientation).as_matrix()
+            return _Key(t, pose @ object2ee_inv, "pose", d.tolerance, owner, place)
+        axis = grasp[:3, :3] @ np.asarray(d.axis, float)  # the object's axis in the ee frame
+        return _Key(t, pose @ object2ee_inv, "axis", d.tolerance, owner, place, axis,
+                    np.asarray(d.direction, float))  # fmt: skip
+
     keys = []
     for o in demands:
         if not isinstance(o.demand, Place):
@@ -453,53 +507,194 @@ def keys_of(
         t_all = np.asarray(o.demand.t, float)
         pick = np.unique(np.linspace(0, len(t_all) - 1, min(per_owner, len(t_all))).round())
         for k in pick.astype(int):
-            t, p = float(t_all[k]), np.asarray(o.demand.points[k], float)
-            held = [a for a in attitudes if a.t_start - 1e-9 <= t <= a.t_end + 1e-9]
-            pose = np.eye(4)
-            pose[:3, 3] = p
-            if held:
-                tight = min(held, key=lambda a: a.tolerance)
-                pose[:3, :3] = Rotation.from_quat(tight.orientation).as_matrix()
-                angle, oriented = tight.tolerance, True
-            else:
-                quat = guide.sample(np.array([t]))[1][0]
-                pose[:3, :3] = Rotation.from_quat(quat).as_matrix()
-                angle, oriented = math.pi, False
-            keys.append(_Key(t, pose @ object2ee_inv, oriented, angle, o.id))
-    return sorted(keys, key=lambda k: k.t)
+            keys.append(key(float(t_all[k]), np.asarray(o.demand.points[k], float), o.id, True))
+    times = np.arange(guide.t[0], guide.t[-1] + 1e-9, 1.0 / path_rate)
+    positions, _ = guide.sample(times)
+    for t, p in zip(times, positions, strict=True):
+        if np.all(np.isfinite(p)):
+            keys.append(key(float(t), p, "the demonstrated path", False))
+    return sorted(keys, key=lambda k: (k.t, not k.place))
 
 
-def _serves(
+@dataclass(frozen=True)
+class _Trial:
+    """What IK made of the keys from one base: the owner of the first place it cannot reach
+    (None: every place reached), whether it followed the demonstrated path between them
+    (warm-started key to key, never jumping to another configuration), the configuration (nq,)
+    it started from, and the configurations (n_keys, nq) it followed the path with."""
+
+    failed: str | None
+    follows: bool
+    q_start: np.ndarray | None = None
+    q_path: np.ndarray | None = None
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+class _Reacher:
+    """Damped least-squares IK of one placed robot at the keys: the whole pose where the spec
+    holds the orientation, the position and one axis under an axis hold (rotation about it
+    free), the position alone elsewhere; a null-space pull toward mid-range keeps a redundant
+    arm away from its limits. Errors and Jacobians in the base frame
+    (``LOCAL_WORLD_ALIGNED``)."""
+
+    damping = 1e-4  # [m^2]
+    axis_weight = 0.2  # [m] per unit of axis error (as the clone weighs rotations)
+    max_step = 0.3  # [rad] largest joint change per iteration
+    null_space_gain = 0.1  # [1/iteration]
+
+    def __init__(self, robot: Robot, config: PlacementConfig, rng: np.random.Generator):
+        self.robot, self.config, self.rng = robot, config, rng
+        self.model, self.data = robot.model, robot.model.createData()
+        self.frame = robot.ee_frame_id
+        self.lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
+        self.hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+        self.mid, self.span = 0.5 * (self.lo + self.hi), self.hi - self.lo
+        self.world2base = robot.base.inverse().homogeneous
+
+    def _error(self, key: _Key, q: np.ndarray, jacobian: bool):
+        pin.framesForwardKinematics(self.model, self.data, q)
+        ee = self.data.oMf[self.frame]
+        target = self.world2base @ key.ee2world
+        e = [target[:3, 3] - ee.translation]
+        ok = np.linalg.norm(e[0]) <= self.config.ik_position
+        if key.hold in ("pose", "toward"):  # toward: as close as it gets, not required
+            rot = pin.log3(target[:3, :3] @ ee.rotation.T)  # world-aligned rotation error
+            e.append(self.axis_weight * rot)
+            if key.hold == "pose":
+                ok &= np.linalg.norm(rot) <= min(key.angle, self.config.ik_orientation)
+        elif key.hold == "axis":
+            a = ee.rotation @ key.axis
+            d = self.world2base[:3, :3] @ key.direction
+            e.append(self.axis_weight * (d - a))
+            ok &= math.acos(float(np.clip(a @ d, -1.0, 1.0))) <= 0.5 * key.angle
+        if not jacobian:
+            return np.concatenate(e), bool(ok), None
+        j = pin.computeFrameJacobian(self.model, self.data, q, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        rows = [j[:3]]
+        if key.hold in ("pose", "toward"):
+            rows.append(self.axis_weight * j[3:])
+        elif key.hold == "axis":
+            rows.append(self.axis_weight * -_skew(ee.rotation @ key.axis) @ j[3:])
+        return np.concatenate(e), bool(ok), np.vstack(rows)
+
+    def solve(self, key: _Key, q: np.ndarray, iterations: int) -> np.ndarray | None:
+        """Joint positions reaching ``key`` from ``q`` within the trial's tolerances, or None."""
+        q = np.clip(np.asarray(q, float), self.lo, self.hi)
+        for _ in range(iterations):
+            e, ok, jac = self._error(key, q, jacobian=True)
+            if ok and np.linalg.norm(e) < 1e-4:
+                return q
+            gram = jac @ jac.T + self.damping * np.eye(len(e))
+            pinv = jac.T @ np.linalg.inv(gram)
+            dq = pinv @ e
+            pull = self.null_space_gain * (self.mid - q) / (0.5 * self.span) ** 2
+            dq += (np.eye(len(q)) - pinv @ jac) @ pull
+            peak = np.max(np.abs(dq))
+            if peak > self.max_step:
+                dq *= self.max_step / peak
+            q = np.clip(pin.integrate(self.model, q, dq), self.lo, self.hi)
+        return q if self._error(key, q, jacobian=False)[1] else None
+
+    def seeds(self, count: int) -> list[np.ndarray]:
+        return [self.robot.q_home] + [self.rng.uniform(self.lo, self.hi) for _ in range(count)]
+
+    def margin(self, q: np.ndarray) -> float:
+        """The smallest distance to a joint limit, relative to the joint's range [1]."""
+        return float(np.min(np.minimum(q - self.lo, self.hi - q) / self.span))
+
+    def anywhere(self, key: _Key) -> np.ndarray | None:
+        for seed in self.seeds(3):
+            q = self.solve(key, seed, 300)
+            if q is not None:
+                return q
+        return None
+
+
+def _trial(
     robot: Robot, keys: list[_Key], config: PlacementConfig, rng: np.random.Generator
-) -> str | None:
-    """None when damped least-squares IK reaches every key from this robot's base (warm-started
-    key to key in time order, from home or a few random seeds when that fails); else the owner
-    of the first key it cannot reach."""
-    from robots.ik import DLSSolver, IKConfig
-
-    oriented = DLSSolver(robot, IKConfig(iterations=60))
-    free = DLSSolver(robot, IKConfig(iterations=60, orientation_weight=0.0))
-    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
-    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
-    world2base = robot.base.inverse()
-    q = robot.q_home.copy()
-    for key in keys:
-        target = world2base * pin.SE3(key.ee2world)
-        solver = oriented if key.oriented else free
-        seeds = [q, robot.q_home] + [rng.uniform(lo, hi) for _ in range(3)]
-        for seed in seeds:
-            qk, _ = solver.solve(np.clip(seed, lo, hi), target, 300 if seed is not q else 60)
-            err, _ = solver.error(qk, target)
-            ok_p = np.linalg.norm(robot.ee_placements(qk)[0, :3, 3] - key.ee2world[:3, 3])
-            ok_r = np.linalg.norm(err[3:])
-            if ok_p <= config.ik_position and (
-                not key.oriented or ok_r <= min(key.angle, config.ik_orientation)
-            ):
-                q = qk
+) -> _Trial:
+    """IK along the keys in time order from this robot's base. The first key from home and
+    random seeds: up to ``branches`` distinct solutions, farthest from the joint limits first;
+    from each, every next key warm-started from the last. The first branch that follows the
+    whole path wins; if none does, each place is tried on its own (from home and random
+    seeds): reachable places, the path not followed."""
+    reacher = _Reacher(robot, config, rng)
+    first = []
+    for seed in reacher.seeds(2 * config.branches):
+        q = reacher.solve(keys[0], seed, 300)
+        if q is not None and all(np.abs(q - other).max() > 0.1 for other in first):
+            first.append(q)
+        if len(first) >= config.branches:
+            break
+    if not first:
+        return _Trial(keys[0].owner if keys[0].place else _first_place(keys), False)
+    first.sort(key=lambda q: -reacher.margin(q))
+    for q0 in first:
+        path = [q0]
+        for key in keys[1:]:
+            q = reacher.solve(key, path[-1], 100)
+            if q is None:
                 break
+            path.append(q)
         else:
-            return key.owner
-    return None
+            return _Trial(None, True, q0, np.array(path))
+    for key in keys[1:]:
+        if key.place and reacher.anywhere(key) is None:
+            return _Trial(key.owner, False)
+    return _Trial(None, False, first[0])
+
+
+def _followed(
+    robot: Robot,
+    guess: np.ndarray,
+    keys: list[_Key],
+    trial: _Trial,
+    config: PlacementConfig,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Key times (M,) and the object's rotations (M, 3, 3) along a path this arm follows (None
+    when the trial did not follow it). The trial held only what the spec holds: where nothing
+    holds the orientation it kept whatever it had, then turned at once into the next pose held.
+    A second pass therefore turns the free keys toward the Slerp between the held orientations
+    around them (as near as the arm gets with the position held; the trial's own configuration
+    where even the position fails), so that the warm start turns smoothly."""
+    if trial.q_path is None:
+        return None
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation, Slerp
+
+    placed = robot.placed(base=base_pose(*guess))
+    grasp_inv = placed.grasp.inverse().homogeneous
+    first = placed.object_placements(trial.q_path)[:, :3, :3]
+    times = np.array([k.t for k in keys])
+    held = np.array([k.hold != "none" for k in keys])
+    if held.sum() < 2:
+        return times, first
+    keep = np.r_[True, np.diff(times[held]) > 1e-9]
+    slerp = Slerp(times[held][keep], Rotation.from_matrix(first[held][keep]))
+    reacher = _Reacher(placed, config, rng)
+    path = [trial.q_path[0]]
+    for k in range(1, len(keys)):
+        key = keys[k]
+        if not held[k] and times[held][0] < key.t < times[held][-1]:
+            pose = np.eye(4)
+            pose[:3, :3] = slerp([key.t]).as_matrix()[0]
+            pose[:3, 3] = key.ee2world[:3, 3]  # the ee position is the key's
+            ee = np.eye(4)
+            ee[:3, :3] = (pose @ grasp_inv)[:3, :3]
+            ee[:3, 3] = key.ee2world[:3, 3]
+            key = replace(key, ee2world=ee, hold="toward")
+        q = reacher.solve(key, path[-1], 100)
+        path.append(trial.q_path[k] if q is None else q)
+    return times, placed.object_placements(np.array(path))[:, :3, :3]
+
+
+def _first_place(keys: list[_Key]) -> str:
+    return next((k.owner for k in keys if k.place), keys[0].owner)
 
 
 def _try_by_ik(
@@ -508,19 +703,27 @@ def _try_by_ik(
     candidates: list[np.ndarray],
     config: PlacementConfig,
     ik_seed: int,
-) -> tuple[np.ndarray | None, int, dict[str, int]]:
-    """The first candidate from which IK reaches every key (:func:`_serves`), how many were
-    tried, and per owner how often it was the first key out of reach (None: no candidate)."""
+) -> tuple[np.ndarray | None, _Trial | None, int, dict[str, int]]:
+    """The first candidate from which IK reaches every place and follows the path between them
+    (:func:`_trial`), else the first that reaches every place, with its trial; how many were
+    tried; and per owner how often it was the first place out of reach (None: no candidate
+    reaches them all)."""
     rng = np.random.default_rng(ik_seed)
     failed: dict[str, int] = {}
+    reaching = None
     tried = 0
     for candidate in candidates[: max(1, config.candidates)]:
         tried += 1
-        owner = _serves(robot.placed(base=base_pose(*candidate)), keys, config, rng)
-        if owner is None:
-            return candidate, tried, failed
-        failed[owner] = failed.get(owner, 0) + 1
-    return None, tried, failed
+        trial = _trial(robot.placed(base=base_pose(*candidate)), keys, config, rng)
+        if trial.failed is None and trial.follows:
+            return candidate, trial, tried, failed
+        if trial.failed is None:
+            reaching = reaching or (candidate, trial)
+        else:
+            failed[trial.failed] = failed.get(trial.failed, 0) + 1
+    if reaching is None:
+        return None, None, tried, failed
+    return reaching[0], reaching[1], tried, failed
 
 
 # ----- 3. the NLP side -----------------------------------------------------------------------

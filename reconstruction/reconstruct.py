@@ -247,6 +247,7 @@ def warm_start(
     robot: Robot,
     reference: Trajectory | None,
     config: ReconstructionConfig,
+    q_start: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint positions (K, nq) at the knots: IK of the smoothed demonstration (or, without one,
     of the spec's anchor path), shifted by what the constraints add
@@ -269,7 +270,8 @@ def warm_start(
         if limit is not None:
             window = min(window, limit)
     guide = replace(guide, position=position)
-    q_start = start_configuration(robot, _first_pose(guide), config)
+    if q_start is None:  # else: the start the base placement's trial followed the path from
+        q_start = start_configuration(robot, _first_pose(guide), config)
     warm = clone(robot, guide, q_start=q_start)
     return smooth_joints(warm.q, problem.dt, window)
 
@@ -294,6 +296,7 @@ def replay_baselines(
     demo: Trajectory | None,
     reference: Trajectory | None,
     config: ReconstructionConfig,
+    q_start: np.ndarray | None = None,
 ) -> dict[str, CloneResult]:
     """Every named baseline (``reconstruction.baselines``) as joints: its object path at the
     knot times ``t`` (K,) [s] (cloning: at the demonstration's own), reached by the cloning IK
@@ -304,7 +307,8 @@ def replay_baselines(
     from reconstruction.baselines import BaselineInputs, run_baselines
 
     seed = reference if reference is not None else anchor_path(spec, np.zeros(1))
-    q_start = start_configuration(robot, _first_pose(seed), config)
+    if q_start is None:  # else: the optimised replay's (a base the search chose)
+        q_start = start_configuration(robot, _first_pose(seed), config)
     inputs = BaselineInputs(spec, t, demo, reference)
     return run_baselines(names, robot, inputs, q_start, config.baseline_configs)
 
@@ -362,14 +366,17 @@ def reconstruct(
     # the search's base is a parameter like a given one; with ``optimise`` the NLP moves it
     chosen = plan if plan is not None and plan.optimise else None
     problem = build_problem(spec, robot, options, reference, cache, judge, base=chosen)
-    q_init = warm_start(problem, spec, robot, reference, config)
+    q_start = None if plan is None or chosen is not None else plan.q_start
+    # a chosen base: the warm start follows the orientations the base's IK trial held
+    guide = reference if plan is None or reference is None else plan.followed_path(reference)
+    q_init = warm_start(problem, spec, robot, guide, config, q_start)
     velocity = joint_limits(robot, options)[2]
     raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
     result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()
     if chosen is not None:  # where the optimiser put it
         robot = robot.placed(base=problem.base_pose(result.x))
     # every baseline stands on the optimised replay's base: the comparison stays fair
-    baselines = replay_baselines(names, spec, robot, problem.t, demo, reference, config)
+    baselines = replay_baselines(names, spec, robot, problem.t, demo, reference, config, q_start)
     cloned = baselines.pop("cloned", None)
 
     others = {name: Replay(b.t, b.q, b.solve_time) for name, b in baselines.items()}
