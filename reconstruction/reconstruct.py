@@ -367,8 +367,13 @@ def reconstruct(
     chosen = plan if plan is not None and plan.optimise else None
     problem = build_problem(spec, robot, options, reference, cache, judge, base=chosen)
     q_start = None if plan is None or chosen is not None else plan.q_start
-    # a chosen base: the warm start follows the orientations the base's IK trial held
-    guide = reference if plan is None or reference is None else plan.followed_path(reference)
+    # a chosen base: the warm start follows the orientations the base's IK trial held (along
+    # the smoothed demonstration, or without one along the spec's anchor path)
+    guide = reference
+    if plan is not None:
+        guide = plan.followed_path(
+            reference if reference is not None else anchor_path(spec, problem.t)
+        )
     q_init = warm_start(problem, spec, robot, guide, config, q_start)
     velocity = joint_limits(robot, options)[2]
     raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
