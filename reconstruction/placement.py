@@ -51,7 +51,7 @@ import numpy as np
 import pinocchio as pin
 
 from core.errors import InputError
-from features.constraints.base import JudgeConfig, Place
+from features.constraints.base import Attitude, AxisAttitude, JudgeConfig, Place
 
 if TYPE_CHECKING:
     from core.trajectory import Trajectory
@@ -80,6 +80,7 @@ class PlacementConfig:
     trial_rate: float = 2.0  # [Hz] demonstrated poses the IK trial follows between the places
     ik_position: float = 0.01  # [m] the IK trial reaches each pose this closely ...
     ik_orientation: float = math.radians(5.0)  # [rad] ... and this closely where it counts
+    key_jump: float = 0.1  # [rad] a joint may change between keys beyond its velocity limit's
     optimise: bool = False  # base x, y, z, yaw decision variables of the NLP (else the guess)
     optimise_yaw: bool = True  # with ``optimise``: the yaw too (else the search's)
 
@@ -128,6 +129,22 @@ class BasePlan:
     q_start: np.ndarray | None = None  # (nq,) [rad] where the IK trial started the path from
     # (times (M,) [s], object2world rotations (M, 3, 3)) along the path the trial followed
     followed: tuple[np.ndarray, np.ndarray] | None = None
+    followed_q: np.ndarray | None = None  # (M, nq) [rad] the configurations it followed it with
+
+    def joint_path(self, t: np.ndarray) -> np.ndarray | None:
+        """The configurations the trial followed the path with, at times ``t`` (K,) [s]
+        (between its keys by PCHIP, per joint; clamped to its first and last key), (K, nq);
+        None when it did not follow the path. The warm start's seeds, knot by knot."""
+        if self.followed is None or self.followed_q is None:
+            return None
+        from scipy.interpolate import PchipInterpolator
+
+        times = self.followed[0]
+        keep = np.r_[True, np.diff(times) > 1e-9]
+        if keep.sum() < 2:
+            return np.repeat(self.followed_q[:1], len(t), axis=0)
+        spline = PchipInterpolator(times[keep], self.followed_q[keep], axis=0)
+        return spline(np.clip(np.asarray(t, float), times[keep][0], times[keep][-1]))
 
     def followed_path(self, reference: Trajectory) -> Trajectory:
         """``reference`` with the orientations the IK trial followed the path with (between
@@ -359,7 +376,7 @@ def plan_base(
             f"and reaches it and the rest of the task within {limit:.3g} m of the shoulder",
             "<spec>",
         )
-    keys = keys_of(spec, robot, guide, aims, judge, path_rate=config.trial_rate)
+    keys = keys_of(spec, robot, guide, aims, judge, config)
     guess, trial, tried, failed = _try_by_ik(robot, keys, candidates, config, ik_seed)
     if guess is None:
         kinds = {**places.kinds}
@@ -386,7 +403,8 @@ def plan_base(
         search_time=time.perf_counter() - start,
         tried=tried,
         q_start=trial.q_start,
-        followed=_followed(robot, guess, keys, trial, config, np.random.default_rng(ik_seed)),
+        followed=_followed(robot, guess, keys, trial),
+        followed_q=trial.q_path,
         optimise_yaw=config.optimise_yaw,
     )
 
@@ -447,9 +465,11 @@ class _Key:
     """A pose the arm must reach at ``t`` [s]: the ee at ``ee2world`` (4, 4), how much of its
     orientation counts (``hold``: "pose" where an attitude of the spec holds the orientation,
     "axis" where an axis hold holds one axis: ``axis`` (3,) in the ee frame within ``angle``
-    [rad] of the world ``direction`` (3,), "none" where the orientation is free), the
+    [rad] of the world ``direction`` (3,), "toward" where the orientation is free), the
     constraint (or anchor) it comes from, and whether it is a place of the task (else a sample
-    of the demonstrated path between them)."""
+    of the demonstrated path between them). Under "axis" and "toward" the rotation of
+    ``ee2world`` is the attitude reference (:func:`attitude_reference`): the IK turns toward
+    it as far as what counts allows (a secondary task), never at the cost of what counts."""
 
     t: float
     ee2world: np.ndarray
@@ -461,35 +481,111 @@ class _Key:
     direction: np.ndarray | None = None
 
 
+def _project(
+    rotation: np.ndarray,
+    holds: list[Attitude | AxisAttitude],
+    then: list[Attitude | AxisAttitude] = (),
+) -> np.ndarray:
+    """The rotation (3, 3) nearest ``rotation`` that keeps ``holds`` (Wahba's problem, SciPy's
+    ``align_vectors``): an attitude's own orientation, else each held axis on its direction
+    (weight ``1e3``), the axis holds of ``then`` (the next holds) as far as those allow
+    (``1e2``), and the rest of the rotation as near ``rotation``'s axes as it can be (``1``):
+    a turn about a held axis is thereby chosen to be ready for the next holds, and ``rotation``
+    only settles what is still free (the smallest turn alone would swing the other axes)."""
+    from scipy.spatial.transform import Rotation
+
+    for h in holds:
+        if isinstance(h, Attitude):
+            return Rotation.from_quat(h.orientation).as_matrix()
+    axes = [(h, 1e3) for h in holds] + [(h, 1e2) for h in then if isinstance(h, AxisAttitude)]
+    if not axes:
+        return np.asarray(rotation, float)
+    world = np.vstack([np.asarray(rotation, float).T] + [h.direction for h, _ in axes])
+    body = np.vstack([np.eye(3)] + [h.axis for h, _ in axes])
+    weights = np.r_[np.ones(3), [w for _, w in axes]]
+    turn, _ = Rotation.align_vectors(world, body, weights=weights)
+    return turn.as_matrix()
+
+
+def attitude_reference(
+    holds: list[Attitude | AxisAttitude], times: np.ndarray, start: np.ndarray
+) -> np.ndarray:
+    """Object2world rotations (N, 3, 3) at ``times`` (N,) [s] (sorted) that keep every attitude
+    the spec holds there and turn smoothly between them, for the IK trial to turn the rotation
+    the spec leaves free (about a held axis, between holds) ahead of time rather than at once
+    when the next hold starts. ``start`` (3, 3): the rotation before any hold (the start's).
+
+    The times fall into segments over which the same holds apply. Backward from the last, each
+    segment's end rotation is the next segment's start projected onto its holds
+    (:func:`_project`, the smallest turn); forward from the first, its start rotation is the
+    previous segment's end projected alike; within a segment the rotation is the Slerp from
+    its start to its end over the segment's time (both keep its holds, so does the Slerp)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    times = np.asarray(times, float)
+    active = [
+        tuple(i for i, h in enumerate(holds) if h.t_start - 1e-9 <= t <= h.t_end + 1e-9)
+        for t in times
+    ]
+    segments = []  # (first index, last index, holds)
+    for k, a in enumerate(active):
+        if segments and segments[-1][2] == a:
+            segments[-1][1] = k
+        else:
+            segments.append([k, k, a])
+    ends = [None] * len(segments)
+    after = np.asarray(start, float)
+    for i in range(len(segments) - 1, -1, -1):  # the last segment ends as it starts
+        held = [holds[j] for j in segments[i][2]]
+        then = [] if i == len(segments) - 1 else [holds[j] for j in segments[i + 1][2]]
+        ends[i] = _project(after, held, then)
+        after = ends[i]
+    out = np.empty((len(times), 3, 3))
+    before = np.asarray(start, float)
+    for i, (k0, k1, held_ids) in enumerate(segments):
+        held = [holds[j] for j in held_ids]
+        first = _project(before, held)
+        span = times[k1] - times[k0]
+        if span <= 1e-9:
+            out[k0 : k1 + 1] = ends[i]
+        else:
+            slerp = Slerp([times[k0], times[k1]], Rotation.from_matrix([first, ends[i]]))
+            out[k0 : k1 + 1] = slerp(times[k0 : k1 + 1]).as_matrix()
+        before = ends[i]
+    return out
+
+
 def keys_of(
     spec: TaskSpec,
     robot: Robot,
     guide: Trajectory,
     aims: Aims,
     judge: JudgeConfig,
+    config: PlacementConfig | None = None,
     per_owner: int = 6,
-    path_rate: float = 2.0,
 ) -> list[_Key]:
     """The poses the task pins, in time order: every place (at most ``per_owner`` of each
-    constraint, evenly in time), and the demonstrated path at ``path_rate`` [Hz] between them,
-    each with what the spec holds of its orientation there (the tightest hold)."""
+    constraint, evenly in time), and the demonstrated path at ``config.trial_rate`` [Hz]
+    between them, each with what the spec holds of its orientation there (the tightest hold)
+    and the attitude reference (:func:`attitude_reference`) where that leaves some free."""
     from scipy.spatial.transform import Rotation
 
-    from features.constraints.base import Attitude, AxisAttitude
     from reconstruction.feasibility import owned_demands
 
+    config = config or PlacementConfig()
     demands = owned_demands(spec, aims, judge)
     holds = [o for o in demands if isinstance(o.demand, Attitude | AxisAttitude)]
     grasp = robot.grasp.homogeneous
     object2ee_inv = robot.grasp.inverse().homogeneous
+    reference = {}  # key time [s] -> the attitude reference there (3, 3)
 
     def key(t: float, p: np.ndarray, owner: str, place: bool) -> _Key:
         held = [a for a in holds if a.demand.t_start - 1e-9 <= t <= a.demand.t_end + 1e-9]
         pose = np.eye(4)
         pose[:3, 3] = p
-        pose[:3, :3] = Rotation.from_quat(guide.sample(np.array([t]))[1][0]).as_matrix()
+        pose[:3, :3] = reference[t]
         if not held:
-            return _Key(t, pose @ object2ee_inv, "none", math.pi, owner, place)
+            return _Key(t, pose @ object2ee_inv, "toward", math.pi, owner, place)
         tight = min(held, key=lambda a: a.demand.tolerance)
         owner = owner if place else tight.id
         d = tight.demand
@@ -500,19 +596,24 @@ def keys_of(
         return _Key(t, pose @ object2ee_inv, "axis", d.tolerance, owner, place, axis,
                     np.asarray(d.direction, float))  # fmt: skip
 
-    keys = []
+    places = []  # (t, point, owner, place)
     for o in demands:
         if not isinstance(o.demand, Place):
             continue
         t_all = np.asarray(o.demand.t, float)
         pick = np.unique(np.linspace(0, len(t_all) - 1, min(per_owner, len(t_all))).round())
         for k in pick.astype(int):
-            keys.append(key(float(t_all[k]), np.asarray(o.demand.points[k], float), o.id, True))
-    times = np.arange(guide.t[0], guide.t[-1] + 1e-9, 1.0 / path_rate)
+            places.append((float(t_all[k]), np.asarray(o.demand.points[k], float), o.id, True))
+    times = np.arange(guide.t[0], guide.t[-1] + 1e-9, 1.0 / config.trial_rate)
     positions, _ = guide.sample(times)
     for t, p in zip(times, positions, strict=True):
         if np.all(np.isfinite(p)):
-            keys.append(key(float(t), p, "the demonstrated path", False))
+            places.append((float(t), p, "the demonstrated path", False))
+    at = np.array(sorted({p[0] for p in places}))
+    first = Rotation.from_quat(guide.sample(at[:1])[1][0]).as_matrix()
+    rotations = attitude_reference([h.demand for h in holds], at, first)
+    reference.update(zip(at.tolist(), rotations, strict=True))
+    keys = [key(*p) for p in places]
     return sorted(keys, key=lambda k: (k.t, not k.place))
 
 
@@ -520,13 +621,15 @@ def keys_of(
 class _Trial:
     """What IK made of the keys from one base: the owner of the first place it cannot reach
     (None: every place reached), whether it followed the demonstrated path between them
-    (warm-started key to key, never jumping to another configuration), the configuration (nq,)
-    it started from, and the configurations (n_keys, nq) it followed the path with."""
+    (warm-started key to key), the configuration (nq,) it started from, the configurations
+    (n_keys, nq) it followed the path with, and whether that path is smooth (no jump to another
+    configuration: no joint faster than its velocity limit between keys)."""
 
     failed: str | None
     follows: bool
     q_start: np.ndarray | None = None
     q_path: np.ndarray | None = None
+    smooth: bool = True  # no joint moved between keys faster than its velocity limit allows
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -535,15 +638,19 @@ def _skew(v: np.ndarray) -> np.ndarray:
 
 class _Reacher:
     """Damped least-squares IK of one placed robot at the keys: the whole pose where the spec
-    holds the orientation, the position and one axis under an axis hold (rotation about it
-    free), the position alone elsewhere; a null-space pull toward mid-range keeps a redundant
-    arm away from its limits. Errors and Jacobians in the base frame
-    (``LOCAL_WORLD_ALIGNED``)."""
+    holds the orientation, the position and one axis under an axis hold, the position alone
+    elsewhere (what counts: the primary task). Where that leaves the rotation free, a secondary
+    task in its null space turns it toward the key's attitude reference, and a pull toward
+    mid-range in what is left keeps a redundant arm away from its limits. Errors and Jacobians
+    in the base frame (``LOCAL_WORLD_ALIGNED``)."""
 
     damping = 1e-4  # [m^2]
     axis_weight = 0.2  # [m] per unit of axis error (as the clone weighs rotations)
     max_step = 0.3  # [rad] largest joint change per iteration
     null_space_gain = 0.1  # [1/iteration]
+    settled = 1e-3  # [rad] a step this small ends the solve once the primary task is met
+    turn_damping = 1e-2  # [m^2] of the turn toward the reference: gentle where it is ill-posed
+    turn_iterations = 15  # [1] at most per key once what counts is met (the next goes on)
 
     def __init__(self, robot: Robot, config: PlacementConfig, rng: np.random.Generator):
         self.robot, self.config, self.rng = robot, config, rng
@@ -555,47 +662,90 @@ class _Reacher:
         self.world2base = robot.base.inverse().homogeneous
 
     def _error(self, key: _Key, q: np.ndarray, jacobian: bool):
+        """(primary error, whether the key is reached, primary Jacobian, secondary error,
+        secondary Jacobian); the Jacobians None without ``jacobian``, the secondary None where
+        the primary task holds the whole orientation."""
         pin.framesForwardKinematics(self.model, self.data, q)
         ee = self.data.oMf[self.frame]
         target = self.world2base @ key.ee2world
         e = [target[:3, 3] - ee.translation]
         ok = np.linalg.norm(e[0]) <= self.config.ik_position
-        if key.hold in ("pose", "toward"):  # toward: as close as it gets, not required
-            rot = pin.log3(target[:3, :3] @ ee.rotation.T)  # world-aligned rotation error
-            e.append(self.axis_weight * rot)
-            if key.hold == "pose":
-                ok &= np.linalg.norm(rot) <= min(key.angle, self.config.ik_orientation)
+        rot = self.axis_weight * pin.log3(target[:3, :3] @ ee.rotation.T)  # world-aligned
+        if key.hold == "pose":
+            e.append(rot)
+            ok &= np.linalg.norm(rot) <= self.axis_weight * min(
+                key.angle, self.config.ik_orientation
+            )
         elif key.hold == "axis":
             a = ee.rotation @ key.axis
             d = self.world2base[:3, :3] @ key.direction
             e.append(self.axis_weight * (d - a))
             ok &= math.acos(float(np.clip(a @ d, -1.0, 1.0))) <= 0.5 * key.angle
+        second = None if key.hold == "pose" else rot
         if not jacobian:
-            return np.concatenate(e), bool(ok), None
+            return np.concatenate(e), bool(ok), None, second, None
         j = pin.computeFrameJacobian(self.model, self.data, q, self.frame, pin.LOCAL_WORLD_ALIGNED)
         rows = [j[:3]]
-        if key.hold in ("pose", "toward"):
+        if key.hold == "pose":
             rows.append(self.axis_weight * j[3:])
         elif key.hold == "axis":
             rows.append(self.axis_weight * -_skew(ee.rotation @ key.axis) @ j[3:])
-        return np.concatenate(e), bool(ok), np.vstack(rows)
+        j2 = None if second is None else self.axis_weight * j[3:]
+        return np.concatenate(e), bool(ok), np.vstack(rows), second, j2
+
+    def _pinv(self, jac: np.ndarray, damping: float | None = None) -> np.ndarray:
+        damping = self.damping if damping is None else damping
+        return jac.T @ np.linalg.inv(jac @ jac.T + damping * np.eye(len(jac)))
 
     def solve(self, key: _Key, q: np.ndarray, iterations: int) -> np.ndarray | None:
-        """Joint positions reaching ``key`` from ``q`` within the trial's tolerances, or None."""
-        q = np.clip(np.asarray(q, float), self.lo, self.hi)
-        for _ in range(iterations):
-            e, ok, jac = self._error(key, q, jacobian=True)
-            if ok and np.linalg.norm(e) < 1e-4:
-                return q
-            gram = jac @ jac.T + self.damping * np.eye(len(e))
-            pinv = jac.T @ np.linalg.inv(gram)
+        """Joint positions reaching ``key`` from ``q`` within the trial's tolerances, or None:
+        turned toward the attitude reference, or where that turn drives a joint into its limit
+        and the key is missed so, reaching what counts alone."""
+        out = self._solve(key, q, iterations, turn=True)
+        if out is None and key.hold != "pose":
+            out = self._solve(key, q, iterations, turn=False)
+        return out
+
+    def _step(self, q, e, jac, e2, j2) -> tuple[np.ndarray, np.ndarray]:
+        """(the tasks' step (nv,), the step with the pull from the limits): the primary task,
+        the turn toward the reference in its null space, the pull in what both leave. A joint
+        the step would drive past its limit is held still and the step computed again without
+        it (rather than clipped afterwards, which throws the arm off its tasks and, at a wrist
+        limit, into another configuration)."""
+        free = np.ones(len(q), bool)
+        for _ in range(len(q)):
+            hold = np.diag(free.astype(float))
+            jac_free = jac @ hold
+            pinv = self._pinv(jac_free)
             dq = pinv @ e
+            null = hold - pinv @ jac_free
+            if e2 is not None:
+                j2n = j2 @ null
+                pinv2 = self._pinv(j2n, self.turn_damping)
+                dq = dq + null @ (pinv2 @ (e2 - j2 @ dq))
+                null = null @ (np.eye(len(q)) - pinv2 @ j2n)
             pull = self.null_space_gain * (self.mid - q) / (0.5 * self.span) ** 2
-            dq += (np.eye(len(q)) - pinv @ jac) @ pull
-            peak = np.max(np.abs(dq))
+            total = dq + null @ pull
+            scale = min(1.0, self.max_step / max(np.max(np.abs(total)), 1e-12))
+            after = q + scale * total
+            over = free & ((after > self.hi) | (after < self.lo))
+            if not over.any():
+                return dq, total
+            free &= ~over
+        return dq, total
+
+    def _solve(self, key: _Key, q: np.ndarray, iterations: int, turn: bool) -> np.ndarray | None:
+        q = np.clip(np.asarray(q, float), self.lo, self.hi)
+        for it in range(iterations):
+            e, ok, jac, e2, j2 = self._error(key, q, jacobian=True)
+            dq, total = self._step(q, e, jac, e2 if turn else None, j2)
+            if ok and np.linalg.norm(e) < 1e-4:
+                if np.max(np.abs(dq)) < self.settled or it >= self.turn_iterations:
+                    return q  # the next key goes on turning from here
+            peak = np.max(np.abs(total))
             if peak > self.max_step:
-                dq *= self.max_step / peak
-            q = np.clip(pin.integrate(self.model, q, dq), self.lo, self.hi)
+                total = total * (self.max_step / peak)
+            q = np.clip(pin.integrate(self.model, q, total), self.lo, self.hi)
         return q if self._error(key, q, jacobian=False)[1] else None
 
     def seeds(self, count: int) -> list[np.ndarray]:
@@ -632,6 +782,12 @@ def _trial(
     if not first:
         return _Trial(keys[0].owner if keys[0].place else _first_place(keys), False)
     first.sort(key=lambda q: -reacher.margin(q))
+    times = np.array([k.t for k in keys])
+    # [rad] the most each joint may change between keys: its velocity limit over the time
+    # between them, and a little for keys at about the same time
+    speed = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit, 10.0)
+    allowed = np.diff(times)[:, None] * speed[None, :] + config.key_jump
+    jumpy = None
     for q0 in first:
         path = [q0]
         for key in keys[1:]:
@@ -640,7 +796,12 @@ def _trial(
                 break
             path.append(q)
         else:
-            return _Trial(None, True, q0, np.array(path))
+            q_path = np.array(path)
+            if np.all(np.abs(np.diff(q_path, axis=0)) <= allowed):
+                return _Trial(None, True, q0, q_path)
+            jumpy = jumpy or _Trial(None, True, q0, q_path, smooth=False)
+    if jumpy is not None:
+        return jumpy
     for key in keys[1:]:
         if key.place and reacher.anywhere(key) is None:
             return _Trial(key.owner, False)
@@ -648,49 +809,15 @@ def _trial(
 
 
 def _followed(
-    robot: Robot,
-    guess: np.ndarray,
-    keys: list[_Key],
-    trial: _Trial,
-    config: PlacementConfig,
-    rng: np.random.Generator,
+    robot: Robot, guess: np.ndarray, keys: list[_Key], trial: _Trial
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Key times (M,) and the object's rotations (M, 3, 3) along a path this arm follows (None
-    when the trial did not follow it). The trial held only what the spec holds: where nothing
-    holds the orientation it kept whatever it had, then turned at once into the next pose held.
-    A second pass therefore turns the free keys toward the Slerp between the held orientations
-    around them (as near as the arm gets with the position held; the trial's own configuration
-    where even the position fails), so that the warm start turns smoothly."""
+    """Key times (M,) and the object's rotations (M, 3, 3) along the path the trial followed
+    from ``guess`` (None when it did not follow it): what the spec holds, and where it leaves
+    the rotation free the turn toward the attitude reference the arm managed."""
     if trial.q_path is None:
         return None
-    from dataclasses import replace
-
-    from scipy.spatial.transform import Rotation, Slerp
-
     placed = robot.placed(base=base_pose(*guess))
-    grasp_inv = placed.grasp.inverse().homogeneous
-    first = placed.object_placements(trial.q_path)[:, :3, :3]
-    times = np.array([k.t for k in keys])
-    held = np.array([k.hold != "none" for k in keys])
-    if held.sum() < 2:
-        return times, first
-    keep = np.r_[True, np.diff(times[held]) > 1e-9]
-    slerp = Slerp(times[held][keep], Rotation.from_matrix(first[held][keep]))
-    reacher = _Reacher(placed, config, rng)
-    path = [trial.q_path[0]]
-    for k in range(1, len(keys)):
-        key = keys[k]
-        if not held[k] and times[held][0] < key.t < times[held][-1]:
-            pose = np.eye(4)
-            pose[:3, :3] = slerp([key.t]).as_matrix()[0]
-            pose[:3, 3] = key.ee2world[:3, 3]  # the ee position is the key's
-            ee = np.eye(4)
-            ee[:3, :3] = (pose @ grasp_inv)[:3, :3]
-            ee[:3, 3] = key.ee2world[:3, 3]
-            key = replace(key, ee2world=ee, hold="toward")
-        q = reacher.solve(key, path[-1], 100)
-        path.append(trial.q_path[k] if q is None else q)
-    return times, placed.object_placements(np.array(path))[:, :3, :3]
+    return np.array([k.t for k in keys]), placed.object_placements(trial.q_path)[:, :3, :3]
 
 
 def _first_place(keys: list[_Key]) -> str:
@@ -710,20 +837,23 @@ def _try_by_ik(
     reaches them all)."""
     rng = np.random.default_rng(ik_seed)
     failed: dict[str, int] = {}
-    reaching = None
+    reaching = following = None
     tried = 0
     for candidate in candidates[: max(1, config.candidates)]:
         tried += 1
         trial = _trial(robot.placed(base=base_pose(*candidate)), keys, config, rng)
-        if trial.failed is None and trial.follows:
+        if trial.failed is None and trial.follows and trial.smooth:
             return candidate, trial, tried, failed
-        if trial.failed is None:
+        if trial.failed is None and trial.follows:
+            following = following or (candidate, trial)
+        elif trial.failed is None:
             reaching = reaching or (candidate, trial)
         else:
             failed[trial.failed] = failed.get(trial.failed, 0) + 1
-    if reaching is None:
+    chosen = following or reaching
+    if chosen is None:
         return None, None, tried, failed
-    return reaching[0], reaching[1], tried, failed
+    return chosen[0], chosen[1], tried, failed
 
 
 # ----- 3. the NLP side -----------------------------------------------------------------------

@@ -248,11 +248,17 @@ def warm_start(
     reference: Trajectory | None,
     config: ReconstructionConfig,
     q_start: np.ndarray | None = None,
+    seeds: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint positions (K, nq) at the knots: IK of the smoothed demonstration (or, without one,
     of the spec's anchor path), shifted by what the constraints add
     (``Constraint.warm_start_shift``: a shake), smoothed in joint space over no more than any
-    constraint allows (``Constraint.warm_start_window``)."""
+    constraint allows (``Constraint.warm_start_window``).
+
+    The IK is cloning's, each knot warm-started from the last (from ``q_start``, else from the
+    IK of the first pose); with ``seeds`` (K, nq) [rad] (a chosen base: the configurations its
+    IK trial followed the path with, ``BasePlan.joint_path``) each knot starts from its own
+    seed instead, so that it cannot drift away into another configuration or a joint limit."""
     from reconstruction.cloning import clone
 
     guide = (
@@ -270,10 +276,28 @@ def warm_start(
         if limit is not None:
             window = min(window, limit)
     guide = replace(guide, position=position)
+    if seeds is not None:
+        return smooth_joints(track_from_seeds(robot, guide, seeds), problem.dt, window)
     if q_start is None:  # else: the start the base placement's trial followed the path from
         q_start = start_configuration(robot, _first_pose(guide), config)
     warm = clone(robot, guide, q_start=q_start)
     return smooth_joints(warm.q, problem.dt, window)
+
+
+def track_from_seeds(robot: Robot, path: Trajectory, seeds: np.ndarray) -> np.ndarray:
+    """Joint positions (K, nq) reaching the object poses of ``path`` (K samples), each by
+    cloning's damped least-squares IK from its own seed (``seeds`` (K, nq) [rad]) with the
+    per-sample budget of a warm-started clone."""
+    from robots.ik import DLSSolver, IKConfig, ee_targets
+
+    ik = IKConfig()
+    solver = DLSSolver(robot, ik)
+    targets = ee_targets(robot, path.poses.as_matrix())
+    out = np.empty((len(targets), robot.nq))
+    for k, (target, seed) in enumerate(zip(targets, seeds, strict=True)):
+        seed = np.clip(np.asarray(seed, float), solver.lower, solver.upper)
+        out[k] = solver.solve(seed, pin.SE3(target), ik.iterations)[0]
+    return out
 
 
 # ----- the baselines ------------------------------------------------------------------------
@@ -367,6 +391,7 @@ def reconstruct(
     chosen = plan if plan is not None and plan.optimise else None
     problem = build_problem(spec, robot, options, reference, cache, judge, base=chosen)
     q_start = None if plan is None or chosen is not None else plan.q_start
+    seeds = None if plan is None or chosen is not None else plan.joint_path(problem.t)
     # a chosen base: the warm start follows the orientations the base's IK trial held (along
     # the smoothed demonstration, or without one along the spec's anchor path)
     guide = reference
@@ -374,7 +399,7 @@ def reconstruct(
         guide = plan.followed_path(
             reference if reference is not None else anchor_path(spec, problem.t)
         )
-    q_init = warm_start(problem, spec, robot, guide, config, q_start)
+    q_init = warm_start(problem, spec, robot, guide, config, q_start, seeds)
     velocity = joint_limits(robot, options)[2]
     raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
     result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()
