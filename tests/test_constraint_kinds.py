@@ -254,14 +254,15 @@ SHORT = Shaking(id="k", t_start=1.0, t_end=2.0, frequency=2.0, amplitude=0.02, a
 
 def shake(frequency: float, scale: float, like: Shaking = SHAKE) -> tuple[np.ndarray, np.ndarray]:
     """The faded sinusoid the rows follow over ``like``'s interval, at ``frequency`` and
-    ``scale`` times the amplitude, and the extra variables that fit it (centre, phase pair,
-    and the least-squares line along the axis: the knots are the judge's uniform grid)."""
+    ``scale`` times the amplitude, and the extra variables that fit it (the line along the axis:
+    offset and slope, the phase pair, and the judge's least-squares line along the axis: the
+    knots are the judge's uniform grid)."""
     c = Shaking(id="k", t_start=like.t_start, t_end=like.t_end, frequency=frequency,
                 amplitude=0.02, axis=(0, 0, 1))  # fmt: skip
     mask = inside(T, c.t_start, c.t_end)
     position = np.tile(P0, (len(T), 1))
     position[mask, 2] += scale * 0.02 * c.basis(T[mask])[0]
-    extra = np.r_[P0, scale * 0.02, 0.0]
+    extra = np.r_[P0[2], 0.0, scale * 0.02, 0.0]
     if not like.implies_amplitude(T[mask], AIMS, JUDGE):  # the judge's line is a variable too
         extra = np.r_[extra, np.polyfit(T[mask] - T[mask][0], position[mask, 2], 1)[::-1]]
     return poses(position), extra
@@ -307,6 +308,26 @@ def test_shaking_frequency_rows_are_a_sufficient_condition():
     assert held and not rows_at_tolerance
 
 
+def test_shaking_rows_measure_only_the_motion_along_the_axis():
+    """The judge measures the motion along the axis, less a line in time: a shake carried 5 cm
+    across the axis, wobbling 5 mm sideways at its own frequency and drifting along the axis at
+    1 cm/s is held by the judge, and by the rows too (at the tolerances and at the aims); the
+    same shake across the axis is missed by both."""
+    for c in (SHAKE, SHORT):
+        mask = inside(T, c.t_start, c.t_end)
+        wave = 0.02 * c.basis(T[mask])[0]
+        carried = np.tile(P0, (len(T), 1))
+        carried[:, 0] += 0.05 * np.clip((T - 1.0) / 2.0, 0.0, 1.0)  # [m] across the axis
+        carried[mask, 1] += 0.005 * np.cos(2.0 * np.pi * c.frequency * T[mask])
+        carried[:, 2] += 0.01 * (T - 2.0)  # [m] along it, a line
+        shaken = carried.copy()
+        shaken[mask, 2] += wave
+        assert verdicts(c, poses(shaken)) == (True, True, True), c.t_end
+        across = carried.copy()
+        across[mask, 0] += wave
+        assert verdicts(c, poses(across))[:2] == (False, False), c.t_end
+
+
 def test_a_short_shake_on_non_uniform_knots_has_rows_that_agree_with_the_judge():
     """The judge's amplitude rows resample onto the judge's own grid (the median spacing) from
     any knots: on knots 40 Hz over the first half of the shake and 20 Hz over the second, the
@@ -320,7 +341,7 @@ def test_a_short_shake_on_non_uniform_knots_has_rows_that_agree_with_the_judge()
         position = np.tile(P0, (len(t), 1))
         position[mask, 2] += scale * 0.02 * wave
         line = np.polyfit(_grid(t[mask]) - t[mask][0], _on_grid(t[mask], position[mask, 2]), 1)
-        return poses(position), np.r_[P0, scale * 0.02, 0.0, line[::-1]]
+        return poses(position), np.r_[P0[2], 0.0, scale * 0.02, 0.0, line[::-1]]
 
     unit = (
         SHORT.judge(ObjectMotion.from_poses(t, motion(1.0)[0]), mask, JUDGE).figures["amplitude"]

@@ -8,12 +8,15 @@ union).
 
 Judge, on the motion along ``axis`` (:func:`shaking_figures`): ``frequency_error`` [1] and
 ``amplitude_error`` [1], relative to the spec's, within 20 % and 30 %. A spectral peak is no
-smooth row, so the rows ask for a sufficient condition: the object follows ``c + env(t) (a sin
-wt + b cos wt) axis`` within ``shaking_tolerance`` (10 %) of the amplitude, ``w = 2 pi
-frequency``, the centre ``c`` and the phase pair ``(a, b)`` free (extra variables), ``env``
-fading in and out over a quarter period (smoothstep), as a hand starts shaking, and
-``sqrt(a^2 + b^2)`` in ``[1, 1.1]`` times the amplitude. Over a long enough interval that keeps
-the judge's amplitude inside ``margin`` of its tolerance by itself
+smooth row, so the rows ask for a sufficient condition on what the judge measures, the motion
+along the axis and nothing across it: ``axis . p(t)`` follows ``c + s t + env(t) (a sin wt + b
+cos wt)`` within ``shaking_tolerance`` (10 %) of the amplitude, ``w = 2 pi frequency``, the line
+``c + s t`` (the drift the judge removes before it measures) and the phase pair ``(a, b)`` free
+(extra variables), ``env`` fading in and out over a quarter period (smoothstep), as a hand
+starts shaking, and ``sqrt(a^2 + b^2)`` in ``[1, 1.1]`` times the amplitude. The rows are the
+distance to that model in units of its band, ``-1 <= d / band <= 1``: linear in the position
+and of order one, so their multipliers stay of the order of the objective's gradient. Over a
+long enough interval that keeps the judge's amplitude inside ``margin`` of its tolerance by itself
 (:meth:`Shaking.implies_amplitude`, checked for every phase). On a shorter one the fades take
 too much of the motion, and the judge's own amplitude (resampled onto its grid, detrended by a
 least-squares line whose offset and slope are two more extra variables held by its normal
@@ -204,25 +207,29 @@ class Shaking(Constraint):
 
         # long enough, the tracking rows imply the judge's amplitude; else it is a row too
         exact = not self.implies_amplitude(ctx.t[index], ctx.aims, ctx.judge)
+        # the drift the judge removes before it measures: a line in time along the axis,
+        # centred on the interval (its offset and slope decouple)
+        drift_value = local - 0.5 * (local[0] + local[-1])  # (n,) [s]
 
         def guess(position: np.ndarray) -> np.ndarray:
-            """Centre and phase pair fitted to the warm start's path (K, 3), and the line."""
-            p = position[index]
-            centre = p.mean(axis=0)
-            y = p @ axis_value
-            ab = np.linalg.lstsq(basis_value.T, y - centre @ axis_value, rcond=None)[0]
+            """Line (offset [m], slope [m/s]) and phase pair [m] fitted to the warm start's
+            motion along the axis (positions (K, 3)), and the judge's line."""
+            y = position[index] @ axis_value
+            design = np.column_stack([np.ones(len(index)), drift_value, basis_value.T])
+            ab = np.linalg.lstsq(design, y, rcond=None)[0][2:]
             norm = np.linalg.norm(ab)
             ab = self.amplitude * (ab / norm if norm > 1e-9 else np.array([1.0, 0.0]))
+            line = np.polyfit(drift_value, y - ab @ basis_value, 1)[::-1]  # offset, slope
             if not exact:
-                return np.r_[centre, ab]
+                return np.r_[line, ab]
             on_grid = (1 - w1) * y[j] + w1 * y[j + 1]
             slope, offset = np.polyfit(tau, on_grid, 1)
-            return np.r_[centre, ab, offset, slope]
+            return np.r_[line, ab, offset, slope]
 
-        extra = ctx.extra(7 if exact else 5, guess)
-        centre, ab = extra[0:3], extra[3:5]
+        extra = ctx.extra(6 if exact else 4, guess)
+        drift, ab = extra[0:2], extra[2:4]
         amplitude = ctx.param("amplitude", self.amplitude)
-        tracking = ctx.param("tracking_tolerance", ctx.aims.shaking_tolerance) * amplitude
+        tracking = ctx.param("tracking_tolerance", ctx.aims.shaking_tolerance)  # [1]
         aim = ctx.aim("aim", ctx.aims.margin)
         # the amplitude rows' unit is metres too, and a slack below amplitude (1 - aim tol)
         # keeps their lower bound single-branched
@@ -230,15 +237,19 @@ class Shaking(Constraint):
         slack = ctx.slack(upper=self.amplitude * (1.0 - ctx.aims.margin * amp_tol))
         basis = ctx.param("basis", basis_value)
         axis = ctx.param("axis", axis_value)
+        elapsed = ctx.param("drift_time", drift_value[None, :])  # (1, n) [s]
         along = ca.mtimes(axis.T, ctx.positions(index))  # (1, n) [m]
-        wave = ca.mtimes(axis, ca.mtimes(ab.T, basis))  # (3, n)
-        d = ctx.positions(index) - ca.repmat(centre, 1, len(index)) - wave
-        ctx.leq(ca.sum1(d**2) - (aim * tracking + slack) ** 2)
+        # only the motion along the axis, what the judge measures: within the band of the line
+        # plus the faded sinusoid, in units of the band (rows of order one, linear in the
+        # position); across the axis the object is free
+        model = drift[0] + drift[1] * elapsed + ca.mtimes(ab.T, basis)  # (1, n) [m]
+        band = aim * tracking * amplitude + slack  # [m]
+        ctx.between((along - model) / band, -1.0, 1.0)
         # at least the amplitude: the tracking band and the fades only make the motion smaller
         if not exact:
             ctx.between(ca.sumsqr(ab) / amplitude**2, 1.0, (1 + _FIT_RANGE) ** 2)
             return
-        line = extra[5:7]
+        line = extra[4:6]
         # too short for that (the fades take too much of it): the judge's figure itself, which
         # also keeps the shake from shrinking
         weights = ctx.param("resampling", np.stack([1.0 - w1, w1]))  # (2, m)
