@@ -1,5 +1,6 @@
-"""Joint trajectory CSV (INTERFACES section 5): header ``t,<joint names in model order>``,
-seconds and radians (metres for prismatic joints), one row per sample, written atomically.
+"""Joint trajectory CSV (docs/formats.md, "Joint trajectory CSV"): header
+``t,<joint names in model order>``, seconds and radians (metres for prismatic joints), one row
+per sample, written atomically.
 """
 
 from __future__ import annotations

@@ -231,7 +231,7 @@ def metrics_document(
     methods: Mapping[str, Replay | tuple[np.ndarray, np.ndarray, float | None]],
     config: MetricsConfig | None = None,
 ) -> dict:
-    """The ``metrics.json`` document (INTERFACES section 5).
+    """The ``metrics.json`` document (docs/formats.md, "metrics.json").
 
     ``methods`` maps a method name (``"optimized"``, ``"cloned"``, any other baseline) to its
     ``reconstruction.methods.Replay`` or ``(t (N,) [s], q (N, nq) [rad], solve_time [s] or

@@ -49,7 +49,7 @@ if TYPE_CHECKING:
     from reconstruction.cloning import CloneResult
     from robots.registry import Robot
 
-MIN_REPLAY_RATE = 20.0  # [Hz] INTERFACES §5: replays are written at least this densely
+MIN_REPLAY_RATE = 20.0  # [Hz] docs/formats.md: replays are written at least this densely
 
 
 @dataclass(frozen=True)

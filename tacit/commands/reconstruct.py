@@ -10,8 +10,8 @@ from pathlib import Path
 from core import defaults
 from tacit.commands._args import add_demo_flags
 
-MIN_RATE = 20.0  # [Hz] INTERFACES section 5: replays at their own rate, at least 20 Hz
-EXIT_MISSED = 3  # INTERFACES section 6: ran, but the independent check finds a constraint missed
+MIN_RATE = 20.0  # [Hz] docs/formats.md: replays at their own rate, at least 20 Hz
+EXIT_MISSED = 3  # docs/formats.md, exit codes: ran, but the independent check misses one
 
 
 def register(sub) -> None:
