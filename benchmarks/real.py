@@ -22,6 +22,13 @@ hold of the pour's own tilt axis during the pour is the pour, not a hold swallow
 
     .venv/bin/python benchmarks/real.py            # every set
     .venv/bin/python benchmarks/real.py --set cairo_pouring --features   # list each demo's
+
+``--replay [DEMO ...]`` (cairo_pouring, recorded in a Sawyer's base frame with the end effector's
+own pose): each demo's pauses (``speed_below``) and upright holds (``axis_hold``) approved,
+compiled and replayed on the Panda with ``--base auto --grasp ee``, as a user would from the
+command line; per demo the constraints held by the independent check, IPOPT's wall time and
+iterations, the base search's time and the whole reconstruct's wall time (default: p1_343af90c,
+p3_1ba34737, p4_9f7dc47c; ``all``: every demo of the set).
 """
 
 from __future__ import annotations
@@ -166,10 +173,69 @@ def run_set(folder: Path, show: bool) -> list[str]:
     return rows
 
 
+REPLAYED = ("p1_343af90c", "p3_1ba34737", "p4_9f7dc47c")
+
+
+def replay_set(folder: Path, names: list[str]) -> list[str]:
+    """Replay each named demo of ``folder`` on the Panda with the base chosen (see the module
+    docstring); one table row per demo, then the medians."""
+    import tempfile
+    import time
+
+    from tacit.cli import main as tacit
+
+    names = [p.stem for p in sorted(folder.glob("*.csv"))] if names == ["all"] else names
+    rows = [f"{'demo':14s} {'rc':>3s} {'held':>6s} {'solve s':>8s} {'iters':>6s} "
+            f"{'search s':>9s} {'wall s':>7s}  base x, y, z [m], yaw [deg]"]  # fmt: skip
+    solves = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            demo, out = folder / f"{name}.csv", Path(tmp) / name
+            out.mkdir()
+            features, approved, spec = out / "f.json", out / "a.json", out / "s.json"
+            steps = (
+                ["detect", str(demo), "--out", str(features)],
+                ["approve", str(features), "--accept-kind", "speed_below", "axis_hold",
+                 "--out", str(approved)],
+                ["compile", str(approved), "--out", str(spec)],
+            )  # fmt: skip
+            if any(tacit(argv) != 0 for argv in steps):
+                rows.append(f"{name:14s} detect/approve/compile failed")
+                continue
+            start = time.perf_counter()
+            rc = tacit(["reconstruct", str(spec), "--base", "auto", "--grasp", "ee",
+                        "--no-html", "--no-plots", "--out", str(out / "rec")])  # fmt: skip
+            wall = time.perf_counter() - start
+            if not (out / "rec" / "metrics.json").exists():
+                rows.append(f"{name:14s} {rc:3d} {'-':>6s} {'-':>8s} {'-':>6s} {'-':>9s} "
+                            f"{wall:7.1f}")  # fmt: skip
+                continue
+            m = json.loads((out / "rec" / "metrics.json").read_text())
+            o, base = m["optimized"], m["base"]
+            yaw = math.degrees(2.0 * math.atan2(base[5], base[6]))
+            solves.append(o["solve_time"])
+            rows.append(
+                f"{name:14s} {rc:3d} {o['held']:>3d}/{o['total']:<2d} {o['solve_time']:8.2f} "
+                f"{o['solver']['iterations']:6d} {m['placement']['search_time']:9.2f} "
+                f"{wall:7.1f}  {base[0]:.3f}, {base[1]:.3f}, {base[2]:.3f}, {yaw:.1f}"
+            )
+    if solves:
+        rows.append(f"solve time: median {np.median(solves):.2f} s, max {max(solves):.2f} s over "
+                    f"{len(solves)} of {len(names)} demos replayed")  # fmt: skip
+    return rows
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--set", help="only this set (a folder name under real/)")
     parser.add_argument("--features", action="store_true", help="list each demo's features")
+    parser.add_argument(
+        "--replay",
+        nargs="*",
+        metavar="DEMO",
+        help="replay cairo_pouring demos on the Panda with --base auto --grasp ee (default: "
+        f"{', '.join(REPLAYED)}; all: every demo) instead of the detection table",
+    )
     args = parser.parse_args()
     reason = missing_reason("real")
     if reason:
@@ -178,6 +244,15 @@ def main() -> int:
     sets = [p for p in real_sets() if args.set in (None, p.name)]
     if not sets:
         print(f"skipped: no set {args.set!r} under {data_path('real')}")
+        return 0
+    if args.replay is not None:
+        reason = missing_reason("real", "cairo_pouring")
+        if reason:
+            print(f"skipped: {reason}")
+            return 0
+        folder = data_path("real", "cairo_pouring")
+        print("## cairo_pouring replayed on the Panda, --base auto --grasp ee")
+        print("\n".join(replay_set(folder, args.replay or list(REPLAYED))))
         return 0
     for folder in sets:
         print(f"## {folder.name}")

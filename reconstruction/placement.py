@@ -28,11 +28,18 @@ How
 2. A cheap search: a grid of base positions about the task, each standing by the rule and
    facing the task's centre; those that reach every place with margin and stand clear are
    ranked by how near the comfortable middle of the reach (``comfort``) the task lies; the best
-   ``candidates`` are tried by IK along the demonstrated path (``reconstruction.cloning``) and
-   the first that tracks it (1 cm, 5 deg) is the guess.
-3. With ``optimise`` (the default), the base's x, y, z and yaw are decision variables of the
+   ``candidates`` are tried by IK (:func:`_trial`) along the task's keys (:func:`keys_of`: every
+   place, and the demonstrated path between them at ``trial_rate``), holding what the spec
+   holds there (the pose; under an axis hold the position and the axis, the rotation the spec
+   leaves free turned toward :func:`attitude_reference`), from up to ``branches`` start
+   configurations. The first candidate that follows every key (1 cm, 5 deg) without a joint
+   jumping faster than its velocity limit between keys is the base; its configurations seed
+   the warm start (:meth:`BasePlan.joint_path`).
+3. With ``optimise`` (off by default), the base's x, y, z and yaw are decision variables of the
    same NLP (:class:`BaseVariables`): the reach and clearance rows at every knot, the support
-   plane as an equality row, started at the guess. Without it the guess is the base.
+   plane as an equality row, started at the guess. Measured on the benchmark's moved tasks,
+   this made the solves 4.6 times longer at the median and left the base at the edge of the
+   reach margin, so the search's base stands by default.
 
 The NLP side is :class:`BaseVariables`, which ``reconstruction.problem.build_problem`` asks for
 the base placement's symbols: parameters for a fixed base (one compiled solver for every base),
@@ -321,7 +328,7 @@ def _no_base_serves(
         f"{robot.name} ({rule}) reaches it and the rest of the task: the task needs "
         f"{radius:.3g} m from the shoulder, the arm reaches {reach.radius:.3g} m "
         f"({limit:.3g} m with the margin kept); without {first} it needs "
-        f"{radius - shrink[first]:.3g} m{also}",
+        f"{max(radius - shrink[first], 0.0):.3g} m{also}",
         "<spec>",
     )
 

@@ -58,7 +58,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def elsewhere():
-    """carry_glass (a pause, a speed limit, a constant speed, an upright hold) moved into
+    """carry_glass (a pause, a speed limit, a constant speed, an upright axis hold) moved into
     another frame: the demo, its compiled spec and the moved scene's true surfaces."""
     sim = moved(simulate("carry_glass", seed=2, rate=60.0, noise="default"), world2frame())
     config = DetectionConfig()
@@ -77,7 +77,8 @@ def replayed(robot, elsewhere):
 
 def test_moved_task_is_held_with_the_base_chosen(replayed, elsewhere):
     _, spec, _ = elsewhere
-    assert {c.kind for c in spec.constraints} >= {"waypoint", "orientation_hold"}
+    kinds = {c.kind for c in spec.constraints}
+    assert "waypoint" in kinds and kinds & {"orientation_hold", "axis_hold"}  # the upright hold
     opt = replayed.metrics["optimized"]
     assert opt["all_held"], opt["missed"]
     assert opt["held"] == opt["total"] == len(spec.constraints)
