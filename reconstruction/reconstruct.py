@@ -75,6 +75,7 @@ class ReconstructionConfig:
     judge: JudgeConfig = field(default_factory=JudgeConfig)  # what decides held (both judges)
     reference_window: float = 0.5  # [s] Savitzky-Golay window of the smoothed demonstration
     warm_start_window: float = 0.5  # [s] Savitzky-Golay window of the warm start's joints
+    warm_start_shift_share: float = 0.8  # [1] of each acceleration limit a shake's shift may use
     ik_restarts: int = 8  # [1] random IK seeds tried when the home seed misses the first pose
     ik_seed: int = 0  # seed of those restarts
     # None: the robot's own base (the default world's origin, or --base POSE); a
@@ -299,28 +300,49 @@ def warm_start(
     q_start: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint positions (K, nq) at the knots: IK of the smoothed demonstration (or, without one,
-    of the spec's anchor path), shifted by what the constraints add
-    (``Constraint.warm_start_shift``: a shake), smoothed in joint space (:func:`smooth_joints`,
-    any knot spacing) over no more than a constraint allows near its interval
-    (:func:`warm_start_windows`)."""
+    of the spec's anchor path), smoothed in joint space (:func:`smooth_joints`, any knot
+    spacing) over no more than a constraint allows near its interval
+    (:func:`warm_start_windows`), then moved by what the constraints add
+    (``Constraint.warm_start_shift``: a shake) through the arm's Jacobian
+    (``robots.ik.object_shift_joints``): the object's orientation kept, the joints weighed by
+    their acceleration limits, and the whole shift scaled down until its own joint
+    accelerations stay within ``config.warm_start_shift_share`` of every limit. The warm start
+    then shakes at the spec's frequency but, where the full shake would exceed the limits, at a
+    fraction of its amplitude (shake_bottle seed 0: about a quarter); the optimiser adds the
+    rest. (IK of the path plus the shift drove shake_bottle's shoulder, elbow and wrist to 1.4
+    to 3.3 times their acceleration limits, seeds 0 to 2.)"""
     from reconstruction.cloning import clone
+    from robots.ik import object_shift_joints
 
     guide = (
         Trajectory(problem.t, *reference.sample(problem.t))
         if reference is not None
         else anchor_path(spec, problem.t)
     )
-    position = guide.position.copy()
-    for c in spec.constraints:
-        shift = c.warm_start_shift(problem.t)
-        if shift is not None:
-            position += shift
-    guide = replace(guide, position=position)
     if q_start is None:  # else: the start the base placement's trial followed the path from
         q_start = start_configuration(robot, _first_pose(guide), config)
     warm = clone(robot, guide, q_start=q_start)
     windows = warm_start_windows(spec, problem.t, config.warm_start_window)
-    return smooth_joints(problem.t, warm.q, windows)
+    q = smooth_joints(problem.t, warm.q, windows)
+    shift = np.zeros((problem.knots, 3))
+    for c in spec.constraints:
+        extra = c.warm_start_shift(problem.t)
+        if extra is not None:
+            shift += extra
+    if not np.any(shift):
+        return q
+    a_max = joint_limits(robot, problem.options)[3]  # [rad/s^2]
+    dq = object_shift_joints(robot, q, shift, weight=1.0 / a_max**2)
+    ratio = float((np.abs(second_differences(problem.t, dq)).max(axis=0) / a_max).max())  # [1]
+    return q + dq * min(1.0, config.warm_start_shift_share / max(ratio, 1e-12))
+
+
+def second_differences(t: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Joint accelerations (K - 2, nq) of ``q`` (K, nq) at the inner knots ``t`` (K,) [s], on any
+    spacing: the optimiser's ``2 (qd_k - qd_{k-1}) / (h_k + h_{k-1})``."""
+    h = np.diff(t)
+    qd = np.diff(q, axis=0) / h[:, None]
+    return (qd[1:] - qd[:-1]) * (2.0 / (h[1:] + h[:-1]))[:, None]
 
 
 # ----- the baselines ------------------------------------------------------------------------

@@ -103,3 +103,38 @@ def ee_targets(robot: Robot, object2world: np.ndarray) -> np.ndarray:
     world2base = robot.base.inverse().homogeneous
     ee2object = robot.grasp.inverse().homogeneous
     return world2base @ object2world @ ee2object
+
+
+def object_shift_joints(
+    robot: Robot, q: np.ndarray, shift: np.ndarray, weight: np.ndarray | None = None
+) -> np.ndarray:
+    """Joint displacements (K, nq) [rad | m] that move the object's origin by ``shift`` (K, 3)
+    [m, world] at joint positions ``q`` (K, nq), its orientation kept, to first order.
+
+    At every row with a shift, the damped weighted minimum-norm solution of ``J dq = (shift, 0)``
+    (``J`` the object origin's 6 x nq world Jacobian): ``dq = W^-1 J^T (J W^-1 J^T + d I)^-1
+    (shift, 0)``, which minimises ``sum_i weight_i dq_i^2`` (default: every joint alike), ``d``
+    being ``IKConfig.damping`` times the mean diagonal of ``J W^-1 J^T``. With
+    ``weight = 1 / a_max^2`` it minimises ``sum_i (dq_i / a_max_i)^2``: a shift's joint
+    accelerations measured against the limits ``a_max``. Rows without a shift are zero."""
+    q = np.atleast_2d(np.asarray(q, float))
+    shift = np.asarray(shift, float).reshape(len(q), 3)
+    nv = robot.model.nv
+    w_inv = np.ones(nv) if weight is None else 1.0 / np.asarray(weight, float)
+    damping = IKConfig().damping
+    model, data, frame = robot.model, robot.model.createData(), robot.ee_frame_id
+    base_rotation = robot.base.rotation
+    object2ee = robot.grasp.translation
+    out = np.zeros((len(q), nv))
+    for k in np.flatnonzero(np.linalg.norm(shift, axis=1) > 0.0):
+        jac = pin.computeFrameJacobian(model, data, q[k], frame, pin.LOCAL_WORLD_ALIGNED)
+        lever = data.oMf[frame].rotation @ object2ee  # [m] ee origin to object origin, base
+        linear = jac[:3] - pin.skew(lever) @ jac[3:]  # the object origin's velocity, base
+        jac_object = np.vstack([base_rotation @ linear, base_rotation @ jac[3:]])  # world
+        target = np.r_[shift[k], np.zeros(3)]  # [m, rad] the orientation kept
+        m = len(target)
+        weighted = jac_object * w_inv[None, :]
+        scale = float(np.trace(weighted @ jac_object.T)) / m  # damping relative to J W^-1 J^T
+        gram = weighted @ jac_object.T + damping * scale * np.eye(m)
+        out[k] = weighted.T @ np.linalg.solve(gram, target)
+    return out

@@ -200,8 +200,10 @@ class Constraint:
         return [], []
 
     def warm_start_shift(self, t: np.ndarray) -> np.ndarray | None:
-        """Displacement (K, 3) [m] added to the warm start's path at the knot times ``t`` (the
-        smoothed demonstration has lost what this constraint needs, e.g. a shake); or None."""
+        """Displacement (K, 3) [m] of the object the warm start adds at the knot times ``t`` (the
+        smoothed demonstration has lost what this constraint needs, e.g. a shake), through the
+        arm's Jacobian and scaled down to a share of the acceleration limits
+        (``reconstruction.reconstruct.warm_start``); or None."""
         return None
 
     def warm_start_window(self) -> float | None:
