@@ -178,15 +178,22 @@ REPLAYED = ("p1_343af90c", "p3_1ba34737", "p4_9f7dc47c")
 
 def replay_set(folder: Path, names: list[str]) -> list[str]:
     """Replay each named demo of ``folder`` on the Panda with the base chosen (see the module
-    docstring); one table row per demo, then the medians."""
+    docstring), printing one table row per demo as it is done; returns the summary line."""
+    import contextlib
+    import io
     import tempfile
     import time
 
-    from tacit.cli import main as tacit
+    from tacit.cli import main as cli
+
+    def tacit(argv: list[str]) -> int:  # the command, its printed tables kept out of this one
+        with contextlib.redirect_stdout(io.StringIO()):
+            return cli(argv)
 
     names = [p.stem for p in sorted(folder.glob("*.csv"))] if names == ["all"] else names
     rows = [f"{'demo':14s} {'rc':>3s} {'held':>6s} {'solve s':>8s} {'iters':>6s} "
             f"{'search s':>9s} {'wall s':>7s}  base x, y, z [m], yaw [deg]"]  # fmt: skip
+    print(rows[0], flush=True)
     solves = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
@@ -201,6 +208,7 @@ def replay_set(folder: Path, names: list[str]) -> list[str]:
             )  # fmt: skip
             if any(tacit(argv) != 0 for argv in steps):
                 rows.append(f"{name:14s} detect/approve/compile failed")
+                print(rows[-1], flush=True)
                 continue
             start = time.perf_counter()
             rc = tacit(["reconstruct", str(spec), "--base", "auto", "--grasp", "ee",
@@ -209,6 +217,7 @@ def replay_set(folder: Path, names: list[str]) -> list[str]:
             if not (out / "rec" / "metrics.json").exists():
                 rows.append(f"{name:14s} {rc:3d} {'-':>6s} {'-':>8s} {'-':>6s} {'-':>9s} "
                             f"{wall:7.1f}")  # fmt: skip
+                print(rows[-1], flush=True)
                 continue
             m = json.loads((out / "rec" / "metrics.json").read_text())
             o, base = m["optimized"], m["base"]
@@ -219,10 +228,11 @@ def replay_set(folder: Path, names: list[str]) -> list[str]:
                 f"{o['solver']['iterations']:6d} {m['placement']['search_time']:9.2f} "
                 f"{wall:7.1f}  {base[0]:.3f}, {base[1]:.3f}, {base[2]:.3f}, {yaw:.1f}"
             )
-    if solves:
-        rows.append(f"solve time: median {np.median(solves):.2f} s, max {max(solves):.2f} s over "
-                    f"{len(solves)} of {len(names)} demos replayed")  # fmt: skip
-    return rows
+            print(rows[-1], flush=True)
+    if not solves:
+        return ["no demo replayed"]
+    return [f"solve time: median {np.median(solves):.2f} s, max {max(solves):.2f} s over "
+            f"{len(solves)} of {len(names)} demos replayed"]  # fmt: skip
 
 
 def main() -> int:
