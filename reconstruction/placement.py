@@ -28,7 +28,7 @@ How
 2. A cheap search: a grid of base positions about the task, each standing by the rule and
    facing the task's centre; those that reach every place with margin and stand clear are
    ranked by how near the comfortable middle of the reach (``comfort``) the task lies; the best
-   ``candidates`` are tried by IK (:func:`_trial`) along the task's keys (:func:`keys_of`: every
+   ``candidates``, at least ``spacing`` apart (:func:`_spread`), are tried by IK (:func:`_trial`) along the task's keys (:func:`keys_of`: every
    place, and the demonstrated path between them at ``trial_rate``), holding what the spec
    holds there (the pose; under an axis hold the position and the axis, the rotation the spec
    leaves free turned toward :func:`attitude_reference`), from up to ``branches`` start
@@ -82,6 +82,7 @@ class PlacementConfig:
     support_slack: float = 0.02  # [m] a support may lie this far above the lowest point
     grid: int = 41  # [1] candidate positions per side of the search grid
     candidates: int = 12  # [1] best candidates tried by IK at the task's poses
+    spacing: float = 0.1  # [m] candidates tried by IK at least this far apart (see _spread)
     branches: int = 3  # [1] start configurations the IK trial follows the path from
     path_rate: float = 5.0  # [Hz] demonstrated points the base keeps clear of
     trial_rate: float = 2.0  # [Hz] demonstrated poses the IK trial follows between the places
@@ -383,6 +384,7 @@ def plan_base(
             f"and reaches it and the rest of the task within {limit:.3g} m of the shoulder",
             "<spec>",
         )
+    candidates = _spread(candidates, config.spacing)
     keys = keys_of(spec, robot, guide, aims, judge, config)
     guess, trial, tried, failed = _try_by_ik(robot, keys, candidates, config, ik_seed)
     if guess is None:
@@ -465,6 +467,20 @@ def _grid(
     cost = np.mean((every - config.comfort) ** 2, axis=1)
     order = [int(i) for i in np.argsort(np.where(ok, cost, np.inf)) if ok[i]]
     return [np.array([x[i], y[i], z[i], yaw[i]]) for i in order]
+
+
+def _spread(candidates: list[np.ndarray], spacing: float) -> list[np.ndarray]:
+    """The candidates (best first) reordered so that each is at least ``spacing`` [m] from every
+    better one kept (greedily, in their order), then the rest in their order. The grid's best
+    are neighbours, and a base from which the arm cannot follow the task usually has neighbours
+    from which it cannot either: trying the next twelve of them wasted the whole budget on one
+    spot (a real pouring demo whose 49th candidate was the first the arm could follow)."""
+    kept: list[np.ndarray] = []
+    rest: list[np.ndarray] = []
+    for c in candidates:
+        near = any(np.hypot(*(c[:2] - k[:2])) < spacing for k in kept)
+        (rest if near else kept).append(c)
+    return kept + rest
 
 
 @dataclass(frozen=True)

@@ -257,3 +257,15 @@ def test_a_small_arm_with_the_base_chosen_serves_what_it_can_reach(tmp_path):
     run = reconstruct(spec, robot, None, CONFIG)
     assert run.metrics["optimized"]["all_held"], run.metrics["optimized"]["missed"]
     assert not np.allclose(run.metrics["base"][:3], 0.0)
+
+
+def test_the_candidates_tried_first_are_spread_apart():
+    from reconstruction.placement import _spread
+
+    # the grid's best are neighbours 5 cm apart; a far one comes later in the ranking
+    ranked = [np.array([0.05 * i, 0.0, 0.0, 0.0]) for i in range(4)] + [np.array([1.0, 1, 0, 0])]
+    spread = _spread(ranked, 0.1)
+    np.testing.assert_allclose([c[0] for c in spread], [0.0, 0.1, 1.0, 0.05, 0.15])
+    assert len(spread) == len(ranked)  # reordered, none dropped
+    unchanged = _spread(ranked, 0.0)  # no spacing: the ranking as it was
+    assert all(np.array_equal(a, b) for a, b in zip(unchanged, ranked, strict=True))
