@@ -28,13 +28,14 @@ How
 2. A cheap search: a grid of base positions about the task, each standing by the rule and
    facing the task's centre; those that reach every place with margin and stand clear are
    ranked by how near the comfortable middle of the reach (``comfort``) the task lies; the best
-   ``candidates``, at least ``spacing`` apart (:func:`_spread`), are tried by IK (:func:`_trial`) along the task's keys (:func:`keys_of`: every
-   place, and the demonstrated path between them at ``trial_rate``), holding what the spec
-   holds there (the pose; under an axis hold the position and the axis, the rotation the spec
-   leaves free turned toward :func:`attitude_reference`), from up to ``branches`` start
-   configurations. The first candidate that follows every key (1 cm, 5 deg) without a joint
-   jumping faster than its velocity limit between keys is the base; its configurations seed
-   the warm start (:meth:`BasePlan.joint_path`).
+   ``candidates``, at least ``spacing`` apart (:func:`_spread`), are tried by IK
+   (:func:`_trial`) along the task's keys (:func:`keys_of`: every place, and the demonstrated
+   path between them at ``trial_rate``), holding what the spec holds there (the pose; under an
+   axis hold the position and the axis, the rotation the spec leaves free turned toward
+   :func:`attitude_reference`), from up to ``branches`` start configurations. The first
+   candidate that follows every key (1 cm, 5 deg) without a joint jumping faster than its
+   velocity limit between keys is the base; its configurations seed the warm start
+   (:meth:`BasePlan.joint_path`).
 3. With ``optimise`` (off by default), the base's x, y, z and yaw are decision variables of the
    same NLP (:class:`BaseVariables`): the reach and clearance rows at every knot, the support
    plane as an equality row, started at the guess. Measured on the benchmark's moved tasks,
