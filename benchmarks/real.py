@@ -191,9 +191,8 @@ def replay_set(folder: Path, names: list[str]) -> list[str]:
             return cli(argv)
 
     names = [p.stem for p in sorted(folder.glob("*.csv"))] if names == ["all"] else names
-    rows = [f"{'demo':14s} {'rc':>3s} {'held':>6s} {'solve s':>8s} {'iters':>6s} "
-            f"{'search s':>9s} {'wall s':>7s}  base x, y, z [m], yaw [deg]"]  # fmt: skip
-    print(rows[0], flush=True)
+    print(f"{'demo':14s} {'rc':>3s} {'held':>6s} {'solve s':>8s} {'iters':>6s} "
+          f"{'search s':>9s} {'wall s':>7s}  base x, y, z [m], yaw [deg]", flush=True)  # fmt: skip
     solves = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
@@ -207,28 +206,26 @@ def replay_set(folder: Path, names: list[str]) -> list[str]:
                 ["compile", str(approved), "--out", str(spec)],
             )  # fmt: skip
             if any(tacit(argv) != 0 for argv in steps):
-                rows.append(f"{name:14s} detect/approve/compile failed")
-                print(rows[-1], flush=True)
+                print(f"{name:14s} detect/approve/compile failed", flush=True)
                 continue
             start = time.perf_counter()
             rc = tacit(["reconstruct", str(spec), "--base", "auto", "--grasp", "ee",
                         "--no-html", "--no-plots", "--out", str(out / "rec")])  # fmt: skip
             wall = time.perf_counter() - start
             if not (out / "rec" / "metrics.json").exists():
-                rows.append(f"{name:14s} {rc:3d} {'-':>6s} {'-':>8s} {'-':>6s} {'-':>9s} "
-                            f"{wall:7.1f}")  # fmt: skip
-                print(rows[-1], flush=True)
+                print(f"{name:14s} {rc:3d} {'-':>6s} {'-':>8s} {'-':>6s} {'-':>9s} {wall:7.1f}",
+                      flush=True)  # fmt: skip
                 continue
             m = json.loads((out / "rec" / "metrics.json").read_text())
             o, base = m["optimized"], m["base"]
             yaw = math.degrees(2.0 * math.atan2(base[5], base[6]))
             solves.append(o["solve_time"])
-            rows.append(
+            print(
                 f"{name:14s} {rc:3d} {o['held']:>3d}/{o['total']:<2d} {o['solve_time']:8.2f} "
                 f"{o['solver']['iterations']:6d} {m['placement']['search_time']:9.2f} "
-                f"{wall:7.1f}  {base[0]:.3f}, {base[1]:.3f}, {base[2]:.3f}, {yaw:.1f}"
+                f"{wall:7.1f}  {base[0]:.3f}, {base[1]:.3f}, {base[2]:.3f}, {yaw:.1f}",
+                flush=True,
             )
-            print(rows[-1], flush=True)
     if not solves:
         return ["no demo replayed"]
     return [f"solve time: median {np.median(solves):.2f} s, max {max(solves):.2f} s over "

@@ -30,13 +30,6 @@ from tacit.cli import main
 from tests.test_problem import UP, hand_demo, hand_spec
 
 
-@pytest.fixture(scope="module")
-def robot():
-    from robots.registry import load_robot
-
-    return load_robot("panda")
-
-
 def edited(spec: TaskSpec, goal=None, goal_rotation=None, waypoint=None) -> TaskSpec:
     """``spec`` with its goal moved by ``goal`` (3,) [m] and turned by ``goal_rotation``
     (rotation vector, world frame), or its waypoint ``wp`` at ``waypoint``."""

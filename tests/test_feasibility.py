@@ -18,16 +18,10 @@ from scipy.spatial.transform import Rotation
 from core.errors import InputError
 from features.spec import TaskSpec
 from reconstruction.reconstruct import ReconstructionConfig, reconstruct
-from robots.registry import load_robot
 from tests.test_problem import hand_spec
 
 CONFIG = ReconstructionConfig(replay_html=False, plots=False, show_progress=False)
 REACH = (0.9, 1.9)  # [s] the reach from the start to the waypoint: the object moves
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("panda")
 
 
 def edited(change=None, extra=None, drop=()) -> TaskSpec:

@@ -130,13 +130,6 @@ def test_the_objective_weighs_knots_by_their_spacing(robot):
     assert refined == pytest.approx(uniform, rel=0.02), (refined, uniform)
 
 
-@pytest.fixture(scope="module")
-def robot():
-    from robots.registry import load_robot
-
-    return load_robot("panda")
-
-
 def test_a_short_fast_shake_in_a_long_task_is_held_on_far_fewer_knots(tmp_path):
     """End to end: a 1 s shake at 4 Hz in a 10 s task solves on less than 60 % of the uniform
     knots, every constraint held by the independent checker, the written replay at least 20 Hz

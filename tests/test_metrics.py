@@ -32,7 +32,6 @@ from features.spec import (
 )
 from reconstruction.cloning import CloningConfig, clone
 from reconstruction.metrics import Checker, comparison_table, metrics_document, shaking_figures
-from robots.registry import load_robot
 
 A = 0.05  # [m] amplitude along x
 B = 0.2  # [rad] yaw amplitude about z
@@ -40,11 +39,6 @@ W = 2 * np.pi / 4.0  # [rad/s] one period in 4 s
 RATE = 100.0  # [Hz]
 P0 = np.array([0.45, 0.0, 0.25])  # [m] the Panda's home object position
 ACCURATE = CloningConfig(iterations=60, tolerance=1e-10, null_space_gain=0.0, damping=1e-8)
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("panda")
 
 
 @pytest.fixture(scope="module")

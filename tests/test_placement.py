@@ -52,11 +52,6 @@ def pose7_matrix(values) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return load_robot("panda")
-
-
-@pytest.fixture(scope="module")
 def elsewhere():
     """carry_glass (a pause, a speed limit, a constant speed, an upright axis hold) moved into
     another frame: the demo, its compiled spec and the moved scene's true surfaces."""

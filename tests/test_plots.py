@@ -7,12 +7,6 @@ import pytest
 from PIL import Image
 
 from reconstruction import plots
-from robots.registry import load_robot
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("panda")
 
 
 def test_object_speed_of_a_turn_about_the_base_axis(robot):

@@ -64,13 +64,6 @@ def hand_demo(seed: int = 0, rate: float = 30.0) -> Trajectory:
 
 
 @pytest.fixture(scope="module")
-def robot():
-    from robots.registry import load_robot
-
-    return load_robot("panda")
-
-
-@pytest.fixture(scope="module")
 def solved(robot):
     from reconstruction.cloning import clone
     from reconstruction.reconstruct import smoothed_reference

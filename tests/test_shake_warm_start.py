@@ -30,12 +30,6 @@ from reconstruction.reconstruct import (
     warm_start,
 )
 from robots.ik import object_shift_joints
-from robots.registry import load_robot
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("panda")
 
 
 def shake_bottle(seed: int = 0):
