@@ -22,6 +22,10 @@ hold of the pour's own tilt axis during the pour is the pour, not a hold swallow
 
     .venv/bin/python benchmarks/real.py            # every set
     .venv/bin/python benchmarks/real.py --set cairo_pouring --features   # list each demo's
+    .venv/bin/python benchmarks/real.py --config ramps.toml   # other detection settings
+
+The summary also counts the candidates without ``accelerating``/``decelerating``, the two kinds
+that compile to no constraint (the rest is what the oracle's approval can put in a spec).
 
 ``--replay [DEMO ...]`` (cairo_pouring, recorded in a Sawyer's base frame with the end effector's
 own pose): each demo's pauses (``speed_below``) and upright holds (``axis_hold``) approved,
@@ -46,7 +50,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from core.errors import InputError  # noqa: E402
 from core.trajectory import Trajectory  # noqa: E402
+from features.config import DetectionConfig  # noqa: E402
 from features.detect import detect  # noqa: E402
 from features.detectors.common import interval_iou  # noqa: E402
 
@@ -113,12 +119,16 @@ def best(features, span) -> tuple[float, str]:
     return float(iou[k]), features[k].kind
 
 
-def run_set(folder: Path, show: bool) -> list[str]:
+RAMPS = ("accelerating", "decelerating")  # the kinds without a constraint kind
+
+
+def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> list[str]:
     name = folder.name
     names = NAMES.get(name, {})
     upright = UPRIGHT.get(name)
     demos = sorted(p for p in folder.glob("*.csv") if p.with_suffix(".labels.json").is_file())
     rows, counts, ones, swallowed, worst, kinds = [], [], 0, 0, 0.0, Counter()
+    compiled = []  # candidates per demo whose kind compiles to a constraint
     spans_all = [
         declared_spans(json.loads(p.with_suffix(".labels.json").read_text())) for p in demos
     ]
@@ -132,8 +142,9 @@ def run_set(folder: Path, show: bool) -> list[str]:
     rows.append("-" * len(head))
     for path, spans in zip(demos, spans_all, strict=True):
         traj = Trajectory.read(path)
-        found = detect(traj)
+        found = detect(traj, config=config)
         counts.append(len(found))
+        compiled.append(sum(f.kind not in RAMPS for f in found))
         kinds.update(f.kind for f in found)
         row = f"{path.stem:<14} {traj.duration:5.1f} {len(found):>4}"
         for c in constraints:
@@ -163,6 +174,10 @@ def run_set(folder: Path, show: bool) -> list[str]:
         f"{name}: {len(demos)} demos, candidates per demo median {np.median(counts):g} "
         f"(min {min(counts)}, max {max(counts)}); per kind, mean per demo: "
         + ", ".join(f"{k} {v / len(demos):.1f}" for k, v in kinds.most_common())
+    )
+    rows.append(
+        f"{name}: without {' and '.join(RAMPS)} (no constraint kind): candidates per demo "
+        f"median {np.median(compiled):g} (min {min(compiled)}, max {max(compiled)})"
     )
     if upright is not None:
         rows.append(
@@ -237,6 +252,9 @@ def main() -> int:
     parser.add_argument("--set", help="only this set (a folder name under real/)")
     parser.add_argument("--features", action="store_true", help="list each demo's features")
     parser.add_argument(
+        "--config", help="detection settings, TOML or YAML, as `tacit detect --config` reads"
+    )
+    parser.add_argument(
         "--replay",
         nargs="*",
         metavar="DEMO",
@@ -261,9 +279,14 @@ def main() -> int:
         print("## cairo_pouring replayed on the Panda, --base auto --grasp ee")
         print("\n".join(replay_set(folder, args.replay or list(REPLAYED))))
         return 0
+    try:
+        config = DetectionConfig.load(args.config) if args.config else None
+    except InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     for folder in sets:
         print(f"## {folder.name}")
-        print("\n".join(run_set(folder, args.features)))
+        print("\n".join(run_set(folder, args.features, config)))
         print()
     return 0
 
