@@ -52,9 +52,11 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from core.errors import InputError  # noqa: E402
 from core.trajectory import Trajectory  # noqa: E402
+from features.compile import FEATURE_TO_CONSTRAINT  # noqa: E402
 from features.config import DetectionConfig  # noqa: E402
 from features.detect import detect  # noqa: E402
 from features.detectors.common import interval_iou  # noqa: E402
+from features.io import KINDS as FEATURE_KINDS  # noqa: E402
 
 from data import data_path, missing_reason, real_sets  # noqa: E402
 
@@ -119,7 +121,8 @@ def best(features, span) -> tuple[float, str]:
     return float(iou[k]), features[k].kind
 
 
-RAMPS = ("accelerating", "decelerating")  # the kinds without a constraint kind
+# the feature kinds that compile to no constraint (accelerating, decelerating)
+UNCOMPILED = tuple(k for k in FEATURE_KINDS if k not in FEATURE_TO_CONSTRAINT)
 
 
 def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> list[str]:
@@ -144,7 +147,7 @@ def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> 
         traj = Trajectory.read(path)
         found = detect(traj, config=config)
         counts.append(len(found))
-        compiled.append(sum(f.kind not in RAMPS for f in found))
+        compiled.append(sum(f.kind not in UNCOMPILED for f in found))
         kinds.update(f.kind for f in found)
         row = f"{path.stem:<14} {traj.duration:5.1f} {len(found):>4}"
         for c in constraints:
@@ -176,7 +179,7 @@ def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> 
         + ", ".join(f"{k} {v / len(demos):.1f}" for k, v in kinds.most_common())
     )
     rows.append(
-        f"{name}: without {' and '.join(RAMPS)} (no constraint kind): candidates per demo "
+        f"{name}: without {' and '.join(UNCOMPILED)} (no constraint kind): candidates per demo "
         f"median {np.median(compiled):g} (min {min(compiled)}, max {max(compiled)})"
     )
     if upright is not None:
@@ -252,7 +255,9 @@ def main() -> int:
     parser.add_argument("--set", help="only this set (a folder name under real/)")
     parser.add_argument("--features", action="store_true", help="list each demo's features")
     parser.add_argument(
-        "--config", help="detection settings, TOML or YAML, as `tacit detect --config` reads"
+        "--config",
+        help="detection settings for the detection table, TOML or YAML, as `tacit detect "
+        "--config` reads (--replay runs tacit detect with its defaults)",
     )
     parser.add_argument(
         "--replay",
