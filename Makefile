@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -q
+	$(VENV)/bin/pytest -q
 
 demo: $(STAMP)
 	$(VENV)/bin/tacit demo --out out/demo

@@ -32,11 +32,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
 
-from core.progress import progress  # noqa: E402
-from perception.synthetic import TASKS  # noqa: E402
 from tacit.commands._pipeline import write_simulation  # noqa: E402
+from tacit.core.progress import progress  # noqa: E402
+from tacit.perception.synthetic import TASKS  # noqa: E402
 
 
 def generate(dataset: Path, n: int, rate: float) -> list[Path]:

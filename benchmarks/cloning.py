@@ -10,9 +10,9 @@ import sys
 
 import numpy as np
 
-from perception.synthetic import TABLE_TASKS, simulate
-from reconstruction.cloning import clone
-from robots.registry import load_robot
+from tacit.perception.synthetic import TABLE_TASKS, simulate
+from tacit.reconstruction.cloning import clone
+from tacit.robots.registry import load_robot
 
 
 def main() -> int:

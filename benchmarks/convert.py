@@ -70,7 +70,7 @@ def write_bag(path: Path, storage: str, n: int = 72_000, rate: float = 120.0) ->
 
 def write_log(path: Path, n: int = 1_200_000, rate: float = 1000.0) -> None:
     """A controller log: other column names, no time column (read with --sample-rate)."""
-    from core.trajectory import Trajectory
+    from tacit.core.trajectory import Trajectory
 
     t, pos, quat = motion(n, rate)
     Trajectory(t, pos, quat).write(path)

@@ -24,19 +24,19 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from core.progress import progress  # noqa: E402
-from features.config import DetectionConfig  # noqa: E402
-from features.detect import detect, detect_signals  # noqa: E402
-from features.detectors.signals import prepare  # noqa: E402
-from features.evaluate import KindScore, evaluate  # noqa: E402
-from features.io import KINDS, Feature  # noqa: E402
-from features.truth import label  # noqa: E402
-from perception.surfaces import extract_surfaces  # noqa: E402
-from perception.synthetic import TASKS, MotionBuilder, simulate  # noqa: E402
-from perception.synthetic.noise import noise_model, observe  # noqa: E402
-from perception.synthetic.scene import table  # noqa: E402
+from tacit.core.progress import progress  # noqa: E402
+from tacit.features.config import DetectionConfig  # noqa: E402
+from tacit.features.detect import detect, detect_signals  # noqa: E402
+from tacit.features.detectors.signals import prepare  # noqa: E402
+from tacit.features.evaluate import KindScore, evaluate  # noqa: E402
+from tacit.features.io import KINDS, Feature  # noqa: E402
+from tacit.features.truth import label  # noqa: E402
+from tacit.perception.surfaces import extract_surfaces  # noqa: E402
+from tacit.perception.synthetic import TASKS, MotionBuilder, simulate  # noqa: E402
+from tacit.perception.synthetic.noise import noise_model, observe  # noqa: E402
+from tacit.perception.synthetic.scene import table  # noqa: E402
 
 RATES = (30.0, 60.0, 120.0)
 LEVELS = ("none", "default", "high")

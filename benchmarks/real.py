@@ -47,16 +47,15 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from core.errors import InputError  # noqa: E402
-from core.trajectory import Trajectory  # noqa: E402
-from features.compile import FEATURE_TO_CONSTRAINT  # noqa: E402
-from features.config import DetectionConfig  # noqa: E402
-from features.detect import detect  # noqa: E402
-from features.detectors.common import interval_iou  # noqa: E402
-from features.io import KINDS as FEATURE_KINDS  # noqa: E402
+from tacit.core.errors import InputError  # noqa: E402
+from tacit.core.trajectory import Trajectory  # noqa: E402
+from tacit.features.compile import FEATURE_TO_CONSTRAINT  # noqa: E402
+from tacit.features.config import DetectionConfig  # noqa: E402
+from tacit.features.detect import detect  # noqa: E402
+from tacit.features.detectors.common import interval_iou  # noqa: E402
+from tacit.features.io import KINDS as FEATURE_KINDS  # noqa: E402
 
 from data import data_path, missing_reason, real_sets  # noqa: E402
 

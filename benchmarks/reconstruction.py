@@ -37,26 +37,26 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 os.environ.setdefault("TACIT_QUIET", "1")
 
-from core.errors import InputError, SolverError  # noqa: E402
-from features.compile import compile_features  # noqa: E402
-from features.config import DetectionConfig  # noqa: E402
-from features.spec import TaskSpec  # noqa: E402
-from features.truth import label, labels_document  # noqa: E402
-from perception.synthetic import RELEVANT, TABLE_TASKS, moved, simulate  # noqa: E402
-from reconstruction.baselines import parse_baselines  # noqa: E402
-from reconstruction.baselines.dmp import DMPConfig  # noqa: E402
-from reconstruction.metrics import Checker  # noqa: E402
-from reconstruction.placement import PlacementConfig  # noqa: E402
-from reconstruction.problem import (  # noqa: E402
+from tacit.core.errors import InputError, SolverError  # noqa: E402
+from tacit.features.compile import compile_features  # noqa: E402
+from tacit.features.config import DetectionConfig  # noqa: E402
+from tacit.features.spec import TaskSpec  # noqa: E402
+from tacit.features.truth import label, labels_document  # noqa: E402
+from tacit.perception.synthetic import RELEVANT, TABLE_TASKS, moved, simulate  # noqa: E402
+from tacit.reconstruction.baselines import parse_baselines  # noqa: E402
+from tacit.reconstruction.baselines.dmp import DMPConfig  # noqa: E402
+from tacit.reconstruction.metrics import Checker  # noqa: E402
+from tacit.reconstruction.placement import PlacementConfig  # noqa: E402
+from tacit.reconstruction.problem import (  # noqa: E402
     OptimizerOptions,
     SolverCache,
     build_problem,
     knot_times,
 )
-from reconstruction.reconstruct import (  # noqa: E402
+from tacit.reconstruction.reconstruct import (  # noqa: E402
     ReconstructionConfig,
     demo_in_spec_time,
     reconstruct,
@@ -64,8 +64,8 @@ from reconstruction.reconstruct import (  # noqa: E402
     smoothed_reference,
     warm_start,
 )
-from reconstruction.solve import solve  # noqa: E402
-from robots.registry import load_robot  # noqa: E402
+from tacit.reconstruction.solve import solve  # noqa: E402
+from tacit.robots.registry import load_robot  # noqa: E402
 
 MOVE = 0.05  # [m] how far a goal is moved
 METHODS = ("optimized", "cloned", "dmp", "keyframes")
@@ -230,8 +230,8 @@ def reaches(robot, spec, metrics) -> float:
     from the shoulder of the base found, over the arm's reach: at most the margin (0.9)."""
     from scipy.spatial.transform import Rotation
 
-    from reconstruction.placement import places_of
-    from robots.reach import reach_of
+    from tacit.reconstruction.placement import places_of
+    from tacit.robots.reach import reach_of
 
     base = np.eye(4)
     base[:3, :3] = Rotation.from_quat(metrics["base"][3:]).as_matrix()
@@ -323,12 +323,12 @@ def mixed_demo(seed: int, folder: Path):
     import contextlib
     import io
 
-    from core.trajectory import Trajectory
-    from features.spec import load_spec
-    from perception.synthetic import RELEVANT
     from tacit.cli import main as cli
     from tacit.commands._pipeline import write_simulation
     from tacit.commands.demo import oracle
+    from tacit.core.trajectory import Trajectory
+    from tacit.features.spec import load_spec
+    from tacit.perception.synthetic import RELEVANT
 
     features, approved, spec = (
         folder / "features.json",

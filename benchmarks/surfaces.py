@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from perception.surfaces import (
+from tacit.perception.surfaces import (
     SurfaceConfig,
     cloud_from_rgbd,
     extract,

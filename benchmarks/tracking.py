@@ -34,17 +34,17 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
 
-from core.pose import rotation_angle_between  # noqa: E402
-from core.trajectory import Trajectory  # noqa: E402
-from perception.camera import Camera  # noqa: E402
-from perception.render import DEFAULT_DIST, render_video  # noqa: E402
-from perception.tags import (  # noqa: E402
+from tacit.core.pose import rotation_angle_between  # noqa: E402
+from tacit.core.trajectory import Trajectory  # noqa: E402
+from tacit.perception.camera import Camera  # noqa: E402
+from tacit.perception.render import DEFAULT_DIST, render_video  # noqa: E402
+from tacit.perception.tags import (  # noqa: E402
     APRILTAG_PIXEL_OFFSET,
     Rectifier,
     TagDetector,
     project_tag_corners,
 )
-from perception.track import TrackConfig, track  # noqa: E402
+from tacit.perception.track import TrackConfig, track  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
@@ -112,7 +112,7 @@ def real_photos() -> None:
 
     import yaml
 
-    from perception.tags import tag_pose_candidates
+    from tacit.perception.tags import tag_pose_candidates
 
     detector = TagDetector()
     if reason := missing_reason("apriltag", "dt_apriltags"):

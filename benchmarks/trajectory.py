@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core.trajectory import Trajectory
+from tacit.core.trajectory import Trajectory
 
 
 def make_demo(path: Path, n: int = 72_000, rate: float = 120.0) -> None:

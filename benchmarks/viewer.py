@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from reconstruction.viewer import build_replay_scene, write_replay_html
-from robots.registry import load_robot
+from tacit.reconstruction.viewer import build_replay_scene, write_replay_html
+from tacit.robots.registry import load_robot
 
 
 def main() -> None:

@@ -71,7 +71,7 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
 
 def read_text(path: str | os.PathLike) -> str:
     """A UTF-8 text file; a missing or unreadable file is an ``InputError`` naming it."""
-    from core.errors import InputError
+    from tacit.core.errors import InputError
 
     path = Path(path)
     try:
@@ -84,7 +84,7 @@ def read_text(path: str | os.PathLike) -> str:
 
 def read_json(path: str | os.PathLike) -> Any:
     """Read a JSON file; a missing or malformed file is an ``InputError`` naming it."""
-    from core.errors import InputError
+    from tacit.core.errors import InputError
 
     path = Path(path)
     text = read_text(path)

@@ -41,7 +41,7 @@ def quaternion_message(norm: float) -> str:
 def check_quaternion(values, where: str) -> np.ndarray:
     """The unit quaternion (4,) of ``values`` (scalar last), normalised; ``InputError`` at
     ``where`` when they are not 4 finite numbers of a norm in :data:`QUAT_NORM_RANGE`."""
-    from core.errors import InputError
+    from tacit.core.errors import InputError
 
     q = np.asarray(values, dtype=float).reshape(-1)
     if q.shape != (4,) or not np.all(np.isfinite(q)):
@@ -55,7 +55,7 @@ def check_quaternion(values, where: str) -> np.ndarray:
 def check_pose7(values, where: str) -> tuple[np.ndarray, np.ndarray]:
     """``(position (3,) [m], unit quaternion (4,))`` of 7 numbers ``x, y, z, qx, qy, qz, qw`` (the
     layout of ``metrics.json`` and the pose flags); ``InputError`` at ``where`` otherwise."""
-    from core.errors import InputError
+    from tacit.core.errors import InputError
 
     arr = np.asarray(values, dtype=float).reshape(-1)
     if arr.shape != (7,) or not np.all(np.isfinite(arr[:3])):

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
+from tacit.core.errors import InputError
 
 WHITESPACE = None  # ``delimiter`` value: runs of spaces and tabs separate the cells
 

@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from core.errors import InputError
-from core.fileio import atomic_open
-from core.pose import (
+from tacit.core.errors import InputError
+from tacit.core.fileio import atomic_open
+from tacit.core.pose import (
     DualQuaternion,
     make_continuous,
     quat_conjugate,
@@ -41,7 +41,7 @@ from core.pose import (
     quaternion_message,
     quaternion_norm_ok,
 )
-from core.table import read_table, read_text_file
+from tacit.core.table import read_table, read_text_file
 
 COLUMNS = ("t", "x", "y", "z", "qx", "qy", "qz", "qw")
 POSE_COLUMNS = COLUMNS[1:]

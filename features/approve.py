@@ -32,9 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from core.errors import InputError
-from features.io import KINDS
-from features.schemas import validate_features
+from tacit.core.errors import InputError
+from tacit.features.io import KINDS
+from tacit.features.schemas import validate_features
 
 
 # ----- non-interactive ---------------------------------------------------------------------
@@ -200,7 +200,7 @@ Redetect = Callable[[Any, dict, dict, dict, list], list[dict]]
 
 def detection_config(parameters: dict, changes: dict):
     """The file's detector configuration (defaults where it is silent) with ``changes``."""
-    from features.config import DetectionConfig
+    from tacit.features.config import DetectionConfig
 
     base = {}
     known = DetectionConfig().to_dict()
@@ -214,8 +214,8 @@ def detection_config(parameters: dict, changes: dict):
 
 def redetect(demo, feature: dict, changes: dict, parameters: dict, surfaces: list) -> list[dict]:
     """Run ``feature``'s detector on ``demo`` with ``changes``; detections overlapping it."""
-    from features.detect import DETECTORS
-    from features.detectors.signals import prepare
+    from tacit.features.detect import DETECTORS
+    from tacit.features.detectors.signals import prepare
 
     config = detection_config(parameters, changes)
     found = DETECTORS[feature["kind"]](prepare(demo, config, recorded_rate(parameters)), config)
@@ -231,7 +231,7 @@ def redetect(demo, feature: dict, changes: dict, parameters: dict, surfaces: lis
 # ----- plots ----------------------------------------------------------------------------------
 def plot_signals(demo, parameters: dict):
     """What the detectors saw: their smoothed signals."""
-    from features.detectors.signals import prepare
+    from tacit.features.detectors.signals import prepare
 
     return prepare(demo, detection_config(parameters, {}), recorded_rate(parameters))
 
@@ -299,7 +299,7 @@ def plot_feature(feature: dict, signals, path: Path) -> Path:
         if kind == "axis_hold" and getattr(signals, "quat", None) is not None:
             from scipy.spatial.transform import Rotation
 
-            from features.constraints.axis_hold import axis_angles
+            from tacit.features.constraints.axis_hold import axis_angles
 
             rotation = Rotation.from_quat(signals.quat[sel])
             tilt = np.degrees(axis_angles(rotation, feature["axis"], feature["direction"]))
@@ -309,7 +309,7 @@ def plot_feature(feature: dict, signals, path: Path) -> Path:
             ax2.set_ylabel("axis angle [deg]", color="C4")
         ax.legend(loc="upper right", fontsize=7)
         path.parent.mkdir(parents=True, exist_ok=True)
-        from core.fileio import atomic_open
+        from tacit.core.fileio import atomic_open
 
         with atomic_open(path, "wb") as handle:
             fig.savefig(handle, format="png")

@@ -54,11 +54,11 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.fileio import read_json
-from core.trajectory import Trajectory
-from features.constraints import KINDS
-from features.constraints.base import (
+from tacit.core.errors import InputError
+from tacit.core.fileio import read_json
+from tacit.core.trajectory import Trajectory
+from tacit.features.constraints import KINDS
+from tacit.features.constraints.base import (
     CompileConfig,
     CompileContext,
     Contradiction,
@@ -67,9 +67,9 @@ from features.constraints.base import (
     rounded,
     unit,
 )
-from features.constraints.shaking import shaking_axis
-from features.schemas import validate_features
-from features.spec import SpecPose, TaskSpec
+from tacit.features.constraints.shaking import shaking_axis
+from tacit.features.schemas import validate_features
+from tacit.features.spec import SpecPose, TaskSpec
 
 __all__ = [
     "FEATURE_TO_CONSTRAINT",
@@ -122,13 +122,13 @@ def read_features_demo(
     ``parameters.reader``, and reader flags on the command line are refused: the features
     were found in the demo as detect read it.
     """
-    from perception.readers import ReadOptions, read_demo
+    from tacit.perception.readers import ReadOptions, read_demo
 
     path = resolve_demo(doc, features_path, override)
     if override is not None:
         return read_demo(path, options, notes)
     if options is not None and options.given():
-        from perception.readers import FLAGS
+        from tacit.perception.readers import FLAGS
 
         raise InputError(
             "reader flags apply to --demo; the features file's demo is read with the options "

@@ -17,8 +17,8 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from core import defaults
-from core.errors import InputError
+from tacit.core import defaults
+from tacit.core.errors import InputError
 
 
 @dataclass(frozen=True)

@@ -19,24 +19,24 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
-from core.trajectory import Trajectory
-from features.config import DetectionConfig
-from features.detectors.angular import detect_constant_angular_velocity
-from features.detectors.axis_hold import detect_axis_hold, fragments
-from features.detectors.direction import detect_constant_direction
-from features.detectors.intermediary_point import detect_intermediary_points, grid_parameters
-from features.detectors.orientation_hold import detect_orientation_hold
-from features.detectors.shaking import band_activity, detect_shaking
-from features.detectors.signals import Signals, prepare
-from features.detectors.speed import (
+from tacit.core.trajectory import Trajectory
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.angular import detect_constant_angular_velocity
+from tacit.features.detectors.axis_hold import detect_axis_hold, fragments
+from tacit.features.detectors.direction import detect_constant_direction
+from tacit.features.detectors.intermediary_point import detect_intermediary_points, grid_parameters
+from tacit.features.detectors.orientation_hold import detect_orientation_hold
+from tacit.features.detectors.shaking import band_activity, detect_shaking
+from tacit.features.detectors.signals import Signals, prepare
+from tacit.features.detectors.speed import (
     detect_acceleration,
     detect_constant_speed,
     detect_speed_below,
 )
-from features.detectors.surface_inference import infer_surfaces as infer_planes
-from features.detectors.surface_proximity import detect_surface_proximity
-from features.io import KINDS, Feature, assign_ids
-from perception.surfaces import face_demo
+from tacit.features.detectors.surface_inference import infer_surfaces as infer_planes
+from tacit.features.detectors.surface_proximity import detect_surface_proximity
+from tacit.features.io import KINDS, Feature, assign_ids
+from tacit.perception.surfaces import face_demo
 
 
 def detect_signals(

@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from features.detectors.common import interval_iou
-from features.io import KINDS, Feature
+from tacit.features.detectors.common import interval_iou
+from tacit.features.io import KINDS, Feature
 
 MIN_IOU = 0.5  # [1]
 MAX_POSITION_ERROR = 0.05  # [m] intermediary points

@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import InputError
-from core.fileio import read_json, write_json
+from tacit.core.errors import InputError
+from tacit.core.fileio import read_json, write_json
 
 FORMAT = "tacit.features"
 VERSION = 1
@@ -150,6 +150,52 @@ class FeatureSet:
     def of_kind(self, kind: str) -> list[Feature]:
         return [f for f in self.features if f.kind == kind]
 
+    def __len__(self) -> int:
+        return len(self.features)
+
+    def __iter__(self):
+        return iter(self.features)
+
+    def __getitem__(self, feature_id: str) -> Feature:
+        """The feature with this id (``KeyError`` when there is none)."""
+        for f in self.features:
+            if f.id == feature_id:
+                return f
+        raise KeyError(feature_id)
+
+    def approve(
+        self,
+        kinds: Iterable[str] | None = None,
+        ids: Iterable[str] | None = None,
+        reject: Iterable[str] = (),
+        reject_kinds: Iterable[str] = (),
+        all: bool = False,  # the flag --all
+    ) -> FeatureSet:
+        """A copy with the oracle's decisions, as ``tacit approve`` applies them: ``all``
+        approves every feature, then ``kinds`` and ``ids`` approve, ``reject_kinds`` and
+        ``reject`` (ids) reject; the rest keep their decision. Unknown ids or kinds, and an id
+        or kind both accepted and rejected, raise ``InputError``."""
+        from tacit.features.approve import apply_decisions  # approve reads this module
+
+        doc = apply_decisions(
+            self.to_dict(),
+            accept_all=all,
+            accept=ids or (),
+            reject=reject,
+            accept_kinds=kinds or (),
+            reject_kinds=reject_kinds,
+        )
+        return FeatureSet.from_dict(doc)
+
+    @property
+    def approved(self) -> list[Feature]:
+        """The features approved so far (what reaches the task spec)."""
+        return [f for f in self.features if f.approved]
+
+    def save(self, path: str | os.PathLike) -> dict[str, Any]:
+        """Validate and write this features file atomically; returns the document."""
+        return write_features(path, self)
+
     def to_dict(self) -> dict[str, Any]:
         doc: dict[str, Any] = {"format": FORMAT, "version": VERSION}
         if self.demo is not None:
@@ -210,7 +256,7 @@ def surface_to_dict(surface: Any) -> dict[str, Any]:
 
 def validate(doc: Any, where: str = "features") -> None:
     """Schema and consistency checks (``features.schemas.validate_features``); InputError."""
-    from features.schemas import validate_features
+    from tacit.features.schemas import validate_features
 
     validate_features(doc, where)
 

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from core.fileio import atomic_open
-from features.config import DetectionConfig
-from features.detectors.signals import Signals
-from features.detectors.surface_proximity import _plane
-from features.io import KINDS, Feature
+from tacit.core.fileio import atomic_open
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.signals import Signals
+from tacit.features.detectors.surface_proximity import _plane
+from tacit.features.io import KINDS, Feature
 
 COLORS = {
     "intermediary_point": "#d62728",

@@ -26,8 +26,8 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-from core.errors import InputError
-from core.pose import check_quaternion
+from tacit.core.errors import InputError
+from tacit.core.pose import check_quaternion
 
 SCHEMA_FILES = {"features": "features.schema.json", "spec": "spec.schema.json"}
 TIME_SLACK = 1e-6  # [s] rounding slack when comparing times
@@ -40,7 +40,7 @@ def load_schema(name: str) -> dict[str, Any]:
     The spec's is composed from the constraint kinds' fragments (``features.constraints``); the
     shipped ``spec.schema.json`` is that composition, written out (a test checks they agree)."""
     if name == "spec":
-        from features.constraints import spec_schema
+        from tacit.features.constraints import spec_schema
 
         return spec_schema()
     return shipped_schema(name)
@@ -48,7 +48,8 @@ def load_schema(name: str) -> dict[str, Any]:
 
 def shipped_schema(name: str) -> dict[str, Any]:
     """The schema file ``features/schemas/<name>.schema.json`` as shipped in the package."""
-    text = resources.files("features").joinpath("schemas", SCHEMA_FILES[name]).read_text("utf-8")
+    folder = resources.files("tacit.features").joinpath("schemas")
+    text = folder.joinpath(SCHEMA_FILES[name]).read_text("utf-8")
     return json.loads(text)
 
 
@@ -80,7 +81,7 @@ def validate_features(doc: Any, where: str = "features") -> None:
 
 def validate_spec(doc: Any, where: str = "spec") -> None:
     """Check a task spec (docs/formats.md); ``InputError`` at the first offence."""
-    from features.constraints import KINDS as kinds
+    from tacit.features.constraints import KINDS as kinds
 
     _validate("spec", doc, where)
     duration = doc["duration"]

@@ -26,9 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from core.errors import InputError
-from core.fileio import atomic_open, read_json, read_text
-from features.constraints import (
+from tacit.core.errors import InputError
+from tacit.core.fileio import atomic_open, read_json, read_text
+from tacit.features.constraints import (
     KINDS,
     AngularVelocity,
     AxisHold,
@@ -42,8 +42,8 @@ from features.constraints import (
     SurfaceContact,
     Waypoint,
 )
-from features.constraints.base import Quat, Vec3, floats, unit_floats
-from features.schemas import validate_spec
+from tacit.features.constraints.base import Quat, Vec3, floats, unit_floats
+from tacit.features.schemas import validate_spec
 
 __all__ = [
     "FORMAT",

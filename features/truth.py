@@ -21,12 +21,12 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core.trajectory import Trajectory
-from features import io
-from features.config import DetectionConfig
-from features.detectors import common
-from features.detectors.axis_hold import fragments, mean_axes
-from features.detectors.band import longest_intervals
+from tacit.core.trajectory import Trajectory
+from tacit.features import io
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors import common
+from tacit.features.detectors.axis_hold import fragments, mean_axes
+from tacit.features.detectors.band import longest_intervals
 
 LABEL_RATE = 25.0  # [Hz] decimation for the greedy band searches
 

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.fileio import read_json, write_json
+from tacit.core.errors import InputError
+from tacit.core.fileio import read_json, write_json
 
 FIELDS = ("fx", "fy", "cx", "cy", "width", "height", "dist")
 N_DIST = 5
@@ -262,7 +262,7 @@ def _yaml_tree(path: Path):
     other YAML (ROS, Kalibr) through PyYAML."""
     import yaml
 
-    from core.fileio import read_text
+    from tacit.core.fileio import read_text
 
     text = read_text(path)
     if text.lstrip().startswith("%YAML:") or "!!opencv-matrix" in text:

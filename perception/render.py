@@ -28,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.pose import DualQuaternion
-from core.trajectory import Trajectory
-from perception.camera import Camera
-from perception.tags import FAMILIES, tag_object_points
+from tacit.core.errors import InputError
+from tacit.core.pose import DualQuaternion
+from tacit.core.trajectory import Trajectory
+from tacit.perception.camera import Camera
+from tacit.perception.tags import FAMILIES, tag_object_points
 
 VIDEO_NAME = "video.mp4"
 CAMERA_NAME = "camera.json"
@@ -476,7 +476,7 @@ def render_video(
     -------
     RenderResult with the files, the camera, the tags and the ground truth at the frame times.
     """
-    from core.progress import progress
+    from tacit.core.progress import progress
 
     if level not in LEVELS:
         raise InputError(f"unknown noise level {level!r}: expected one of {', '.join(LEVELS)}")

@@ -70,8 +70,8 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import InputError
-from core.fileio import read_json, write_json
+from tacit.core.errors import InputError
+from tacit.core.fileio import read_json, write_json
 
 SURFACES_FORMAT = "tacit.surfaces"
 SURFACES_VERSION = 1
@@ -846,7 +846,7 @@ def read_intrinsics(path: str | os.PathLike):
     are taken as rectified."""
     import open3d as o3d
 
-    from perception.camera import Camera
+    from tacit.perception.camera import Camera
 
     where = str(path)
     data = read_json(path) if Path(path).suffix.lower() == ".json" else None

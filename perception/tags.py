@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.errors import InputError
-from perception.camera import Camera
+from tacit.core.errors import InputError
+from tacit.perception.camera import Camera
 
 # family name -> cv2.aruco dictionary constant name
 FAMILIES = {

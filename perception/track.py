@@ -37,11 +37,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.pose import DualQuaternion, check_quaternion, rotation_angle_between
-from core.trajectory import Trajectory
-from perception.camera import Camera
-from perception.tags import (
+from tacit.core.errors import InputError
+from tacit.core.pose import DualQuaternion, check_quaternion, rotation_angle_between
+from tacit.core.trajectory import Trajectory
+from tacit.perception.camera import Camera
+from tacit.perception.tags import (
     Detection,
     DetectorConfig,
     PoseCandidates,
@@ -353,7 +353,7 @@ def _merge(detections: dict[int, Detection], found: list[Detection]) -> None:
 
 def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> TrackResult:
     """Track the object tag through a video or image folder; see the module docstring."""
-    from core.progress import progress
+    from tacit.core.progress import progress
 
     frames = FrameSource(source, config.fps)
     detector = TagDetector(config.detector)

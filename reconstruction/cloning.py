@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from robots.ik import DLSSolver, IKConfig, ee_targets, solve_ik
-from robots.registry import Robot
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.robots.ik import DLSSolver, IKConfig, ee_targets, solve_ik
+from tacit.robots.registry import Robot
 
 __all__ = ["CloneResult", "CloningConfig", "clone", "ee_targets", "solve_ik"]
 

@@ -34,8 +34,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from features.constraints.base import (
+from tacit.core.errors import InputError
+from tacit.features.constraints.base import (
     Attitude,
     AxisAttitude,
     Heading,
@@ -47,9 +47,9 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.knots import Aims
-    from features.spec import TaskSpec
-    from robots.registry import Robot
+    from tacit.features.constraints.knots import Aims
+    from tacit.features.spec import TaskSpec
+    from tacit.robots.registry import Robot
 
 TIME_EPS = 1e-9  # [s]
 
@@ -80,7 +80,7 @@ class Owned:
 
 def owned_demands(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> list[Owned]:
     """Every demand of the spec with its owner: the start, the goal, then the constraints."""
-    from reconstruction.problem import anchors_of
+    from tacit.reconstruction.problem import anchors_of
 
     out: list[Owned] = []
     start, goal = anchors_of(spec)
@@ -110,7 +110,7 @@ def reach_failures(
 ) -> list[Failure]:
     """Places out of the arm's reach from its base (``robot.base``): further than ``margin``
     times the reach (+ the grasp's offset and the place's tolerance) from the shoulder."""
-    from robots.reach import reach_of
+    from tacit.robots.reach import reach_of
 
     reach = reach_of(robot)
     shoulder = reach.shoulder_in_world(robot.base.homogeneous)

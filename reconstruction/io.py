@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.fileio import atomic_open
+from tacit.core.errors import InputError
+from tacit.core.fileio import atomic_open
 
 
 def write_joint_csv(

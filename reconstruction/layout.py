@@ -32,11 +32,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from core.errors import InputError
+from tacit.core.errors import InputError
 
 if TYPE_CHECKING:
-    from features.spec import TaskSpec
-    from reconstruction.problem import OptimizerOptions
+    from tacit.features.spec import TaskSpec
+    from tacit.reconstruction.problem import OptimizerOptions
 
 _SUBSTEPS = 16  # [1] integration samples per target spacing of the density n(t)
 

@@ -51,24 +51,24 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from core.errors import InputError
-from core.fileio import write_json
-from features.constraints.anchor import Anchor
-from features.constraints.base import (
+from tacit.core.errors import InputError
+from tacit.core.fileio import write_json
+from tacit.features.constraints.anchor import Anchor
+from tacit.features.constraints.base import (
     Constraint,
     JudgeConfig,
     ObjectMotion,
     Verdict,
     inside,
 )
-from features.constraints.shaking import shaking_figures
-from features.spec import TaskSpec
-from reconstruction.methods import Replay
+from tacit.features.constraints.shaking import shaking_figures
+from tacit.features.spec import TaskSpec
+from tacit.reconstruction.methods import Replay
 
 if TYPE_CHECKING:
     import pinocchio as pin
 
-    from robots.registry import Robot
+    from tacit.robots.registry import Robot
 
 __all__ = [
     "Checker",

@@ -58,15 +58,15 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from core.errors import InputError
-from features.constraints.base import Attitude, AxisAttitude, JudgeConfig, Place
+from tacit.core.errors import InputError
+from tacit.features.constraints.base import Attitude, AxisAttitude, JudgeConfig, Place
 
 if TYPE_CHECKING:
-    from core.trajectory import Trajectory
-    from features.constraints.knots import Aims, KnotContext
-    from features.spec import TaskSpec
-    from robots.reach import Reach
-    from robots.registry import Robot
+    from tacit.core.trajectory import Trajectory
+    from tacit.features.constraints.knots import Aims, KnotContext
+    from tacit.features.spec import TaskSpec
+    from tacit.robots.reach import Reach
+    from tacit.robots.registry import Robot
 
 AUTO = "auto"
 EE = "ee"
@@ -210,7 +210,7 @@ class Places:
 
 
 def places_of(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> Places:
-    from reconstruction.feasibility import owned_demands
+    from tacit.reconstruction.feasibility import owned_demands
 
     points, tol, owner, kinds = [], [], [], {}
     for o in owned_demands(spec, aims, judge):
@@ -352,7 +352,7 @@ def plan_base(
     path); surfaces: the scene's (``surfaces.json`` entries or ``perception.surfaces.Surface``),
     or None. Raises ``InputError`` when no base can serve the task, naming the constraint that
     limits it."""
-    from robots.reach import reach_of
+    from tacit.robots.reach import reach_of
 
     config = config or PlacementConfig()
     start = time.perf_counter()
@@ -594,7 +594,7 @@ def keys_of(
     and the attitude reference (:func:`attitude_reference`) where that leaves some free."""
     from scipy.spatial.transform import Rotation
 
-    from reconstruction.feasibility import owned_demands
+    from tacit.reconstruction.feasibility import owned_demands
 
     config = config or PlacementConfig()
     demands = owned_demands(spec, aims, judge)

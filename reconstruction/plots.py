@@ -22,16 +22,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from core.errors import InputError
-from core.fileio import atomic_open
-from features.constraints.base import velocity
-from features.spec import TaskSpec, drawable
-from reconstruction.methods import DEMO_COLOR, Replay, hex_color, style
-from reconstruction.metrics import MetricsConfig, method_names
+from tacit.core.errors import InputError
+from tacit.core.fileio import atomic_open
+from tacit.features.constraints.base import velocity
+from tacit.features.spec import TaskSpec, drawable
+from tacit.reconstruction.methods import DEMO_COLOR, Replay, hex_color, style
+from tacit.reconstruction.metrics import MetricsConfig, method_names
 
 if TYPE_CHECKING:
-    from core.trajectory import Trajectory
-    from robots.registry import Robot
+    from tacit.core.trajectory import Trajectory
+    from tacit.robots.registry import Robot
 
 
 @dataclass(frozen=True)
@@ -264,7 +264,7 @@ def plot_reconstruction(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if metrics is None and (out / "metrics.json").is_file():
-        from core.fileio import read_json
+        from tacit.core.fileio import read_json
 
         metrics = read_json(out / "metrics.json")
     written = [plot_speed(out / "speed.png", robot, replays, spec, demo, config)]

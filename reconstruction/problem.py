@@ -58,27 +58,27 @@ import casadi as ca
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core import defaults
-from core.errors import InputError
-from features.constraints.anchor import Anchor
-from features.constraints.base import (
+from tacit.core import defaults
+from tacit.core.errors import InputError
+from tacit.features.constraints.anchor import Anchor
+from tacit.features.constraints.base import (
     JudgeConfig,
     ObjectMotion,
     Verdict,
     check_interval,
     inside,
 )
-from features.constraints.knots import Extra, KnotContext, dot
-from features.spec import TaskSpec
-from reconstruction.layout import knot_times
-from reconstruction.placement import BaseVariables
+from tacit.features.constraints.knots import Extra, KnotContext, dot
+from tacit.features.spec import TaskSpec
+from tacit.reconstruction.layout import knot_times
+from tacit.reconstruction.placement import BaseVariables
 
 if TYPE_CHECKING:
     import pinocchio as pin
 
-    from core.trajectory import Trajectory
-    from reconstruction.placement import BasePlan
-    from robots.registry import Robot
+    from tacit.core.trajectory import Trajectory
+    from tacit.reconstruction.placement import BasePlan
+    from tacit.robots.registry import Robot
 
 
 @dataclass(frozen=True)

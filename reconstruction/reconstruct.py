@@ -37,20 +37,20 @@ import pinocchio as pin
 from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation, Slerp
 
-from core.errors import InputError
-from core.fileio import staged_folder
-from core.trajectory import Trajectory
-from features.constraints.base import JudgeConfig
-from features.spec import TaskSpec
-from reconstruction.feasibility import (
+from tacit.core.errors import InputError
+from tacit.core.fileio import staged_folder
+from tacit.core.trajectory import Trajectory
+from tacit.features.constraints.base import JudgeConfig
+from tacit.features.spec import TaskSpec
+from tacit.reconstruction.feasibility import (
     conflict_failures,
     raise_failures,
     reach_failures,
     speed_failures,
 )
-from reconstruction.methods import Replay
-from reconstruction.placement import PlacementConfig, plan_base
-from reconstruction.problem import (
+from tacit.reconstruction.methods import Replay
+from tacit.reconstruction.placement import PlacementConfig, plan_base
+from tacit.reconstruction.problem import (
     OptimizerOptions,
     Problem,
     SolverCache,
@@ -58,11 +58,11 @@ from reconstruction.problem import (
     joint_limits,
     knot_times,
 )
-from reconstruction.solve import Result, solve
+from tacit.reconstruction.solve import Result, solve
 
 if TYPE_CHECKING:
-    from reconstruction.cloning import CloneResult
-    from robots.registry import Robot
+    from tacit.reconstruction.cloning import CloneResult
+    from tacit.robots.registry import Robot
 
 MIN_REPLAY_RATE = 20.0  # [Hz] docs/formats.md: replays are written at least this densely
 
@@ -103,6 +103,27 @@ class Reconstruction:
     metrics: dict
     files: dict[str, Path] = field(default_factory=dict)
     baselines: dict[str, Replay] = field(default_factory=dict)  # further methods, by name
+    demo: Trajectory | None = None  # the demonstration, in spec time (t = 0 at its start)
+    surfaces: Any = None  # the scene's surfaces (surfaces.json entries), drawn by replay.html
+    config: ReconstructionConfig | None = None  # the settings it ran with (what save writes)
+
+    @property
+    def held(self) -> bool:
+        """Whether the optimised replay holds every approved constraint by the independent
+        check (``tacit reconstruct`` exits 0 then, 3 otherwise)."""
+        return not self.missed()
+
+    def save(self, out_dir: str | os.PathLike) -> Reconstruction:
+        """Write what ``tacit reconstruct`` writes into ``out_dir`` (``optimized.csv``, one
+        ``<method>.csv`` per baseline, ``metrics.json``, ``replay.html`` and the plots, as
+        ``config`` asks): all of them or, when anything fails, none. Returns this run with
+        ``files`` naming what was written."""
+        config = self.config or ReconstructionConfig()
+        out = Path(out_dir)
+        with staged_folder(out) as stage:  # all the outputs, or none of them
+            _write_outputs(stage, self, self.robot, self.spec, self.demo, self.surfaces, config)
+            names = sorted(p.name for p in stage.iterdir())
+        return replace(self, files={name: out / name for name in names})
 
     @property
     def t(self) -> np.ndarray:
@@ -122,7 +143,7 @@ class Reconstruction:
         return self.result.q
 
     def table(self) -> str:
-        from reconstruction.metrics import comparison_table
+        from tacit.reconstruction.metrics import comparison_table
 
         return comparison_table(self.metrics)
 
@@ -207,7 +228,7 @@ def start_configuration(
 ) -> np.ndarray:
     """Joint positions (nq,) reaching the object pose ``object2world`` (4, 4): from the home
     configuration, else the best of ``ik_restarts`` seeded random seeds inside the limits."""
-    from robots.ik import IKConfig, ee_targets, solve_ik
+    from tacit.robots.ik import IKConfig, ee_targets, solve_ik
 
     ee2world = robot.base.homogeneous @ ee_targets(robot, object2world)[0]
     weight = IKConfig().orientation_weight  # [m/rad], as the clone weighs them
@@ -317,8 +338,8 @@ def warm_start(
     IK of the first pose); with ``seeds`` (K, nq) [rad] (a chosen base: the configurations its
     IK trial followed the path with, ``BasePlan.joint_path``) each knot starts from its own
     seed instead, so that it cannot drift away into another configuration or a joint limit."""
-    from reconstruction.cloning import clone
-    from robots.ik import object_shift_joints
+    from tacit.reconstruction.cloning import clone
+    from tacit.robots.ik import object_shift_joints
 
     guide = (
         Trajectory(problem.t, *reference.sample(problem.t))
@@ -358,7 +379,7 @@ def track_from_seeds(robot: Robot, path: Trajectory, seeds: np.ndarray) -> np.nd
     """Joint positions (K, nq) reaching the object poses of ``path`` (K samples), each by
     cloning's damped least-squares IK from its own seed (``seeds`` (K, nq) [rad]) with the
     per-sample budget of a warm-started clone."""
-    from robots.ik import DLSSolver, IKConfig, ee_targets
+    from tacit.robots.ik import DLSSolver, IKConfig, ee_targets
 
     ik = IKConfig()
     solver = DLSSolver(robot, ik)
@@ -374,7 +395,7 @@ def track_from_seeds(robot: Robot, path: Trajectory, seeds: np.ndarray) -> np.nd
 def selected_baselines(names: tuple[str, ...] | None, has_demo: bool) -> tuple[str, ...]:
     """The baselines to run: ``names`` (refused with ``InputError`` when one needs a
     demonstration and there is none), or by default cloning when there is a demonstration."""
-    from reconstruction.baselines import DEFAULT, check_inputs
+    from tacit.reconstruction.baselines import DEFAULT, check_inputs
 
     if names is None:
         return DEFAULT if has_demo else ()
@@ -398,7 +419,7 @@ def replay_baselines(
     demo, of the spec's start). ``demo`` and ``reference`` in spec time."""
     if not names:
         return {}
-    from reconstruction.baselines import BaselineInputs, run_baselines
+    from tacit.reconstruction.baselines import BaselineInputs, run_baselines
 
     seed = reference if reference is not None else anchor_path(spec, np.zeros(1))
     if q_start is None:  # else: the optimised replay's (a base the search chose)
@@ -438,7 +459,7 @@ def reconstruct(
     another reason; a replay that converged but misses a constraint by the independent check is
     returned (its metrics say so).
     """
-    from reconstruction.metrics import metrics_document
+    from tacit.reconstruction.metrics import metrics_document
 
     config = config or ReconstructionConfig()
     options, judge = config.optimizer, config.judge
@@ -480,7 +501,10 @@ def reconstruct(
     cloned = baselines.pop("cloned", None)
 
     others = {name: Replay(b.t, b.q, b.solve_time) for name, b in baselines.items()}
-    run = Reconstruction(spec, robot, result, cloned, {}, baselines=others)
+    run = Reconstruction(
+        spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
+        config=config,
+    )  # fmt: skip
     metrics = metrics_document(robot, spec, run.replays(), config.judge)
     metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
     metrics["optimized"]["solver"] = {
@@ -507,51 +531,26 @@ def reconstruct_files(
     base: pin.SE3 | str | None = None,
     grasp: pin.SE3 | str | None = None,
 ) -> Reconstruction:
-    """``tacit reconstruct``: read the files, run :func:`reconstruct`, write the outputs.
+    """``tacit reconstruct``: read the files, run :func:`reconstruct_spec`, write the outputs.
 
     Writes ``optimized.csv``, ``<method>.csv`` per baseline (``cloned.csv`` with a demo by
     default), ``metrics.json``, ``replay.html`` and the plots into ``out_dir``: all of them or,
     when anything fails (a spec that cannot be held, an internal error while writing), none
-    (``core.fileio.staged_folder``).
-    ``min_rate`` [Hz]: refuse knots sparser than this (the command's 20 Hz). ``ee_frame``: the
-    robot's end-effector frame (default the registry's, or a URDF's last frame). ``demo``: the
-    demonstration already read from ``demo_path`` (any source ``perception.readers`` takes),
-    with ``demo_reader`` its reader options (``ReadOptions.to_parameters``), recorded in
-    ``metrics.json`` so that ``tacit view`` reads it the same way. ``base``: base2world, or
-    ``"auto"`` (chosen for the task, ``config.placement`` or its defaults), None: the default
-    world's origin. ``grasp``: object2ee, or ``"ee"`` (the demonstration is the ee's own pose:
-    the identity), None: the robot's top grasp. ``surfaces``: the scene's (``surfaces.json``
-    entries), drawn in ``replay.html`` and the planes a chosen base may stand on.
+    (``core.fileio.staged_folder``). ``demo``: the demonstration already read from
+    ``demo_path`` (any source ``perception.readers`` takes), with ``demo_reader`` its reader
+    options (``ReadOptions.to_parameters``), recorded in ``metrics.json`` so that ``tacit view``
+    reads it the same way. The other arguments are :func:`reconstruct_spec`'s.
     """
-    from features.spec import load_spec
-    from robots.registry import load_robot
+    from tacit.features.spec import load_spec
 
-    config = config or ReconstructionConfig()
     spec = load_spec(spec_path)
-    if min_rate is not None:
-        from reconstruction.layout import knot_times, max_spacing
-
-        t = knot_times(spec, config.optimizer)
-        rate = 1.0 / max_spacing(t)  # [Hz] the replay's lowest rate (the knots may be refined)
-        if rate < min_rate - 1e-9:
-            raise InputError(
-                f"{len(t)} knots over {t[-1]:g} s is {rate:.3g} Hz; the replay needs at least "
-                f"{min_rate:g} Hz, i.e. at least {int(np.ceil(t[-1] * min_rate - 1e-9)) + 1} knots",
-                "--knots",
-            )
-    from reconstruction.placement import AUTO, EE
-
-    auto = isinstance(base, str) and base == AUTO
-    if auto and config.placement is None:
-        config = replace(config, placement=PlacementConfig())
-    held = pin.SE3.Identity() if isinstance(grasp, str) and grasp == EE else grasp
-    arm = load_robot(robot, ee_frame=ee_frame, base=None if auto else base, grasp=held)
-    if config.replay_html:
-        arm.require_meshes()  # before the solve, not after it
     if demo is None and demo_path is not None:
         demo = Trajectory.read(demo_path)
     try:
-        run = reconstruct(spec, arm, demo, config, surfaces=surfaces)
+        run = reconstruct_spec(
+            spec, robot, demo, config, surfaces=surfaces, min_rate=min_rate, ee_frame=ee_frame,
+            base=base, grasp=grasp,
+        )  # fmt: skip
     except InputError as err:
         if err.where in (None, "<spec>"):
             raise InputError(err.reason, str(spec_path)) from err
@@ -571,17 +570,64 @@ def reconstruct_files(
                 if v
             },
             **({"demo_reader": demo_reader} if demo_reader and demo_path else {}),
-            "placement": {
-                **run.metrics["placement"],
-                **({} if base is not None or config.placement else {"base": "default"}),
-                "grasp": grasp if isinstance(grasp, str) else ("top" if grasp is None else "given"),
-            },
         },
     )
-    with staged_folder(out) as stage:  # all the outputs, or none of them
-        _write_outputs(stage, run, run.robot, spec, demo, surfaces, config)
-        names = sorted(p.name for p in stage.iterdir())
-    return replace(run, files={name: out / name for name in names})
+    return run.save(out)
+
+
+def reconstruct_spec(
+    spec: TaskSpec,
+    robot: str | Robot = "panda",
+    demo: Trajectory | None = None,
+    config: ReconstructionConfig | None = None,
+    surfaces: Any = None,
+    min_rate: float | None = None,
+    ee_frame: str | None = None,
+    base: pin.SE3 | str | None = None,
+    grasp: pin.SE3 | str | None = None,
+) -> Reconstruction:
+    """A spec replayed on a named arm (or a URDF path) placed as asked; writes nothing.
+
+    ``min_rate`` [Hz]: refuse knots sparser than this (the command's 20 Hz). ``ee_frame``: the
+    robot's end-effector frame (default the registry's, or a URDF's last frame). ``base``:
+    base2world, or ``"auto"`` (chosen for the task, ``config.placement`` or its defaults), None:
+    the default world's origin. ``grasp``: object2ee, or ``"ee"`` (the demonstration is the
+    ee's own pose: the identity), None: the robot's top grasp. ``surfaces``: the scene's
+    (``surfaces.json`` entries), drawn in ``replay.html`` and the planes a chosen base may stand
+    on. A ``Robot`` given as ``robot`` is used as it is placed (``base`` and ``grasp`` unused).
+    """
+    from tacit.reconstruction.placement import AUTO, EE
+    from tacit.robots.registry import load_robot
+
+    config = config or ReconstructionConfig()
+    if min_rate is not None:
+        from tacit.reconstruction.layout import knot_times, max_spacing
+
+        t = knot_times(spec, config.optimizer)
+        rate = 1.0 / max_spacing(t)  # [Hz] the replay's lowest rate (the knots may be refined)
+        if rate < min_rate - 1e-9:
+            raise InputError(
+                f"{len(t)} knots over {t[-1]:g} s is {rate:.3g} Hz; the replay needs at least "
+                f"{min_rate:g} Hz, i.e. at least {int(np.ceil(t[-1] * min_rate - 1e-9)) + 1} knots",
+                "--knots",
+            )
+    auto = isinstance(base, str) and base == AUTO
+    if auto and config.placement is None:
+        config = replace(config, placement=PlacementConfig())
+    if isinstance(robot, str):
+        held = pin.SE3.Identity() if isinstance(grasp, str) and grasp == EE else grasp
+        arm = load_robot(robot, ee_frame=ee_frame, base=None if auto else base, grasp=held)
+    else:
+        arm = robot
+    if config.replay_html:
+        arm.require_meshes()  # before the solve, not after it
+    run = reconstruct(spec, arm, demo, config, surfaces=surfaces)
+    placement = {
+        **run.metrics["placement"],
+        **({} if base is not None or config.placement else {"base": "default"}),
+        "grasp": grasp if isinstance(grasp, str) else ("top" if grasp is None else "given"),
+    }
+    return replace(run, metrics={**run.metrics, "placement": placement})
 
 
 def _write_outputs(
@@ -595,14 +641,14 @@ def _write_outputs(
 ) -> None:
     """Write optimized.csv, every baseline's <method>.csv, metrics.json, replay.html and the
     plots into ``out``."""
-    from reconstruction.io import write_joint_csv
-    from reconstruction.metrics import write_metrics
+    from tacit.reconstruction.io import write_joint_csv
+    from tacit.reconstruction.metrics import write_metrics
 
     for name, replay in run.replays().items():  # optimized.csv, cloned.csv, ...
         write_joint_csv(out / f"{name}.csv", replay.t, replay.q, arm.joint_names)
     write_metrics(out / "metrics.json", run.metrics)
     if config.replay_html:
-        from reconstruction.viewer import write_replay_html
+        from tacit.reconstruction.viewer import write_replay_html
 
         write_replay_html(
             out,
@@ -613,7 +659,7 @@ def _write_outputs(
             surfaces=surfaces,
         )
     if config.plots:
-        from reconstruction.plots import plot_reconstruction
+        from tacit.reconstruction.plots import plot_reconstruction
 
         plot_reconstruction(
             out,

@@ -23,9 +23,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from core.errors import InputError, SolverError
-from features.constraints.base import Measure
-from reconstruction.problem import ConstraintVerdict, Problem
+from tacit.core.errors import InputError, SolverError
+from tacit.features.constraints.base import Measure
+from tacit.reconstruction.problem import ConstraintVerdict, Problem
 
 SLACK_TOLERANCE = 1e-6  # [constraint unit] a slack above this means the constraint was relaxed
 

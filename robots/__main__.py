@@ -1,10 +1,10 @@
-"""``python -m robots``: the registered arms as a Markdown table (name, dof, ee frame, ...)."""
+"""``python -m tacit.robots``: the registered arms as a Markdown table (name, dof, ee frame)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from robots.registry import REGISTRY, known_robots, load_robot
+from tacit.robots.registry import REGISTRY, known_robots, load_robot
 
 
 def table() -> str:

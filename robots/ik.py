@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from robots.registry import Robot
+from tacit.robots.registry import Robot
 
 
 @dataclass(frozen=True)

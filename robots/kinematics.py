@@ -30,7 +30,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from core.errors import InputError
+from tacit.core.errors import InputError
 
 _AXIS_TOL = 1e-12
 

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 if TYPE_CHECKING:
-    from robots.registry import Robot
+    from tacit.robots.registry import Robot
 
 
 @dataclass(frozen=True)

@@ -33,8 +33,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from core.errors import InputError
-from robots.kinematics import SymbolicKinematics, frame_id
+from tacit.core.errors import InputError
+from tacit.robots.kinematics import SymbolicKinematics, frame_id
 
 _ROBOTS_SUBDIR = Path("share") / "example-robot-data" / "robots"
 _CONTINUOUS_LIMIT = 2.0 * np.pi  # [rad] range given to continuous joints

@@ -39,8 +39,8 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from core.errors import InputError
-from core.fileio import atomic_open, read_json, write_json
+from tacit.core.errors import InputError
+from tacit.core.fileio import atomic_open, read_json, write_json
 
 FORMAT = "tacit.batch"
 VERSION = 1
@@ -89,7 +89,7 @@ class BatchOptions:
 
     def reader(self) -> Any:
         """The ``perception.readers.ReadOptions`` of ``source``."""
-        from perception.readers import ReadOptions
+        from tacit.perception.readers import ReadOptions
 
         return ReadOptions.from_parameters(dict(self.source) or None, "reader flags")
 
@@ -156,7 +156,7 @@ def find_demos(dataset: str | os.PathLike, scene_name: str | None = None) -> lis
         return demos
     if not path.is_file():
         raise InputError("no such folder or list file", str(path))
-    from core.fileio import read_text
+    from tacit.core.fileio import read_text
 
     demos, lines = [], {}
     for number, line in enumerate(read_text(path).splitlines(), start=1):
@@ -171,7 +171,7 @@ def find_demos(dataset: str | os.PathLike, scene_name: str | None = None) -> lis
         if entry.is_dir() and _demo_file(entry) is not None:
             inputs = _folder_inputs(entry, scene_name)
         elif entry.exists():  # a recording of its own: a file, or a ROS 2 bag folder
-            from perception.readers import reader_for
+            from tacit.perception.readers import reader_for
 
             try:
                 reader_for(entry)
@@ -274,7 +274,7 @@ def _remove_earlier_outputs(out_dir: Path) -> None:
 
 
 def _one_line(err: BaseException) -> str:
-    from core.errors import TacitError
+    from tacit.core.errors import TacitError
 
     text = " ".join(str(err).split()) or type(err).__name__
     if isinstance(err, InputError):
@@ -293,7 +293,7 @@ def process_demo(
     one-line ``error`` (``error_kind`` ``input`` for bad input, ``internal`` otherwise).
     The outputs an earlier run recorded are removed first, so nothing stale survives a failure.
     """
-    from features.evaluate import to_json
+    from tacit.features.evaluate import to_json
 
     start = time.perf_counter()
     out = Path(out_dir)
@@ -309,8 +309,8 @@ def process_demo(
     }
     written: list[Path] = []
     try:
-        from features.config import DetectionConfig
         from tacit.commands.detect import detect_demo
+        from tacit.features.config import DetectionConfig
 
         config = DetectionConfig.from_dict(dict(opts.config), "--config")
         notes: list[str] = []
@@ -332,8 +332,8 @@ def process_demo(
         record["features"] = len(detection.features)
         record["kinds"] = counts
         if inputs.labels:
-            from features.evaluate import evaluate
-            from features.io import FeatureSet, read_features
+            from tacit.features.evaluate import evaluate
+            from tacit.features.io import FeatureSet, read_features
 
             truth = read_features(inputs.labels)
             # the features as written (rounded), exactly what `tacit evaluate` reads back
@@ -375,11 +375,11 @@ def _reconstruct(
     written: list[Path],
 ) -> dict[str, Any]:
     """approve (by the truth) -> compile -> reconstruct, through the verbs' own functions."""
-    from features.compile import compile_file
-    from features.evaluate import truth_oracle
-    from features.io import FeatureSet, write_features
-    from features.spec import save_spec
-    from reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
+    from tacit.features.compile import compile_file
+    from tacit.features.evaluate import truth_oracle
+    from tacit.features.io import FeatureSet, write_features
+    from tacit.features.spec import save_spec
+    from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
 
     detected = FeatureSet.from_dict(document, str(out / FEATURES))
     accept, _ = truth_oracle(truth, detected.features, opts.approve_kinds)
@@ -393,7 +393,7 @@ def _reconstruct(
     spec, _ = compile_file(out / APPROVED)
     save_spec(spec, out / SPEC)
     written.append(out / SPEC)
-    from perception.readers import read_demo
+    from tacit.perception.readers import read_demo
 
     config = ReconstructionConfig(replay_html=False, plots=False)
     run = reconstruct_files(
@@ -523,8 +523,8 @@ def _lost(d: DemoInputs, folder: str, stamp_: str, error: BaseException) -> dict
 
 def pooled_scores(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
     """Per kind, the counts of every scored demo added up (``KindScore``, micro-averaged)."""
-    from features.evaluate import KindScore
-    from features.io import KINDS
+    from tacit.features.evaluate import KindScore
+    from tacit.features.io import KINDS
 
     pooled = {k: KindScore(k) for k in KINDS}
     for r in records:
@@ -552,7 +552,7 @@ def summarise(
     reused: int,
 ) -> dict[str, Any]:
     """The ``summary.json`` document (docs/formats.md, Batch outputs)."""
-    from features.evaluate import total
+    from tacit.features.evaluate import total
 
     ok = [r for r in records if r["status"] == "ok"]
     scored = [r for r in ok if r.get("scores")]
@@ -592,7 +592,7 @@ def summarise(
 
 def _row(r: Mapping[str, Any]) -> dict[str, Any]:
     """One demo's line of the summary (and of results.csv)."""
-    from features.evaluate import total
+    from tacit.features.evaluate import total
 
     row: dict[str, Any] = {
         "demo": r["demo"],

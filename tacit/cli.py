@@ -15,7 +15,7 @@ import sys
 import textwrap
 import traceback
 
-from core.errors import InputError, TacitError
+from tacit.core.errors import InputError, TacitError
 
 BROKEN_PIPE = 141  # 128 + SIGPIPE: the shell's code for a writer whose reader went away
 

@@ -27,8 +27,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from core.errors import InputError
-from core.progress import progress
+from tacit.core.errors import InputError
+from tacit.core.progress import progress
 
 LOOPBACK = "127.0.0.1"
 CONNECT_TIMEOUT = "10s"  # to reach an existing scheduler

@@ -31,8 +31,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from core.errors import InputError, TacitError
 from tacit.batch import DemoInputs
+from tacit.core.errors import InputError, TacitError
 
 FACTORS = (0.5, 0.7, 0.85, 1.0, 1.2, 1.4, 2.0)  # [1] candidates: current value times these
 INT_STEPS = (-2, -1, 0, 1, 2)  # integer settings: current value plus these
@@ -181,12 +181,12 @@ def _load(demo: tuple, scene: tuple | None, labels: tuple, source: str) -> tuple
     and the reader options as JSON)."""
     import json
 
-    from features.io import read_features
-    from perception.readers import ReadOptions, read_demo
+    from tacit.features.io import read_features
+    from tacit.perception.readers import ReadOptions, read_demo
 
     surfaces = []
     if scene is not None:
-        from perception.surfaces import load_scene
+        from tacit.perception.surfaces import load_scene
 
         surfaces = load_scene(scene[0])
     reader = ReadOptions.from_parameters(json.loads(source) or None, "reader flags")
@@ -206,10 +206,10 @@ def score_configs(
     """
     import json
 
-    from features.config import DetectionConfig
-    from features.detect import detect_signals
-    from features.detectors.signals import prepare
-    from features.evaluate import evaluate
+    from tacit.features.config import DetectionConfig
+    from tacit.features.detect import detect_signals
+    from tacit.features.detectors.signals import prepare
+    from tacit.features.evaluate import evaluate
 
     traj, surfaces, truth = _load(
         _stamp(inputs.demo),
@@ -477,7 +477,7 @@ def config_toml(result: TuneResult, dataset: str, seed: int) -> str:
     Every setting of the tuned groups is written, and any other setting that differs from the
     contract's defaults (from a starting ``--config``); a comment header says where it came from.
     """
-    from features.config import DetectionConfig
+    from tacit.features.config import DetectionConfig
 
     defaults = DetectionConfig().to_dict()
     tuned_sections = {s.section for g in groups_for(result.kinds) for s in g.settings}
@@ -515,7 +515,7 @@ def _toml_value(value: Any) -> str:
 
 
 def write_config(path: str | os.PathLike, text: str) -> None:
-    from core.fileio import atomic_open
+    from tacit.core.fileio import atomic_open
 
     with atomic_open(Path(path), "w", encoding="utf-8") as handle:
         handle.write(text)

@@ -8,6 +8,6 @@ import pytest
 @pytest.fixture(scope="session")
 def robot():
     """The Panda at the world origin with its top grasp (``Robot`` is frozen: one for all)."""
-    from robots.registry import load_robot
+    from tacit.robots.registry import load_robot
 
     return load_robot("panda")

@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from core.fileio import read_json, write_json
-from core.trajectory import Trajectory
-from features.approve import (
+from tacit.cli import main
+from tacit.core.errors import InputError
+from tacit.core.fileio import read_json, write_json
+from tacit.core.trajectory import Trajectory
+from tacit.features.approve import (
     TOLERANCES,
     Session,
     apply_decisions,
@@ -25,7 +26,6 @@ from features.approve import (
     key_figures,
     plots_dir_for,
 )
-from tacit.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -318,7 +318,7 @@ def test_tolerance_change_reruns_the_real_speed_detector():
 
 def test_redetection_sees_the_demo_as_detect_did(monkeypatch):
     """The recorded tool offset moves the reference point; the recorded rate is the grid's."""
-    import features.detectors.signals as signals
+    import tacit.features.detectors.signals as signals
 
     seen = {}
     real = signals.prepare
@@ -410,11 +410,11 @@ def test_axis_hold_key_figures_and_its_cone_re_detected(tmp_path):
     a 40 deg cone reaches further into the pour than the 15 deg one, and carries 40 deg."""
     from scipy.spatial.transform import Rotation
 
-    from features.config import DetectionConfig
-    from features.detect import detect, parameters
-    from features.detectors.signals import prepare
-    from perception.synthetic import MotionBuilder
-    from perception.synthetic.noise import noise_model, observe
+    from tacit.features.config import DetectionConfig
+    from tacit.features.detect import detect, parameters
+    from tacit.features.detectors.signals import prepare
+    from tacit.perception.synthetic import MotionBuilder
+    from tacit.perception.synthetic.noise import noise_model, observe
 
     m = MotionBuilder([0.40, -0.20, 0.10])
     m.dwell(1.0)

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from features.config import DetectionConfig
-from features.detect import detect
-from features.detectors.axis_hold import fragments
-from features.evaluate import evaluate
-from features.io import Feature
-from features.truth import label
-from perception.synthetic import MotionBuilder, simulate
-from perception.synthetic.noise import noise_model, observe
+from tacit.features.config import DetectionConfig
+from tacit.features.detect import detect
+from tacit.features.detectors.axis_hold import fragments
+from tacit.features.evaluate import evaluate
+from tacit.features.io import Feature
+from tacit.features.truth import label
+from tacit.perception.synthetic import MotionBuilder, simulate
+from tacit.perception.synthetic.noise import noise_model, observe
 
 
 def _demo(builder: MotionBuilder, seed: int = 0, rate: float = 60.0, noise: str = "default"):
@@ -111,9 +111,9 @@ def test_an_approved_axis_hold_is_compiled_and_held_by_reconstruct(tmp_path):
     """The cup of the first test, carried while the hand turns about it: the approved upright
     axis hold compiles to the constraint of the same name (not left out), and the optimised
     replay holds it as the independent check measures it, aimed inside the tolerance."""
-    from core.fileio import read_json
-    from features.spec import load_spec
     from tacit.cli import main
+    from tacit.core.fileio import read_json
+    from tacit.features.spec import load_spec
 
     m = MotionBuilder([0.45, -0.2, 0.2], Rotation.from_rotvec([0.0, 0.0, 0.3]).as_quat())
     m.dwell(1.0)

@@ -13,21 +13,21 @@ import math
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from test_problem import UP, hand_demo, hand_spec
 
-from core.errors import InputError
-from features.spec import TaskSpec, save_spec
-from reconstruction.baselines import BASELINES, BaselineInputs, parse_baselines
-from reconstruction.baselines.keyframes import interpolate, keyframes, minimum_jerk
-from reconstruction.metrics import Checker
-from reconstruction.problem import OptimizerOptions, knot_times
-from reconstruction.reconstruct import (
+from tacit.cli import main
+from tacit.core.errors import InputError
+from tacit.features.spec import TaskSpec, save_spec
+from tacit.reconstruction.baselines import BASELINES, BaselineInputs, parse_baselines
+from tacit.reconstruction.baselines.keyframes import interpolate, keyframes, minimum_jerk
+from tacit.reconstruction.metrics import Checker
+from tacit.reconstruction.problem import OptimizerOptions, knot_times
+from tacit.reconstruction.reconstruct import (
     ReconstructionConfig,
     demo_in_spec_time,
     replay_baselines,
     smoothed_reference,
 )
-from tacit.cli import main
-from tests.test_problem import UP, hand_demo, hand_spec
 
 
 def edited(spec: TaskSpec, goal=None, goal_rotation=None, waypoint=None) -> TaskSpec:
@@ -249,8 +249,8 @@ def test_inputs_times_are_spec_times():
 
 
 def test_the_viewer_draws_every_method_as_its_own_arm_with_a_toggle(robot):
-    from reconstruction.viewer import build_replay_scene
-    from reconstruction.viewer.page import static_html
+    from tacit.reconstruction.viewer import build_replay_scene
+    from tacit.reconstruction.viewer.page import static_html
 
     spec = hand_spec()
     runs = run(robot, spec, ("cloned", "dmp", "keyframes"))

@@ -14,12 +14,12 @@ from pathlib import Path
 import psutil
 import pytest
 
-from core.errors import InputError
-from features.config import DetectionConfig
 from tacit.batch import BatchOptions, find_demos, read_summary, run_batch
 from tacit.cli import main
 from tacit.cluster import _check_workers, code_root, dask_client
 from tacit.commands._pipeline import write_simulation
+from tacit.core.errors import InputError
+from tacit.features.config import DetectionConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = (("checkout_scan", 0), ("pour", 1), ("carry_glass", 2))
@@ -326,7 +326,7 @@ def test_batch_on_a_separately_started_scheduler(dataset, serial, tmp_path):
     dask = bindir / "dask"
     if not dask.exists():
         pytest.skip(f"no dask command beside {sys.executable}")
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "TACIT_QUIET": "1"}
+    env = {**os.environ, "TACIT_QUIET": "1"}
     file = tmp_path / "scheduler.json"
     procs = []
     try:

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from perception.camera import Camera, load_camera, read_calibration
+from tacit.core.errors import InputError
+from tacit.perception.camera import Camera, load_camera, read_calibration
 
 K = np.array([[900.0, 0.0, 639.5], [0.0, 905.0, 359.5], [0.0, 0.0, 1.0]])
 DIST = (-0.1, 0.02, 0.001, -0.002, 0.003)

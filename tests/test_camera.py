@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from perception.camera import Camera
+from tacit.core.errors import InputError
+from tacit.perception.camera import Camera
 
 CAMERA = Camera(500.0, 502.0, 319.5, 241.0, 640, 480, (-0.1, 0.02, 0.001, -0.002, 0.003))
 
@@ -152,8 +152,8 @@ def _chessboard_views(camera: Camera, tmp_path, n: int = 12) -> list:
 
 
 def test_calibrate_recovers_rendered_intrinsics(tmp_path, capsys):
-    from perception.camera import calibrate
     from tacit.cli import main
+    from tacit.perception.camera import calibrate
 
     truth = Camera(610.0, 605.0, 322.0, 236.0, 640, 480, (-0.12, 0.05, 0.0, 0.0, 0.0))
     paths = _chessboard_views(truth, tmp_path)

@@ -13,16 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from features.schemas import validate_features, validate_spec
 from tacit.cli import main
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.features.schemas import validate_features, validate_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _run(*argv: str, **kwargs) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "TACIT_QUIET": "1"}
+    env = {**os.environ, "TACIT_QUIET": "1"}
     return subprocess.run(
         [sys.executable, "-m", "tacit", *argv], capture_output=True, text=True, env=env, **kwargs
     )
@@ -143,7 +143,7 @@ def test_output_into_a_closed_pipe_is_no_error(sim):
     error", the shell's code for a broken pipe."""
     read, write = os.pipe()
     os.close(read)  # the reader is gone before the first byte
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = dict(os.environ)
     argv = ["evaluate", "--json", "--truth", str(sim / "labels.json"), str(sim / "features.json")]
     done = subprocess.run(
         [sys.executable, "-m", "tacit", *argv], stdout=write, stderr=subprocess.PIPE, env=env,

@@ -7,10 +7,10 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from reconstruction.cloning import CloningConfig, clone, ee_targets, solve_ik
-from robots.registry import load_robot
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.reconstruction.cloning import CloningConfig, clone, ee_targets, solve_ik
+from tacit.robots.registry import load_robot
 
 
 def _joint_space_demo(robot, duration=6.0, rate=30.0, amplitude=0.25, seed=0):

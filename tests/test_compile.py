@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.fileio import write_json
-from core.trajectory import Trajectory
-from features.compile import CompileConfig, compile_features, compile_file, shaking_axis
-from features.spec import load_spec, save_spec
 from tacit.cli import main
+from tacit.core.errors import InputError
+from tacit.core.fileio import write_json
+from tacit.core.trajectory import Trajectory
+from tacit.features.compile import CompileConfig, compile_features, compile_file, shaking_axis
+from tacit.features.spec import load_spec, save_spec
 
 T0 = 100.0  # demo clock at its first sample [s]: spec times start at 0
 RATE = 50.0  # [Hz]

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from features.constraints import (
+from tacit.features.constraints import (
     AngularVelocity,
     AxisHold,
     ConstantSpeed,
@@ -29,10 +29,10 @@ from features.constraints import (
     SurfaceContact,
     Waypoint,
 )
-from features.constraints.base import inside
-from features.constraints.knots import rows_hold
-from features.constraints.surface_contact import Plane
-from reconstruction.problem import OptimizerOptions
+from tacit.features.constraints.base import inside
+from tacit.features.constraints.knots import rows_hold
+from tacit.features.constraints.surface_contact import Plane
+from tacit.reconstruction.problem import OptimizerOptions
 
 T = np.linspace(0.0, 4.0, 81)  # [s] knots at 20 Hz
 P0 = np.array([0.45, 0.0, 0.25])  # [m]
@@ -234,7 +234,7 @@ def test_direction_rows_aimed_inside_hold_for_every_moving_speed():
     """The smoothing of the direction cone is chosen so that a knot that satisfies the aimed row
     and moves (speed >= v_rest) is within the tolerance: the slowest moving knots are the
     hardest."""
-    from features.constraints.direction import cone_smoothing
+    from tacit.features.constraints.direction import cone_smoothing
 
     for tol in (math.radians(2.0), math.radians(10.0), math.radians(30.0)):
         aimed = AIMS.margin * tol

@@ -8,10 +8,10 @@ import json
 
 import numpy as np
 import pytest
+from readers_truth import assert_same_poses, truth
 
-from core.trajectory import Trajectory
 from tacit.cli import main
-from tests.readers_truth import assert_same_poses, truth
+from tacit.core.trajectory import Trajectory
 
 T, P, Q = truth(n=600, rate=50.0)
 
@@ -109,9 +109,9 @@ def _truncated(path, fraction=0.5):
 
 
 def test_every_broken_source_is_exit_2_one_line_nothing_written(tmp_path, capsys):
-    from tests.test_readers_hdf5 import robomimic
-    from tests.test_readers_motive import motive
-    from tests.test_readers_rosbag import write_bag
+    from test_readers_hdf5 import robomimic
+    from test_readers_motive import motive
+    from test_readers_rosbag import write_bag
 
     npz = tmp_path / "a.npz"
     Trajectory(T, P, Q).write(npz)

@@ -6,10 +6,10 @@ import sys
 
 import pytest
 
-from core.fileio import read_json
-from features.io import read_features
-from features.spec import load_spec
-from reconstruction.io import read_joint_csv
+from tacit.core.fileio import read_json
+from tacit.features.io import read_features
+from tacit.features.spec import load_spec
+from tacit.reconstruction.io import read_joint_csv
 
 
 def test_demo_runs_the_whole_pipeline(tmp_path):
@@ -69,7 +69,7 @@ def test_demo_rejects_bad_flags_before_any_work(tmp_path, flags, words):
 
 
 def test_demo_refuses_a_urdf_whose_meshes_are_missing_before_any_work(tmp_path):
-    from robots.registry import REGISTRY, robots_dir
+    from tacit.robots.registry import REGISTRY, robots_dir
 
     xml = (robots_dir() / REGISTRY["panda"].urdf).read_text()
     urdf = tmp_path / "panda.urdf"

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from features.io import read_features
-from perception.synthetic import simulate, write_ply
 from tacit.cli import main
+from tacit.features.io import read_features
+from tacit.perception.synthetic import simulate, write_ply
 
 
 @pytest.fixture(scope="module")

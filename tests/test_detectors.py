@@ -9,18 +9,18 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from features.config import DetectionConfig
-from features.detect import detect
-from features.detectors import common
-from features.detectors.intermediary_point import grid_parameters, voxel_density
-from features.detectors.signals import choose_half_width, prepare
-from features.evaluate import evaluate
-from features.io import Feature, read_features, write_features
-from features.truth import label
-from perception.synthetic import MotionBuilder, simulate
-from perception.synthetic.noise import noise_model, observe
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.features.config import DetectionConfig
+from tacit.features.detect import detect
+from tacit.features.detectors import common
+from tacit.features.detectors.intermediary_point import grid_parameters, voxel_density
+from tacit.features.detectors.signals import choose_half_width, prepare
+from tacit.features.evaluate import evaluate
+from tacit.features.io import Feature, read_features, write_features
+from tacit.features.truth import label
+from tacit.perception.synthetic import MotionBuilder, simulate
+from tacit.perception.synthetic.noise import noise_model, observe
 
 from data import data_path, needs_data
 
@@ -328,7 +328,7 @@ def test_features_file_round_trip(tmp_path):
 
 @needs_data("pointclouds", "pcl")
 def test_surface_proximity_on_a_real_cloud():
-    from perception.surfaces import load_scene
+    from tacit.perception.surfaces import load_scene
 
     surfaces = load_scene(data_path("pointclouds", "pcl", "table_scene_mug_stereo_textured.pcd"))
     plane = surfaces[0]
@@ -345,7 +345,7 @@ def test_surface_proximity_on_a_real_cloud():
 
 
 def test_per_kind_detectors_agree_with_detect():
-    from features.detect import DETECTORS, detect_signals
+    from tacit.features.detect import DETECTORS, detect_signals
 
     sim = simulate("shake_bottle", seed=1, rate=60.0, noise="default")
     s = prepare(sim.demo)
@@ -410,7 +410,7 @@ def test_noise_that_grows_while_moving_is_measured_where_the_object_moves():
     larger, so that the slow carry's ramps, just above 0.1 m/s^2, are found and its direction
     is one (with the whole demo's noise, 2 of 8 falls were missed and the direction split in 7
     pieces); a tracker whose noise does not change keeps its one estimate."""
-    from features.detectors.signals import demo_noise, moving_noise
+    from tacit.features.detectors.signals import demo_noise, moving_noise
 
     m = MotionBuilder([0.4, -0.1, 0.2]).dwell(3.0)
     m.line(m.position + np.array([0.0, 0.4, 0.0]), speed=0.064, ramp=0.5).dwell(3.0)

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from features.evaluate import confusion_table, evaluate, match_kind, summary_table
-from features.io import Feature, write_features
 from tacit.cli import main
+from tacit.features.evaluate import confusion_table, evaluate, match_kind, summary_table
+from tacit.features.io import Feature, write_features
 
 
 def f(kind, t0, t1, id=None, optional=False, **fields):

@@ -14,11 +14,11 @@ import math
 
 import pytest
 from scipy.spatial.transform import Rotation
+from test_problem import hand_spec
 
-from core.errors import InputError
-from features.spec import TaskSpec
-from reconstruction.reconstruct import ReconstructionConfig, reconstruct
-from tests.test_problem import hand_spec
+from tacit.core.errors import InputError
+from tacit.features.spec import TaskSpec
+from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct
 
 CONFIG = ReconstructionConfig(replay_html=False, plots=False, show_progress=False)
 REACH = (0.9, 1.9)  # [s] the reach from the start to the waypoint: the object moves
@@ -102,7 +102,7 @@ def test_a_kind_made_alone_impossible_is_named_first(robot, kind):
 
 
 def test_every_kind_has_a_case():
-    from features.constraints import KINDS
+    from tacit.features.constraints import KINDS
 
     assert set(CASES) == set(KINDS)
 
@@ -110,8 +110,8 @@ def test_every_kind_has_a_case():
 def test_feasible_edits_pass_the_checks(robot):
     """The checks refuse nothing the optimiser holds: the hand task, a waypoint moved, a
     reachable speed."""
-    from reconstruction.feasibility import conflict_failures, reach_failures
-    from reconstruction.problem import OptimizerOptions
+    from tacit.reconstruction.feasibility import conflict_failures, reach_failures
+    from tacit.reconstruction.problem import OptimizerOptions
 
     for spec in (hand_spec(), hand_spec(waypoint=[0.5, 0.05, 0.15])):
         assert conflict_failures(spec, OptimizerOptions(), CONFIG.judge) == []

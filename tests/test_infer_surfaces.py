@@ -8,16 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from features.compile import compile_features
-from features.config import DetectionConfig
-from features.detect import detect, detect_signals, surfaces_for
-from features.detectors.signals import prepare
-from features.detectors.surface_inference import infer_surfaces
-from features.evaluate import evaluate
-from features.io import Feature, read_features
-from features.truth import label
-from perception.synthetic import simulate
 from tacit.cli import main
+from tacit.features.compile import compile_features
+from tacit.features.config import DetectionConfig
+from tacit.features.detect import detect, detect_signals, surfaces_for
+from tacit.features.detectors.signals import prepare
+from tacit.features.detectors.surface_inference import infer_surfaces
+from tacit.features.evaluate import evaluate
+from tacit.features.io import Feature, read_features
+from tacit.features.truth import label
+from tacit.perception.synthetic import simulate
 
 
 def _truth(sim):

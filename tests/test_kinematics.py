@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from core.errors import InputError
-from robots.kinematics import SymbolicKinematics, frame_id
-from robots.registry import known_robots, load_robot, robots_dir
+from tacit.core.errors import InputError
+from tacit.robots.kinematics import SymbolicKinematics, frame_id
+from tacit.robots.registry import known_robots, load_robot, robots_dir
 
 N_CONFIGS = 1000
 

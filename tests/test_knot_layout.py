@@ -13,14 +13,14 @@ import json
 import numpy as np
 import pytest
 from scipy.signal import savgol_filter
+from test_problem import hand_spec
 
-from core.errors import InputError
-from features.spec import TaskSpec, save_spec
-from reconstruction.io import read_joint_csv
-from reconstruction.layout import knot_times, refined_times
-from reconstruction.problem import OptimizerOptions
-from reconstruction.reconstruct import smooth_joints, warm_start_windows
-from tests.test_problem import hand_spec
+from tacit.core.errors import InputError
+from tacit.features.spec import TaskSpec, save_spec
+from tacit.reconstruction.io import read_joint_csv
+from tacit.reconstruction.layout import knot_times, refined_times
+from tacit.reconstruction.problem import OptimizerOptions
+from tacit.reconstruction.reconstruct import smooth_joints, warm_start_windows
 
 UP = [0.0, 0.0, 0.0, 1.0]
 
@@ -115,7 +115,7 @@ def test_the_warm_start_smoothing_is_savitzky_golay_on_any_spacing():
 def test_the_objective_weighs_knots_by_their_spacing(robot):
     """The objective is a mean over time: the same smooth motion costs about the same on uniform
     and on refined knots (counting knots would weigh the refined interval 2.5 times)."""
-    from reconstruction.problem import build_problem
+    from tacit.reconstruction.problem import build_problem
 
     spec = shake_spec(duration=6.0, t_start=2.5, t_end=3.5)
     q_mid = np.asarray(robot.q_home, float)

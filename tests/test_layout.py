@@ -40,7 +40,12 @@ def offenders(package: str, forbidden) -> list[str]:
 
 
 def top(name: str) -> str:
-    return name.split(".")[0]
+    """The stage a module name belongs to: ``tacit.features.io`` -> ``features``, ``tacit`` and
+    ``tacit.cli`` -> ``tacit``, anything else its top-level name."""
+    parts = name.split(".")
+    if parts[0] == "tacit" and len(parts) > 1 and parts[1] in STAGES:
+        return parts[1]
+    return parts[0]
 
 
 @pytest.mark.parametrize(
@@ -58,6 +63,18 @@ def test_dependency_directions(package, allowed):
     assert not bad, bad
 
 
+def test_no_bare_stage_imports():
+    """Every stage is imported as ``tacit.<stage>``: a bare ``core`` or ``features`` would load a
+    second copy of the module (two ``InputError`` classes) and clash with a user's own modules."""
+    bare = set(STAGES) - {"tacit"}
+    bad = [
+        line
+        for package in (*STAGES, "tests", "benchmarks")
+        for line in offenders(package, lambda n: n.split(".")[0] in bare)
+    ]
+    assert not bad, bad
+
+
 def test_meshcat_only_in_the_viewer():
     bad = [
         line
@@ -71,7 +88,7 @@ def test_meshcat_only_in_the_viewer():
 def test_a_constraint_kind_is_one_module():
     """Every module of features/constraints/ but base, knots and anchor is exactly one kind,
     registered by being there; nothing else in the code base lists the kinds."""
-    from features.constraints import KINDS
+    from tacit.features.constraints import KINDS
 
     folder = ROOT / "features" / "constraints"
     modules = {p.stem for p in folder.glob("*.py")} - {"__init__", "base", "knots", "anchor"}

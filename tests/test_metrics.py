@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from features.spec import (
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.features.spec import (
     AngularVelocity,
     ConstantSpeed,
     Direction,
@@ -30,8 +30,13 @@ from features.spec import (
     TaskSpec,
     Waypoint,
 )
-from reconstruction.cloning import CloningConfig, clone
-from reconstruction.metrics import Checker, comparison_table, metrics_document, shaking_figures
+from tacit.reconstruction.cloning import CloningConfig, clone
+from tacit.reconstruction.metrics import (
+    Checker,
+    comparison_table,
+    metrics_document,
+    shaking_figures,
+)
 
 A = 0.05  # [m] amplitude along x
 B = 0.2  # [rad] yaw amplitude about z
@@ -222,7 +227,7 @@ def test_metrics_document_keys_and_json(robot, trajectory):
 
 
 def test_a_urdf_robot_is_named_by_its_path(robot, trajectory):
-    from robots.registry import load_robot as load
+    from tacit.robots.registry import load_robot as load
 
     by_path = load(str(robot.urdf))
     t, q = trajectory

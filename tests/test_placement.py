@@ -15,20 +15,20 @@ import math
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from test_problem import A, W, hand_demo, hand_spec
 
-from core.errors import InputError
-from features.compile import compile_features
-from features.config import DetectionConfig
-from features.spec import TaskSpec, save_spec
-from features.truth import label, labels_document
-from perception.synthetic import RELEVANT, moved, simulate
-from reconstruction.placement import PlacementConfig, places_of
-from reconstruction.problem import OptimizerOptions
-from reconstruction.reconstruct import ReconstructionConfig, reconstruct
-from robots.reach import reach_of
-from robots.registry import load_robot
 from tacit.cli import main
-from tests.test_problem import A, W, hand_demo, hand_spec
+from tacit.core.errors import InputError
+from tacit.features.compile import compile_features
+from tacit.features.config import DetectionConfig
+from tacit.features.spec import TaskSpec, save_spec
+from tacit.features.truth import label, labels_document
+from tacit.perception.synthetic import RELEVANT, moved, simulate
+from tacit.reconstruction.placement import PlacementConfig, places_of
+from tacit.reconstruction.problem import OptimizerOptions
+from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct
+from tacit.robots.reach import reach_of
+from tacit.robots.registry import load_robot
 
 YAW = math.radians(123.0)  # the known transform: turned about z, shifted and lowered
 SHIFT = np.array([1.3, -0.7, -0.25])
@@ -255,7 +255,7 @@ def test_a_small_arm_with_the_base_chosen_serves_what_it_can_reach(tmp_path):
 
 
 def test_the_candidates_tried_first_are_spread_apart():
-    from reconstruction.placement import _spread
+    from tacit.reconstruction.placement import _spread
 
     # the grid's best are neighbours 5 cm apart; a far one comes later in the ranking
     ranked = [np.array([0.05 * i, 0.0, 0.0, 0.0]) for i in range(4)] + [np.array([1.0, 1, 0, 0])]

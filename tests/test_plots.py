@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from reconstruction import plots
+from tacit.reconstruction import plots
 
 
 def test_object_speed_of_a_turn_about_the_base_axis(robot):

@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from core.pose import DualQuaternion, make_continuous, quat_multiply, rotation_angle_between
+from tacit.core.pose import DualQuaternion, make_continuous, quat_multiply, rotation_angle_between
 
 N = 200
 

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from features.spec import TaskSpec
-from reconstruction.metrics import Checker
-from reconstruction.problem import OptimizerOptions, build_problem, knot_times
-from reconstruction.solve import solve
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.features.spec import TaskSpec
+from tacit.reconstruction.metrics import Checker
+from tacit.reconstruction.problem import OptimizerOptions, build_problem, knot_times
+from tacit.reconstruction.solve import solve
 
 UP = [0.0, 0.0, 0.0, 1.0]  # object upright: the top grasp points the Panda's hand down
 A = [0.45, -0.15, 0.25]  # start
@@ -65,8 +65,8 @@ def hand_demo(seed: int = 0, rate: float = 30.0) -> Trajectory:
 
 @pytest.fixture(scope="module")
 def solved(robot):
-    from reconstruction.cloning import clone
-    from reconstruction.reconstruct import smoothed_reference
+    from tacit.reconstruction.cloning import clone
+    from tacit.reconstruction.reconstruct import smoothed_reference
 
     spec = hand_spec()
     reference = smoothed_reference(hand_demo())
@@ -164,7 +164,7 @@ def test_bad_constraint_fields_name_the_constraint(robot):
 def test_angular_velocity_check_matches_pinocchio(robot):
     """Turning the Panda's last joint at 0.8 rad/s spins the object at 0.8 rad/s about the
     joint axis: the optimiser's finite-difference angular velocity and the checker agree."""
-    from reconstruction.metrics import object_motion
+    from tacit.reconstruction.metrics import object_motion
 
     t = np.linspace(0.0, 2.0, 41)
     q = np.tile(robot.q_home, (len(t), 1))
@@ -191,7 +191,7 @@ def test_angular_velocity_check_matches_pinocchio(robot):
     # the rows' symbolic angular velocity is the judge's, sample for sample
     import casadi as ca
 
-    from features.constraints.knots import KnotContext
+    from tacit.features.constraints.knots import KnotContext
 
     rotations = ca.MX.sym("R", 9, len(t))
     ctx = KnotContext(t, ca.MX.zeros(3, len(t)), rotations, OptimizerOptions())
@@ -205,7 +205,7 @@ def test_angular_velocity_check_matches_pinocchio(robot):
 def test_shaking_constant_speed_and_direction_without_a_demo(robot):
     """No demonstration: shake 2 cm at 2 Hz, then slide 20 cm along +y at 0.1 m/s; every
     constraint held by the checker (shaking frequency and amplitude from the motion itself)."""
-    from reconstruction.reconstruct import ReconstructionConfig, reconstruct
+    from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct
 
     b = [A[0], A[1] + 0.2, A[2]]
     doc = {
@@ -252,8 +252,8 @@ def test_a_cached_solver_holds_each_spec_at_its_own_tolerance(robot, order):
     the first's compiled solver, and each is held at its own tolerance (the old module-level
     cache baked the first tolerance into the graph: 20 then 2 ended in a SolverError, 2 then 20
     was silently held at 1.4 deg)."""
-    from reconstruction.problem import SolverCache
-    from reconstruction.reconstruct import ReconstructionConfig, reconstruct
+    from tacit.reconstruction.problem import SolverCache
+    from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct
 
     cache = SolverCache()
     config = ReconstructionConfig(show_progress=False, replay_html=False, plots=False)

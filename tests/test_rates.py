@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from features.detect import detect
-from features.detectors.signals import NOISE_RATE, demo_noise, prepare
-from features.evaluate import evaluate
-from features.io import Feature
-from features.truth import label
-from perception.synthetic import TASKS
-from perception.synthetic.noise import NoiseModel, noise_model, observe
+from tacit.features.detect import detect
+from tacit.features.detectors.signals import NOISE_RATE, demo_noise, prepare
+from tacit.features.evaluate import evaluate
+from tacit.features.io import Feature
+from tacit.features.truth import label
+from tacit.perception.synthetic import TASKS
+from tacit.perception.synthetic.noise import NoiseModel, noise_model, observe
 
 # the kinds of phases a person names (ramps at 10 Hz are 3 samples long; shakes above 5 Hz
 # cannot be sampled at 10 Hz)

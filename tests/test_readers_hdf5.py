@@ -8,11 +8,11 @@ import json
 import h5py
 import numpy as np
 import pytest
+from readers_truth import assert_same_poses, truth
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from perception.readers import ReadOptions, read_demo, read_recording
-from tests.readers_truth import assert_same_poses, truth
+from tacit.core.errors import InputError
+from tacit.perception.readers import ReadOptions, read_demo, read_recording
 
 T, P, Q = truth(rate=20.0)  # robosuite's default control frequency
 
@@ -141,8 +141,8 @@ def test_truncated_and_garbage_files(tmp_path):
 
 
 def test_convert_robomimic_from_the_command_line(tmp_path, capsys):
-    from core.trajectory import Trajectory
     from tacit.cli import main
+    from tacit.core.trajectory import Trajectory
 
     path = robomimic(tmp_path / "low_dim.hdf5", n_demos=3)
     out = tmp_path / "demo.csv"

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from readers_truth import assert_same_poses, truth
 
-from core.errors import InputError
-from perception.readers import ReadOptions, read_demo, read_recording
-from tests.readers_truth import assert_same_poses, truth
+from tacit.core.errors import InputError
+from tacit.perception.readers import ReadOptions, read_demo, read_recording
 
 T, P, Q = truth(rate=120.0)
 SCALE = {"Millimeters": 1000.0, "Centimeters": 100.0, "Meters": 1.0}
@@ -139,8 +139,8 @@ def test_bad_cells_and_truncated_exports(tmp_path):
 def test_convert_and_detect_read_a_take(tmp_path, capsys):
     import json
 
-    from core.trajectory import Trajectory
     from tacit.cli import main
+    from tacit.core.trajectory import Trajectory
 
     path = motive(tmp_path / "take.csv", bodies=("cup", "tray"))
     out = tmp_path / "demo.csv"

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from readers_truth import assert_same_poses
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from perception.readers import ReadOptions, read_demo, read_recording
-from tests.readers_truth import assert_same_poses
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.perception.readers import ReadOptions, read_demo, read_recording
 
 from data import require_data
 
@@ -51,7 +51,7 @@ def test_in_millimetres_it_is_refused_then_read_with_units(demo, tmp_path):
 
 @pytest.mark.parametrize("storage", ["ros1", "sqlite3", "mcap"])
 def test_as_a_bag(demo, tmp_path, storage):
-    from tests.test_readers_rosbag import write_bag
+    from test_readers_rosbag import write_bag
 
     _, t, p, q = demo
     name = "run.bag" if storage == "ros1" else "run"
@@ -62,8 +62,8 @@ def test_as_a_bag(demo, tmp_path, storage):
 
 
 def test_as_robomimic_and_motive(demo, tmp_path):
-    from tests.test_readers_hdf5 import robomimic
-    from tests.test_readers_motive import motive
+    from test_readers_hdf5 import robomimic
+    from test_readers_motive import motive
 
     _, t, p, q = demo
     uniform = np.arange(len(t)) / 20.0  # robomimic stores no times: its control rate

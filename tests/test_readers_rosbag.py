@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from readers_truth import assert_same_poses, truth
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from core.errors import InputError
-from perception.readers import ReadOptions, read_demo, read_recording
-from tests.readers_truth import assert_same_poses, truth
+from tacit.core.errors import InputError
+from tacit.perception.readers import ReadOptions, read_demo, read_recording
 
 T, P, Q = truth()
 EPOCH = 1_700_000_000_000_000_000  # [ns] stamps are absolute: the demo starts at t = 0
@@ -222,8 +222,8 @@ def test_truncated_and_garbage_bags_are_one_line_errors(tmp_path, storage):
 
 
 def test_convert_a_bag_from_the_command_line(tmp_path, capsys):
-    from core.trajectory import Trajectory
     from tacit.cli import main
+    from tacit.core.trajectory import Trajectory
 
     path = write_bag(tmp_path / "run", "mcap", {"/p": "geometry_msgs/msg/PoseStamped"})
     out = tmp_path / "demo.csv"

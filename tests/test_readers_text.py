@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from readers_truth import assert_same_poses, truth
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from perception.readers import ReadOptions, read_demo, read_recording
-from tests.readers_truth import assert_same_poses, truth
+from tacit.core.errors import InputError
+from tacit.perception.readers import ReadOptions, read_demo, read_recording
 
 T, P, Q = truth()
 

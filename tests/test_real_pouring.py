@@ -9,9 +9,9 @@ import math
 
 import numpy as np
 
-from core.trajectory import Trajectory
-from features.detect import detect
-from features.detectors.common import interval_iou
+from tacit.core.trajectory import Trajectory
+from tacit.features.detect import detect
+from tacit.features.detectors.common import interval_iou
 
 from data import data_path, needs_data
 

@@ -10,8 +10,8 @@ import json
 
 import numpy as np
 
-from core.trajectory import Trajectory
 from tacit.cli import main
+from tacit.core.trajectory import Trajectory
 
 from data import data_path, needs_data
 

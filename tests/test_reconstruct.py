@@ -8,11 +8,11 @@ import sys
 
 import numpy as np
 import pytest
+from test_problem import hand_demo, hand_spec
 
-from features.spec import save_spec
-from reconstruction.io import read_joint_csv
 from tacit.cli import main
-from tests.test_problem import hand_demo, hand_spec
+from tacit.features.spec import save_spec
+from tacit.reconstruction.io import read_joint_csv
 
 METHOD_KEYS = {"constraints", "joint_limits", "velocity_limits", "jerk", "duration", "solve_time"}
 
@@ -135,9 +135,9 @@ def test_unknown_ee_frame_exits_2_naming_the_flag(files, capsys):
 
 def test_a_slow_tracker_is_cloned_at_20_hz_at_least(tmp_path):
     """docs/formats.md: cloned.csv is at least 20 Hz even when the demo was tracked at 12 Hz."""
-    from features.compile import compile_features
-    from features.truth import label, labels_document
-    from perception.synthetic import simulate
+    from tacit.features.compile import compile_features
+    from tacit.features.truth import label, labels_document
+    from tacit.perception.synthetic import simulate
 
     sim = simulate("checkout_scan", seed=0, rate=12.0, noise="low")
     labels = [f for f in label(sim.clean, sim.surfaces, sim.segments)
@@ -157,7 +157,7 @@ def _arc_spec():
     """A half circle of 6 cm radius on the table in 3 s, at a constant speed within 0.1 %."""
     import math
 
-    from features.spec import TaskSpec
+    from tacit.features.spec import TaskSpec
 
     centre = np.array([0.5, 0.0, 0.02])
 
@@ -184,7 +184,7 @@ def _arc_spec():
 
 def _slow_spec():
     """10 cm along +y in 10 s under a 0.02 m/s limit (v_rest): never 'moving' to the judge."""
-    from features.spec import TaskSpec
+    from tacit.features.spec import TaskSpec
 
     a, b, up = [0.45, -0.15, 0.25], [0.45, -0.05, 0.25], [0.0, 0.0, 0.0, 1.0]
     return TaskSpec.from_dict({
@@ -217,7 +217,7 @@ def test_what_the_optimiser_holds_the_checker_sees_held(tmp_path, make):
 def test_a_missed_constraint_exits_3_with_every_output_written(tmp_path, capsys):
     """A shake shorter than one period cannot be judged at its frequency: the replay is written,
     metrics.json says which constraint is missed, stderr names it in one line, exit code 3."""
-    from features.spec import TaskSpec
+    from tacit.features.spec import TaskSpec
 
     a, up = [0.45, -0.05, 0.25], [0.0, 0.0, 0.0, 1.0]
     spec = TaskSpec.from_dict({
@@ -244,7 +244,7 @@ def test_a_missed_constraint_exits_3_with_every_output_written(tmp_path, capsys)
 
 def _urdf_without_meshes(tmp_path):
     """The Panda URDF pointing at a package that exists nowhere."""
-    from robots.registry import REGISTRY, robots_dir
+    from tacit.robots.registry import REGISTRY, robots_dir
 
     xml = (robots_dir() / REGISTRY["panda"].urdf).read_text()
     urdf = tmp_path / "lost" / "panda.urdf"
@@ -255,7 +255,7 @@ def _urdf_without_meshes(tmp_path):
 
 def test_a_urdf_whose_meshes_are_missing_exits_2_before_the_solve(files, tmp_path, monkeypatch,
                                                                    capsys):  # fmt: skip
-    import reconstruction.reconstruct as rec
+    import tacit.reconstruction.reconstruct as rec
 
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
     urdf = _urdf_without_meshes(tmp_path)
@@ -274,12 +274,12 @@ def test_a_urdf_whose_meshes_are_missing_exits_2_before_the_solve(files, tmp_pat
 
 
 def test_an_internal_failure_leaves_no_output_behind(files, tmp_path, monkeypatch, capsys):
-    import reconstruction.plots
+    from tacit.reconstruction import plots
 
     def broken(*args, **kwargs):
         raise RuntimeError("forced failure")
 
-    monkeypatch.setattr(reconstruction.plots, "plot_reconstruction", broken)
+    monkeypatch.setattr(plots, "plot_reconstruction", broken)
     out = tmp_path / "new" / "out"  # a folder that did not exist
     argv = ["reconstruct", str(files / "spec.json"), "--demo", str(files / "demo.csv"),
             "--no-html"]  # fmt: skip

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from reconstruction.io import read_joint_csv, write_joint_csv
+from tacit.core.errors import InputError
+from tacit.reconstruction.io import read_joint_csv, write_joint_csv
 
 NAMES = ["j1", "j2", "j3"]
 

@@ -10,9 +10,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from core.errors import InputError
-from robots.kinematics import frame_id
-from robots.registry import (
+from tacit.core.errors import InputError
+from tacit.robots.kinematics import frame_id
+from tacit.robots.registry import (
     DEFAULT_ROBOT,
     REGISTRY,
     _add_tcp_frame,

@@ -7,8 +7,8 @@ import copy
 import pytest
 from jsonschema import Draft202012Validator
 
-from core.errors import InputError
-from features.schemas import load_schema, validate_features, validate_spec
+from tacit.core.errors import InputError
+from tacit.features.schemas import load_schema, validate_features, validate_spec
 
 Q = [0.0, 0.0, 0.0, 1.0]
 
@@ -269,8 +269,8 @@ def test_error_is_one_line_and_carries_where():
 
 def test_shipped_spec_schema_is_the_composition_of_the_kinds():
     """One source: the kinds' fragments; the shipped file is that composition written out."""
-    from features.constraints import KINDS, spec_schema
-    from features.schemas import shipped_schema
+    from tacit.features.constraints import KINDS, spec_schema
+    from tacit.features.schemas import shipped_schema
 
     assert shipped_schema("spec") == spec_schema()
     assert load_schema("spec") == spec_schema()

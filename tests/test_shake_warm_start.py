@@ -15,21 +15,21 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from features.compile import compile_features
-from features.config import DetectionConfig
-from features.constraints.base import inside
-from features.constraints.shaking import shaking_figures
-from features.truth import label, labels_document
-from perception.synthetic import RELEVANT, simulate
-from reconstruction.problem import OptimizerOptions, build_problem, joint_limits
-from reconstruction.reconstruct import (
+from tacit.features.compile import compile_features
+from tacit.features.config import DetectionConfig
+from tacit.features.constraints.base import inside
+from tacit.features.constraints.shaking import shaking_figures
+from tacit.features.truth import label, labels_document
+from tacit.perception.synthetic import RELEVANT, simulate
+from tacit.reconstruction.problem import OptimizerOptions, build_problem, joint_limits
+from tacit.reconstruction.reconstruct import (
     ReconstructionConfig,
     demo_in_spec_time,
     second_differences,
     smoothed_reference,
     warm_start,
 )
-from robots.ik import object_shift_joints
+from tacit.robots.ik import object_shift_joints
 
 
 def shake_bottle(seed: int = 0):

@@ -9,8 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from features.spec import (
+from tacit.core.errors import InputError
+from tacit.features.spec import (
     KINDS,
     AngularVelocity,
     AxisHold,

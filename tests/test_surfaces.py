@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from perception.camera import Camera
-from perception.surfaces import (
+from tacit.core.errors import InputError
+from tacit.perception.camera import Camera
+from tacit.perception.surfaces import (
     Surface,
     SurfaceConfig,
     cloud_from_rgbd,
@@ -26,7 +26,7 @@ from perception.surfaces import (
     read_surfaces,
     write_surfaces,
 )
-from perception.synthetic.scene import box_points
+from tacit.perception.synthetic.scene import box_points
 
 from data import data_path, needs_data
 
@@ -136,8 +136,8 @@ def test_table_board_clutter_outliers():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_generators_scenes(seed):
     """The scenes of ``tacit simulate`` (table, board, boxes, 1 % outliers) against their truth."""
-    from perception.synthetic.scene import Scene, board, table
-    from perception.synthetic.tasks import BOXES
+    from tacit.perception.synthetic.scene import Scene, board, table
+    from tacit.perception.synthetic.tasks import BOXES
 
     scene = Scene([table(), board()], BOXES)
     found = extract_surfaces(scene.point_cloud(np.random.default_rng(seed), sigma=0.002))
@@ -152,8 +152,8 @@ def test_min_area_axes_follow_the_edges():
     """axes="min_area": a rectangle's edges to 0.5 deg and its corners to 1 cm, also for a square
     turned 30 deg (whose SVD axes are arbitrary); with either axes an 8 cm box top (0.0064 m^2)
     falls under min_area = 0.01 m^2 and the square's area is right."""
-    from perception.synthetic.scene import Scene, board, table
-    from perception.synthetic.tasks import BOXES
+    from tacit.perception.synthetic.scene import Scene, board, table
+    from tacit.perception.synthetic.tasks import BOXES
 
     scene = Scene([table(), board()], BOXES)
     config = SurfaceConfig(axes="min_area")
@@ -400,7 +400,7 @@ def test_tum_in_the_world_frame():
 )
 @needs_pcl
 def test_pcl_scenes_have_one_dominant_support_plane(name, fraction):
-    from perception.surfaces import read_cloud
+    from tacit.perception.surfaces import read_cloud
 
     points, viewpoint = read_cloud(PCL / name)
     assert viewpoint == (0.0, 0.0, 0.0)  # organised clouds in the sensor frame

@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from features.detect import detect
-from features.evaluate import evaluate
-from features.io import Feature
-from features.truth import label
-from perception.surfaces import Surface, demo_side, extract_surfaces, face_demo, load_scene
-from perception.synthetic import simulate
 from tacit.cli import main
+from tacit.features.detect import detect
+from tacit.features.evaluate import evaluate
+from tacit.features.io import Feature
+from tacit.features.truth import label
+from tacit.perception.surfaces import Surface, demo_side, extract_surfaces, face_demo, load_scene
+from tacit.perception.synthetic import simulate
 
 
 def _table(normal_sign: float = 1.0) -> Surface:

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.fileio import read_json
-from core.pose import rotation_angle_between
-from core.trajectory import Trajectory
-from features.config import DetectionConfig
-from features.schemas import validate_features
-from features.truth import label
-from perception.synthetic import TASKS, simulate
+from tacit.core.errors import InputError
+from tacit.core.fileio import read_json
+from tacit.core.pose import rotation_angle_between
+from tacit.core.trajectory import Trajectory
+from tacit.features.config import DetectionConfig
+from tacit.features.schemas import validate_features
+from tacit.features.truth import label
+from tacit.perception.synthetic import TASKS, simulate
 
 CFG = DetectionConfig()
 
@@ -96,7 +96,7 @@ def test_every_task_shows_its_skills(labels):
     assert carry["upright"] and carry["t_end"] - carry["t_start"] > 10.0
     # what the oracle of tacit demo and the reconstruction benchmark approve is there to
     # approve, in every table task
-    from perception.synthetic import RELEVANT, TABLE_TASKS
+    from tacit.perception.synthetic import RELEVANT, TABLE_TASKS
 
     for task in TABLE_TASKS:
         assert set(RELEVANT[task]) <= kinds(task), (task, set(RELEVANT[task]) - kinds(task))

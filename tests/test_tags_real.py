@@ -11,8 +11,8 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from perception.camera import Camera
-from perception.tags import APRILTAG_PIXEL_OFFSET, TagDetector, tag_pose_candidates
+from tacit.perception.camera import Camera
+from tacit.perception.tags import APRILTAG_PIXEL_OFFSET, TagDetector, tag_pose_candidates
 
 from data import data_path, needs_data
 

@@ -10,20 +10,20 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from core.errors import InputError
-from core.pose import DualQuaternion, rotation_angle_between
-from core.trajectory import Trajectory
-from perception.camera import Camera
-from perception.render import render_video
-from perception.tags import (
+from tacit.cli import main
+from tacit.core.errors import InputError
+from tacit.core.pose import DualQuaternion, rotation_angle_between
+from tacit.core.trajectory import Trajectory
+from tacit.perception.camera import Camera
+from tacit.perception.render import render_video
+from tacit.perception.tags import (
     DetectorConfig,
     PoseCandidates,
     TagDetector,
     project_tag_corners,
     tag_pose_candidates,
 )
-from perception.track import TrackConfig, estimate_static_pose, resolve_ambiguity, track
-from tacit.cli import main
+from tacit.perception.track import TrackConfig, estimate_static_pose, resolve_ambiguity, track
 
 FPS = 30.0
 
@@ -109,7 +109,7 @@ def test_aligned_corners_beat_the_quad_fit_on_rendered_frames(rendered):
         ok, frame = cap.read()
         frames.append(cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
     # undistorted pixels: compare on the rectified frames the tracker uses
-    from perception.tags import Rectifier
+    from tacit.perception.tags import Rectifier
 
     rect = Rectifier(rendered.camera)
     for refine in ("ecc", "apriltag", "subpix"):
@@ -308,7 +308,7 @@ def test_render_is_seeded_and_checks_its_input(tmp_path):
 def test_motion_blur_rescue(tmp_path):
     """The generator's bottle shaking: blur defeats the decoder in many frames; the tolerant
     detector plus template alignment recovers poses there, as accurate as the others."""
-    from perception.synthetic import simulate
+    from tacit.perception.synthetic import simulate
 
     shake = simulate("shake_bottle", seed=0, rate=FPS, noise="none").clean.between(2.5, 6.5)
     video = render_video(shake, tmp_path, seed=0, fps=FPS)
@@ -327,7 +327,7 @@ def test_motion_blur_rescue(tmp_path):
 
 
 def test_camera_faces_the_tag():
-    from perception.render import viewing_direction
+    from tacit.perception.render import viewing_direction
 
     up = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
     np.testing.assert_allclose(

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.trajectory import Trajectory
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
 
 HEADER = "t,x,y,z,qx,qy,qz,qw\n"
 

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from core.fileio import write_json
-from features.config import DetectionConfig
-from features.io import KINDS
-from features.truth import label, labels_document
-from perception.synthetic import simulate
 from tacit.cli import main
+from tacit.core.fileio import write_json
+from tacit.features.config import DetectionConfig
+from tacit.features.io import KINDS
+from tacit.features.truth import label, labels_document
+from tacit.perception.synthetic import simulate
 from tacit.tune import GROUPS, Setting, _pick, split
 
 TASKS = ("checkout_scan", "carry_glass", "pour", "turn_knob", "mixed", "checkout_scan", "pour")

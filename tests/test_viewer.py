@@ -13,10 +13,10 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from reconstruction import viewer
-from robots.registry import load_robot
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.reconstruction import viewer
+from tacit.robots.registry import load_robot
 
 RATE = 20.0  # [Hz] optimised replay
 DURATION = 3.0  # [s]
@@ -331,9 +331,9 @@ def test_pose_matrix_reads_the_metrics_layout():
 @pytest.fixture(scope="module")
 def folder(robot, tmp_path_factory):
     """A reconstruction folder as `tacit reconstruct` writes it, plus the spec and demo files."""
-    from core.fileio import write_json
-    from reconstruction.io import write_joint_csv
-    from reconstruction.metrics import pose7
+    from tacit.core.fileio import write_json
+    from tacit.reconstruction.io import write_joint_csv
+    from tacit.reconstruction.metrics import pose7
 
     out = tmp_path_factory.mktemp("reconstruction")
     t, q_opt, t_cl, q_cl = joint_paths(robot)
@@ -417,7 +417,7 @@ def test_scene_from_folder_finds_the_demo_layout(folder, tmp_path):
     """metrics.json without paths: spec.json and demo.csv one level up, as `tacit demo` writes."""
     import shutil
 
-    from core.fileio import read_json, write_json
+    from tacit.core.fileio import read_json, write_json
 
     recon = tmp_path / "reconstruction"
     recon.mkdir()

@@ -20,8 +20,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from reconstruction import viewer
-from robots.registry import load_robot
+from tacit.reconstruction import viewer
+from tacit.robots.registry import load_robot
 
 pytestmark = pytest.mark.browser
 
@@ -213,8 +213,8 @@ def test_live_viewer_shows_the_scene_in_chromium(chromium, tmp_path):
     from tornado.ioloop import IOLoop
     from tornado.websocket import websocket_connect
 
-    from core.fileio import write_json
-    from reconstruction.io import write_joint_csv
+    from tacit.core.fileio import write_json
+    from tacit.reconstruction.io import write_joint_csv
 
     robot = load_robot("panda")
     t = np.arange(0.0, 1.5 + 1e-9, 0.05)

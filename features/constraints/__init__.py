@@ -23,22 +23,22 @@ for _module in pkgutil.iter_modules(__path__):
     if _module.name not in _NOT_KINDS:
         importlib.import_module(f"{__name__}.{_module.name}")
 
-from features.constraints.angular_velocity import AngularVelocity  # noqa: E402
-from features.constraints.axis_hold import AxisHold  # noqa: E402
-from features.constraints.base import (  # noqa: E402
+from tacit.features.constraints.angular_velocity import AngularVelocity  # noqa: E402
+from tacit.features.constraints.axis_hold import AxisHold  # noqa: E402
+from tacit.features.constraints.base import (  # noqa: E402
     CompileConfig,
     Constraint,
     JudgeConfig,
     ObjectMotion,
     registry,
 )
-from features.constraints.constant_speed import ConstantSpeed  # noqa: E402
-from features.constraints.direction import Direction  # noqa: E402
-from features.constraints.orientation_hold import OrientationHold  # noqa: E402
-from features.constraints.shaking import Shaking  # noqa: E402
-from features.constraints.speed_limit import SpeedLimit  # noqa: E402
-from features.constraints.surface_contact import Plane, SurfaceContact  # noqa: E402
-from features.constraints.waypoint import Waypoint  # noqa: E402
+from tacit.features.constraints.constant_speed import ConstantSpeed  # noqa: E402
+from tacit.features.constraints.direction import Direction  # noqa: E402
+from tacit.features.constraints.orientation_hold import OrientationHold  # noqa: E402
+from tacit.features.constraints.shaking import Shaking  # noqa: E402
+from tacit.features.constraints.speed_limit import SpeedLimit  # noqa: E402
+from tacit.features.constraints.surface_contact import Plane, SurfaceContact  # noqa: E402
+from tacit.features.constraints.waypoint import Waypoint  # noqa: E402
 
 KINDS: dict[str, type[Constraint]] = registry()
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from features.constraints.base import (
+from tacit.features.constraints.base import (
     Attitude,
     Measure,
     ObjectMotion,
@@ -26,7 +26,7 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.knots import Aims, KnotContext
+    from tacit.features.constraints.knots import Aims, KnotContext
 
 
 @dataclass(frozen=True)

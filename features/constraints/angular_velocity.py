@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from features.constraints.base import (
+from tacit.features.constraints.base import (
     CompileConfig,
     CompileContext,
     Constraint,
@@ -43,7 +43,7 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.knots import KnotContext
+    from tacit.features.constraints.knots import KnotContext
 
 _SECTION = "constant_angular_velocity"  # the detector settings the tolerances default to
 

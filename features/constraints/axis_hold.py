@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from features.constraints.base import (
+from tacit.features.constraints.base import (
     AxisAttitude,
     CompileConfig,
     CompileContext,
@@ -51,7 +51,7 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.knots import KnotContext
+    from tacit.features.constraints.knots import KnotContext
 
 
 def axis_angles(rotation: Rotation, axis: Any, direction: Any) -> np.ndarray:

@@ -32,12 +32,12 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from core import defaults
-from core.errors import InputError
+from tacit.core import defaults
+from tacit.core.errors import InputError
 
 if TYPE_CHECKING:
-    from core.trajectory import Trajectory
-    from features.constraints.knots import KnotContext
+    from tacit.core.trajectory import Trajectory
+    from tacit.features.constraints.knots import KnotContext
 
 UNIT_SLACK = 1e-6  # [1] unit vectors/quaternions further than this from norm 1 are normalised
 
@@ -67,7 +67,7 @@ _REGISTRY: dict[str, type[Constraint]] = {}
 def registry() -> dict[str, type[Constraint]]:
     """Every registered kind, name -> class, in ``ORDER`` (the order of the schema and of ties
     when compile sorts constraints by time)."""
-    import features.constraints  # noqa: F401 - imports every kind module, which registers it
+    import tacit.features.constraints  # noqa: F401 - imports every kind module, which registers it
 
     return dict(sorted(_REGISTRY.items(), key=lambda item: (item[1].ORDER, item[0])))
 
@@ -315,7 +315,7 @@ class CompileContext:
         table = self.parameters.get(section)
         if isinstance(table, dict) and isinstance(table.get(key), int | float):
             return float(table[key])
-        from features.config import DetectionConfig
+        from tacit.features.config import DetectionConfig
 
         return float(getattr(getattr(DetectionConfig(), section), key))
 

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from features.constraints.base import (
+from tacit.features.constraints.base import (
     CompileConfig,
     CompileContext,
     Constraint,
@@ -44,7 +44,7 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.knots import KnotContext
+    from tacit.features.constraints.knots import KnotContext
 
 EPS_FLOOR = 1e-6  # [m/s] smallest smoothing of the lateral speed (the row stays smooth)
 

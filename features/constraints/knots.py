@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import casadi as ca
 import numpy as np
 
-from features.constraints.base import (
+from tacit.features.constraints.base import (
     JudgeConfig,
     gradient_weights,
     inside,
@@ -38,7 +38,7 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.base import Constraint
+    from tacit.features.constraints.base import Constraint
 
 
 class Aims(Protocol):

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from features.constraints.base import (
+from tacit.features.constraints.base import (
     Attitude,
     CompileConfig,
     CompileContext,
@@ -37,7 +37,7 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.knots import KnotContext
+    from tacit.features.constraints.knots import KnotContext
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -33,9 +33,9 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from core.errors import InputError
-from features.constraints import base
-from features.constraints.base import (
+from tacit.core.errors import InputError
+from tacit.features.constraints import base
+from tacit.features.constraints.base import (
     CompileConfig,
     CompileContext,
     Constraint,
@@ -52,8 +52,8 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from core.trajectory import Trajectory
-    from features.constraints.knots import Aims, KnotContext
+    from tacit.core.trajectory import Trajectory
+    from tacit.features.constraints.knots import Aims, KnotContext
 
 
 def shaking_axis(demo: Trajectory, t_start: float, t_end: float) -> np.ndarray:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from features.constraints.base import (
+from tacit.features.constraints.base import (
     CompileConfig,
     CompileContext,
     Constraint,
@@ -36,7 +36,7 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.knots import KnotContext
+    from tacit.features.constraints.knots import KnotContext
 
 
 @dataclass(frozen=True, kw_only=True)

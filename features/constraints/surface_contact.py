@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from core.errors import InputError
-from features.constraints.base import (
+from tacit.core.errors import InputError
+from tacit.features.constraints.base import (
     CompileContext,
     Constraint,
     Draft,
@@ -44,7 +44,7 @@ from features.constraints.base import (
 )
 
 if TYPE_CHECKING:
-    from features.constraints.knots import KnotContext
+    from tacit.features.constraints.knots import KnotContext
 
 
 @dataclass(frozen=True)
@@ -185,7 +185,7 @@ class SurfaceContact(Constraint):
     # ----- the spec file --------------------------------------------------------------------
     @classmethod
     def validate(cls, doc: dict, path: str, where: str) -> None:
-        from features.schemas import TIME_SLACK, _check_nonzero
+        from tacit.features.schemas import TIME_SLACK, _check_nonzero
 
         _check_nonzero(doc["plane"]["normal"], f"{path}.plane.normal", where)
         samples = doc["path"]

@@ -39,11 +39,11 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from features.config import DetectionConfig
-from features.detectors.band import chains, decimation, greedy_intervals, longest_intervals
-from features.detectors.common import margin_score
-from features.detectors.signals import Signals
-from features.io import Feature
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.band import chains, decimation, greedy_intervals, longest_intervals
+from tacit.features.detectors.common import margin_score
+from tacit.features.detectors.signals import Signals
+from tacit.features.io import Feature
 
 K_ANGLE = 3.0  # [1] noise slack of the cone, in smoothed orientation-noise sigmas
 INSIDE = 0.9  # [1] an orientation hold this much inside an axis hold ...

@@ -17,12 +17,12 @@ import math
 
 import numpy as np
 
-from features.config import DetectionConfig
-from features.detectors.band import decimation, greedy_intervals
-from features.detectors.common import margin_score, moving_mask
-from features.detectors.signals import Signals
-from features.detectors.speed import BAND_RATE
-from features.io import Feature
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.band import decimation, greedy_intervals
+from tacit.features.detectors.common import margin_score, moving_mask
+from tacit.features.detectors.signals import Signals
+from tacit.features.detectors.speed import BAND_RATE
+from tacit.features.io import Feature
 
 K_ANGLE = 1.0  # [1] angle slack in noise sigmas (unbiased band edges)
 K_HARD = 3.0  # [1] no sample may leave the band by more than this many noise sigmas ...

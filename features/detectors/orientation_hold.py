@@ -15,12 +15,12 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from features.config import DetectionConfig
-from features.detectors.band import decimation, greedy_intervals
-from features.detectors.common import margin_score
-from features.detectors.signals import Signals
-from features.detectors.speed import BAND_RATE
-from features.io import Feature
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.band import decimation, greedy_intervals
+from tacit.features.detectors.common import margin_score
+from tacit.features.detectors.signals import Signals
+from tacit.features.detectors.speed import BAND_RATE
+from tacit.features.io import Feature
 
 K_ANGLE = 3.0  # [1]
 

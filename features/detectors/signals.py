@@ -50,11 +50,11 @@ import numpy as np
 from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.pose import make_continuous, quat_conjugate, quat_multiply
-from core.trajectory import Trajectory
-from features.config import DetectionConfig
-from features.detectors.common import moving_sum
+from tacit.core.errors import InputError
+from tacit.core.pose import make_continuous, quat_conjugate, quat_multiply
+from tacit.core.trajectory import Trajectory
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.common import moving_sum
 
 K_SPEED = 5.0  # [1] v_rest over the per-axis speed noise after smoothing
 K_BAND = 12.0  # [1] v_rest over the per-axis speed noise with the band window

@@ -21,16 +21,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from features.config import DetectionConfig
-from features.detectors.common import (
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.common import (
     alternating_extrema,
     close_gaps,
     margin_score,
     moving_mask,
     runs,
 )
-from features.detectors.signals import Signals
-from features.io import Feature
+from tacit.features.detectors.signals import Signals
+from tacit.features.io import Feature
 
 K_PROMINENCE = 6.0  # [1] speed extrema must stand out by this many speed-noise sigmas
 K_EDGE = 2.5  # [1] rise/fall edges: this many speed-noise sigmas from the extreme values
@@ -252,7 +252,7 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     more than ``K_HARD`` sigmas (slow motion, where the 15 % band is only a few noise sigmas
     wide, is not cut by single noise peaks). The search runs at most at ``BAND_RATE`` Hz.
     """
-    from features.detectors.band import decimation, greedy_intervals
+    from tacit.features.detectors.band import decimation, greedy_intervals
 
     cs = config.constant_speed
     v_rest = config.motion.v_rest

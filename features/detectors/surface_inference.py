@@ -39,11 +39,11 @@ from typing import Any
 
 import numpy as np
 
-from features.config import DetectionConfig
-from features.detectors.band import decimation
-from features.detectors.common import runs, to_mask
-from features.detectors.signals import Signals
-from perception.surfaces import Surface
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.band import decimation
+from tacit.features.detectors.common import runs, to_mask
+from tacit.features.detectors.signals import Signals
+from tacit.perception.surfaces import Surface
 
 RATE = 60.0  # [Hz] inference runs at most at this rate
 HYPOTHESES = 600  # [1] RANSAC triples
@@ -90,7 +90,7 @@ def infer_surfaces(
     """Planes the object slides on, as ``Surface`` objects (ids ``inferred-<k>``, ``inferred``
     true), largest support first; empty when the motion shows none. ``surfaces``: the scene's
     own surfaces, whose stretches are not inferred again."""
-    from features.detectors.surface_proximity import near_surface
+    from tacit.features.detectors.surface_proximity import near_surface
 
     sp = config.surface_proximity
     step = decimation(s.dt, RATE)

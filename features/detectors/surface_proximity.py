@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from features.config import DetectionConfig
-from features.detectors.common import close_gaps, hysteresis, margin_score, runs
-from features.detectors.signals import Signals
-from features.io import Feature
+from tacit.features.config import DetectionConfig
+from tacit.features.detectors.common import close_gaps, hysteresis, margin_score, runs
+from tacit.features.detectors.signals import Signals
+from tacit.features.io import Feature
 
 NOISE_SIGMAS = 2.0  # [1] hysteresis band on the distance, in smoothed-position sigmas
 
@@ -40,7 +40,7 @@ def _band(s: Signals, config: DetectionConfig, surface: Any) -> tuple[float, flo
     """[m] (lowest, highest) signed distance that counts as near ``surface``."""
     sp = config.surface_proximity
     if _inferred(surface):
-        from features.detectors.surface_inference import inferred_tolerance
+        from tacit.features.detectors.surface_inference import inferred_tolerance
 
         tol = inferred_tolerance(s, config)
         return -tol, tol

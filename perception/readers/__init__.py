@@ -17,10 +17,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from perception.readers import hdf5, motive, npz, rosbag, text
-from perception.readers.base import (
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.perception.readers import hdf5, motive, npz, rosbag, text
+from tacit.perception.readers.base import (
     FLAGS,
     Reader,
     ReadOptions,

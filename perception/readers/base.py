@@ -27,8 +27,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from core.errors import InputError
-from core.trajectory import Trajectory, from_samples
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory, from_samples
 
 LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}  # [m] per unit
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}  # [s] per unit; and "epoch"

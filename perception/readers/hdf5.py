@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from perception.readers.base import (
+from tacit.core.errors import InputError
+from tacit.perception.readers.base import (
     TIME_UNITS,
     ReadOptions,
     Samples,

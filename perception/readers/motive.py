@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.table import read_table, read_text_file, split_line
-from perception.readers.base import ReadOptions, Samples
+from tacit.core.errors import InputError
+from tacit.core.table import read_table, read_text_file, split_line
+from tacit.perception.readers.base import ReadOptions, Samples
 
 LENGTH_UNITS = {"meters": "m", "centimeters": "cm", "millimeters": "mm"}
 TIME_COLUMN = "time (seconds)"

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from core.trajectory import Trajectory
-from perception.readers.base import ReadOptions
+from tacit.core.trajectory import Trajectory
+from tacit.perception.readers.base import ReadOptions
 
 
 class NpzReader:

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import InputError
-from core.progress import progress
-from perception.readers.base import ReadOptions, Samples
+from tacit.core.errors import InputError
+from tacit.core.progress import progress
+from tacit.perception.readers.base import ReadOptions, Samples
 
 TF = "tf2_msgs/msg/TFMessage"
 POSE_TYPES = {

@@ -30,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.table import Table, is_number, read_table, read_text_file, split_line
-from core.trajectory import COLUMNS, Trajectory, read_csv
-from perception.readers.base import (
+from tacit.core.errors import InputError
+from tacit.core.table import Table, is_number, read_table, read_text_file, split_line
+from tacit.core.trajectory import COLUMNS, Trajectory, read_csv
+from tacit.perception.readers.base import (
     LENGTH_UNITS,
     ReadOptions,
     Samples,

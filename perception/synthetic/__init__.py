@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from perception.synthetic.motion import MotionBuilder, Segment, from_script
-from perception.synthetic.noise import LEVELS, NoiseModel, noise_model, observe
-from perception.synthetic.scene import Scene, table, write_ply
-from perception.synthetic.tasks import RELEVANT, TABLE_TASKS, TASKS
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.perception.synthetic.motion import MotionBuilder, Segment, from_script
+from tacit.perception.synthetic.noise import LEVELS, NoiseModel, noise_model, observe
+from tacit.perception.synthetic.scene import Scene, table, write_ply
+from tacit.perception.synthetic.tasks import RELEVANT, TABLE_TASKS, TASKS
 
 __all__ = [
     "LEVELS",
@@ -105,7 +105,7 @@ def moved(sim: SyntheticDemo, world2frame: np.ndarray) -> SyntheticDemo:
 
     from scipy.spatial.transform import Rotation
 
-    from perception.synthetic.scene import PlaneTruth
+    from tacit.perception.synthetic.scene import PlaneTruth
 
     transform = np.asarray(world2frame, float)
     rot, shift = transform[:3, :3], transform[:3, 3]

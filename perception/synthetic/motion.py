@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from core.errors import InputError
-from core.trajectory import Trajectory
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
 
 DENSE_RATE = 200.0  # [Hz] sampling of the noise-free motion
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.trajectory import Trajectory
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
 
 
 @dataclass(frozen=True)

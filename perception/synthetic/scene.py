@@ -161,7 +161,7 @@ def box_points(rng, centre, size, sigma, density=20000.0) -> np.ndarray:
 
 def write_ply(path, points: np.ndarray) -> None:
     """Binary little-endian PLY of float32 xyz points, written atomically (Open3D reads it)."""
-    from core.fileio import atomic_open
+    from tacit.core.fileio import atomic_open
 
     pts = np.ascontiguousarray(points, dtype="<f4")
     header = (

@@ -12,8 +12,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from perception.synthetic.motion import MotionBuilder
-from perception.synthetic.scene import Scene, board, leaning_board, table, tilted_table
+from tacit.perception.synthetic.motion import MotionBuilder
+from tacit.perception.synthetic.scene import Scene, board, leaning_board, table, tilted_table
 
 UPRIGHT = (0.0, 0.0, 0.0, 1.0)
 BOXES = [

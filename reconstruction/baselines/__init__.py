@@ -24,7 +24,7 @@ for _module in pkgutil.iter_modules(__path__):
     if _module.name not in _NOT_BASELINES:
         importlib.import_module(f"{__name__}.{_module.name}")
 
-from reconstruction.baselines.base import (  # noqa: E402
+from tacit.reconstruction.baselines.base import (  # noqa: E402
     ALL,
     NONE,
     Baseline,

@@ -22,13 +22,13 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from core.errors import InputError
-from core.trajectory import Trajectory
-from features.spec import TaskSpec
+from tacit.core.errors import InputError
+from tacit.core.trajectory import Trajectory
+from tacit.features.spec import TaskSpec
 
 if TYPE_CHECKING:
-    from reconstruction.cloning import CloneResult
-    from robots.registry import Robot
+    from tacit.reconstruction.cloning import CloneResult
+    from tacit.robots.registry import Robot
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +77,7 @@ class Baseline:
 
 def registry() -> dict[str, type[Baseline]]:
     """Every registered baseline, name -> class, in ``ORDER``."""
-    import reconstruction.baselines  # noqa: F401 - imports every baseline module
+    import tacit.reconstruction.baselines  # noqa: F401 - imports every baseline module
 
     return dict(sorted(_REGISTRY.items(), key=lambda item: (item[1].ORDER, item[0])))
 
@@ -130,7 +130,7 @@ def run_baselines(
     ``q_start`` (nq,) [rad]. ``configs``: name -> that baseline's settings (e.g. ``"dmp":
     DMPConfig(...)``), defaults for the others. ``solve_time`` [s] of each is its whole wall
     time: the path (fit and roll-out) and the IK."""
-    from reconstruction.cloning import clone
+    from tacit.reconstruction.cloning import clone
 
     known = registry()
     check_inputs(names, inputs.demo is not None)

@@ -12,8 +12,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from core.trajectory import Trajectory
-from reconstruction.baselines.base import Baseline, BaselineInputs
+from tacit.core.trajectory import Trajectory
+from tacit.reconstruction.baselines.base import Baseline, BaselineInputs
 
 
 class Cloned(Baseline):
@@ -25,7 +25,7 @@ class Cloned(Baseline):
     summary: ClassVar[str] = "naive cloning: IK of every raw demonstrated pose"
 
     def object_path(self, inputs: BaselineInputs) -> Trajectory:
-        from reconstruction.reconstruct import MIN_REPLAY_RATE
+        from tacit.reconstruction.reconstruct import MIN_REPLAY_RATE
 
         demo = inputs.demo
         if demo is None:

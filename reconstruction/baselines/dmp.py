@@ -41,8 +41,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from core.trajectory import Trajectory
-from reconstruction.baselines.base import Baseline, BaselineInputs
+from tacit.core.trajectory import Trajectory
+from tacit.reconstruction.baselines.base import Baseline, BaselineInputs
 
 WXYZ = [3, 0, 1, 2]  # scalar-last (x, y, z, w) -> pytransform3d's scalar-first (w, x, y, z)
 XYZW = [1, 2, 3, 0]  # and back
@@ -145,7 +145,7 @@ class DMP(Baseline):
         self.config = config or DMPConfig()
 
     def object_path(self, inputs: BaselineInputs) -> Trajectory:
-        from reconstruction.reconstruct import smoothed_reference
+        from tacit.reconstruction.reconstruct import smoothed_reference
 
         if inputs.demo is None or inputs.reference is None:
             raise ValueError("dmp needs a demonstration")

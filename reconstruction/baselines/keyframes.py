@@ -19,9 +19,9 @@ from typing import ClassVar
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from core.trajectory import Trajectory
-from features.constraints import Waypoint
-from reconstruction.baselines.base import Baseline, BaselineInputs
+from tacit.core.trajectory import Trajectory
+from tacit.features.constraints import Waypoint
+from tacit.reconstruction.baselines.base import Baseline, BaselineInputs
 
 EPS_T = 1e-9  # [s] keyframes closer in time than this are one
 

@@ -6,8 +6,8 @@
 - ``server``: ``tacit view``, a reconstruction folder's scene served live by meshcat's bridge.
 """
 
-from reconstruction.viewer.page import MESHCAT_BUNDLE, static_html, write_replay_html
-from reconstruction.viewer.scene import (
+from tacit.reconstruction.viewer.page import MESHCAT_BUNDLE, static_html, write_replay_html
+from tacit.reconstruction.viewer.scene import (
     KIND_COLORS,
     ReplayScene,
     SceneRecorder,
@@ -16,7 +16,7 @@ from reconstruction.viewer.scene import (
     build_replay_scene,
     pose_matrix,
 )
-from reconstruction.viewer.server import LiveServer, scene_from_folder
+from tacit.reconstruction.viewer.server import LiveServer, scene_from_folder
 
 __all__ = [
     "KIND_COLORS",

@@ -19,12 +19,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from core.fileio import atomic_open
-from reconstruction.methods import Replay
-from reconstruction.viewer.scene import SceneRecorder, ViewerConfig, _hex, build_replay_scene
+from tacit.core.fileio import atomic_open
+from tacit.reconstruction.methods import Replay
+from tacit.reconstruction.viewer.scene import SceneRecorder, ViewerConfig, _hex, build_replay_scene
 
 if TYPE_CHECKING:
-    from robots.registry import Robot
+    from tacit.robots.registry import Robot
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)

@@ -46,16 +46,16 @@ import pinocchio as pin
 import umsgpack
 from scipy.spatial.transform import Rotation
 
-from core.errors import InputError
-from core.pose import check_pose7, make_continuous
-from features.constraints import KINDS
-from features.constraints.base import Cone, Drawing, PlaneDrawing
-from features.spec import drawable
-from reconstruction.methods import DEMO_COLOR, Replay, style
+from tacit.core.errors import InputError
+from tacit.core.pose import check_pose7, make_continuous
+from tacit.features.constraints import KINDS
+from tacit.features.constraints.base import Cone, Drawing, PlaneDrawing
+from tacit.features.spec import drawable
+from tacit.reconstruction.methods import DEMO_COLOR, Replay, style
 
 if TYPE_CHECKING:
-    from core.trajectory import Trajectory
-    from robots.registry import Robot
+    from tacit.core.trajectory import Trajectory
+    from tacit.robots.registry import Robot
 
 with warnings.catch_warnings():  # meshcat 0.3 imports pyzmq's deprecated tornado ioloop shim
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -146,7 +146,7 @@ class SceneRecorder:
             raise ValueError(f"meshcat command {cmd!r} cannot be recorded")
 
     def get_scene(self) -> str:
-        from reconstruction.viewer.page import static_html
+        from tacit.reconstruction.viewer.page import static_html
 
         return static_html(self)
 
@@ -188,7 +188,7 @@ class ReplayScene:
     object_paths: dict[str, np.ndarray] = field(default_factory=dict)  # arm -> (N, 3) [m] world
 
     def static_html(self) -> str:
-        from reconstruction.viewer.page import static_html
+        from tacit.reconstruction.viewer.page import static_html
 
         return static_html(self.recorder)
 
@@ -319,7 +319,7 @@ def _surface_list(surfaces: Any) -> list[dict]:
     if surfaces is None:
         return []
     if isinstance(surfaces, str | os.PathLike):
-        from core.fileio import read_json
+        from tacit.core.fileio import read_json
 
         surfaces = read_json(surfaces)
     if isinstance(surfaces, dict):
@@ -586,7 +586,7 @@ def build_replay_scene(
     arms = {name: _check_replay(robot, name, Replay.of(r)) for name, r in replays.items()}
     methods = list(arms)
     if isinstance(demo, str | os.PathLike):
-        from core.trajectory import Trajectory
+        from tacit.core.trajectory import Trajectory
 
         demo = Trajectory.read(demo)
     duration = max(ti[-1] - ti[0] for ti, _ in arms.values())

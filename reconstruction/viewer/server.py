@@ -15,9 +15,14 @@ from typing import Any
 
 import pinocchio as pin
 
-from core.errors import InputError
-from reconstruction.methods import Replay
-from reconstruction.viewer.scene import ReplayScene, ViewerConfig, build_replay_scene, pose_matrix
+from tacit.core.errors import InputError
+from tacit.reconstruction.methods import Replay
+from tacit.reconstruction.viewer.scene import (
+    ReplayScene,
+    ViewerConfig,
+    build_replay_scene,
+    pose_matrix,
+)
 
 
 # ----- a reconstruction folder, served live --------------------------------------------------
@@ -55,9 +60,9 @@ def scene_from_folder(
     in the folder or its parent, as ``tacit demo`` lays them out). ``robot``, ``spec``, ``demo``
     and ``surfaces`` override all that.
     """
-    from core.fileio import read_json
-    from reconstruction.io import read_joint_csv
-    from robots.registry import load_robot
+    from tacit.core.fileio import read_json
+    from tacit.reconstruction.io import read_joint_csv
+    from tacit.robots.registry import load_robot
 
     folder = Path(folder)
     if not folder.is_dir():
@@ -187,6 +192,6 @@ class LiveServer:
 
 def _read_demo(path: Path, reader: dict | None):
     """The demonstration at ``path``, with the reader options reconstruct recorded."""
-    from perception.readers import ReadOptions, read_demo
+    from tacit.perception.readers import ReadOptions, read_demo
 
     return read_demo(path, ReadOptions.from_parameters(reader, "metrics.json: demo_reader"))

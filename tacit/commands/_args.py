@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from core.errors import InputError
+from tacit.core.errors import InputError
 
 
 def floats(text: str, count: int, flag: str) -> tuple[float, ...]:
@@ -26,7 +26,7 @@ def pose(text: str, flag: str, alternative: str = "") -> np.ndarray:
     naming the flag (and the ``alternative`` keyword it also takes)."""
     from scipy.spatial.transform import Rotation
 
-    from core.pose import check_pose7
+    from tacit.core.pose import check_pose7
 
     expected = "x,y,z,qx,qy,qz,qw" + (f" or {alternative}" if alternative else "")
     try:
@@ -92,7 +92,7 @@ def add_demo_flags(parser, rate_alias: bool = False) -> None:
 
 def demo_options(args):
     """``perception.readers.ReadOptions`` from the flags of ``add_demo_flags``."""
-    from perception.readers import ReadOptions, parse_columns
+    from tacit.perception.readers import ReadOptions, parse_columns
 
     return ReadOptions(
         columns=parse_columns(args.columns) if args.columns else (),
@@ -116,7 +116,7 @@ def print_notes(verb: str, notes: list[str]) -> None:
 
 def load_demo(args, path, verb: str):
     """The demonstration at ``path`` read with the command's flags; notes go to stderr."""
-    from perception.readers import read_demo
+    from tacit.perception.readers import read_demo
 
     notes: list[str] = []
     traj = read_demo(path, demo_options(args), notes)

@@ -13,17 +13,17 @@ def write_simulation(
 
     ``move``: world2frame (4, 4), the generated world moved into another frame (a demonstration
     recorded elsewhere: ``perception.synthetic.moved``), before it is labelled."""
-    from core.fileio import write_json
-    from features.config import DetectionConfig
-    from features.truth import label, labels_document
-    from perception.synthetic import simulate, write_ply
+    from tacit.core.fileio import write_json
+    from tacit.features.config import DetectionConfig
+    from tacit.features.truth import label, labels_document
+    from tacit.perception.synthetic import simulate, write_ply
 
     sim = simulate(task, seed=seed, rate=rate, noise=noise)
     if move is not None:
-        from perception.synthetic import moved
+        from tacit.perception.synthetic import moved
 
         if video:
-            from core.errors import InputError
+            from tacit.core.errors import InputError
 
             raise InputError("a video is rendered in the default world only", "--video")
         sim = moved(sim, move)
@@ -46,7 +46,7 @@ def write_simulation(
         + ", ".join(f"{k} {n}" for k, n in sorted(Counter(f["kind"] for f in labels).items())),
     ]
     if video:
-        from perception.render import render_video
+        from tacit.perception.render import render_video
 
         result = render_video(truth, out, seed=seed, level=noise)
         lines.append(

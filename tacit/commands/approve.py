@@ -52,11 +52,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from core.errors import InputError
-    from core.fileio import read_json, write_json
-    from features.approve import Session, apply_decisions, counts, plots_dir_for
-    from features.compile import read_features_demo
     from tacit.commands._args import demo_options, print_notes
+    from tacit.core.errors import InputError
+    from tacit.core.fileio import read_json, write_json
+    from tacit.features.approve import Session, apply_decisions, counts, plots_dir_for
+    from tacit.features.compile import read_features_demo
 
     decided = args.all or args.accept or args.reject or args.accept_kind or args.reject_kind
     if not (decided or args.interactive):

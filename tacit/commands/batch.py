@@ -95,18 +95,18 @@ def add_cluster_flags(p: argparse.ArgumentParser) -> None:
 
 
 def load_config(path: str | None):
-    from features.config import DetectionConfig
+    from tacit.features.config import DetectionConfig
 
     return DetectionConfig.load(path) if path else DetectionConfig()
 
 
 def run(args: argparse.Namespace) -> int:
-    from core.errors import InputError
-    from features.evaluate import summary_table
-    from features.io import KINDS
     from tacit.batch import BatchOptions, find_demos, pooled_scores, run_batch
     from tacit.cluster import check_flags, dask_client
     from tacit.commands._args import demo_options
+    from tacit.core.errors import InputError
+    from tacit.features.evaluate import summary_table
+    from tacit.features.io import KINDS
 
     check_flags(args.workers, args.scheduler)
     if args.robot and not args.reconstruct:
@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         )
     robot = args.robot or "panda"
     if args.reconstruct:
-        from robots.registry import known_robots
+        from tacit.robots.registry import known_robots
 
         if robot not in known_robots() and not (robot.endswith(".urdf") and Path(robot).is_file()):
             raise InputError(

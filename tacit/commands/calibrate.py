@@ -35,8 +35,8 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from core.errors import InputError
-    from perception.camera import calibrate
+    from tacit.core.errors import InputError
+    from tacit.perception.camera import calibrate
 
     try:
         cols, rows = (int(v) for v in args.pattern.lower().split("x"))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from core import defaults
 from tacit.commands._args import add_demo_flags
+from tacit.core import defaults
 
 DESCRIPTION = """\
 Compile the approved features of a features file into the task spec: waypoints, surface
@@ -52,10 +52,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from core.errors import InputError
-    from features.compile import CompileConfig, compile_file
-    from features.spec import save_spec
     from tacit.commands._args import demo_options, print_notes
+    from tacit.core.errors import InputError
+    from tacit.features.compile import CompileConfig, compile_file
+    from tacit.features.spec import save_spec
 
     config = CompileConfig()
     for flag, name in (

@@ -38,9 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from core.errors import InputError
-    from perception.readers import read_recording
     from tacit.commands._args import demo_options, print_notes
+    from tacit.core.errors import InputError
+    from tacit.perception.readers import read_recording
 
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".npz"):

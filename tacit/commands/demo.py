@@ -75,8 +75,8 @@ def register(sub) -> None:
 def oracle(features_path: Path, labels_path: Path, relevant: tuple[str, ...]) -> tuple[list, list]:
     """The user's answers, played by the ground truth: accept a detection when it matches a true
     feature (contract matching rule) of a kind that matters for the task; reject the rest."""
-    from features.evaluate import truth_oracle
-    from features.io import read_features
+    from tacit.features.evaluate import truth_oracle
+    from tacit.features.io import read_features
 
     truth = read_features(labels_path)
     return truth_oracle(truth.features, read_features(features_path).features, relevant)
@@ -100,10 +100,10 @@ def _step(title: str, argv: list[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from core.errors import InputError
-    from features.compile import FEATURE_TO_CONSTRAINT
-    from perception.synthetic import RELEVANT, TASKS, load_script
     from tacit.commands._pipeline import write_simulation
+    from tacit.core.errors import InputError
+    from tacit.features.compile import FEATURE_TO_CONSTRAINT
+    from tacit.perception.synthetic import RELEVANT, TASKS, load_script
 
     task = args.task
     if task in TASKS:
@@ -125,8 +125,8 @@ def run(args: argparse.Namespace) -> int:
                 "--kinds",
             )
         relevant = tuple(args.kinds)
-    from reconstruction.baselines import parse_baselines
-    from robots.registry import load_robot
+    from tacit.reconstruction.baselines import parse_baselines
+    from tacit.robots.registry import load_robot
 
     parse_baselines(args.baselines)  # a bad list is refused before any work
 

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from core import defaults
-from core.errors import InputError
 from tacit.commands._args import add_demo_flags, floats
+from tacit.core import defaults
+from tacit.core.errors import InputError
 
 DESCRIPTION = """\
 Detect the implicit task features of one demonstration: intermediary points, surface proximity
@@ -79,8 +79,8 @@ def _positive(value: float | None, flag: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from features.config import DetectionConfig
     from tacit.commands._args import demo_options, print_notes
+    from tacit.features.config import DetectionConfig
 
     _positive(args.speed_below, "--speed-below")
     _positive(args.v_rest, "--v-rest")
@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(summary(result.features, result.signals, len(result.surfaces), result.gaps))
     if args.plot:
-        from features.plot import plot_features
+        from tacit.features.plot import plot_features
 
         plot_features(args.plot, result.signals, result.features, result.surfaces)
         print(f"wrote the plot to {args.plot}")
@@ -150,43 +150,27 @@ def detect_demo(
     planes the object slides on as surfaces (``features.detect.surfaces_for``). Every surface is
     turned to face the demonstration.
     """
-    from features.config import DetectionConfig
-    from features.detect import detect_signals, parameters, surfaces_for
-    from features.detectors.signals import prepare
-    from features.io import surface_to_dict, write_features
-    from perception.readers import ReadOptions, read_demo
+    from tacit.api import detect_with_signals
+    from tacit.perception.readers import ReadOptions, read_demo
 
-    config = config or DetectionConfig()
     reader = reader or ReadOptions()
     out = Path(out)
     notes: list[str] = []
     traj = read_demo(demo, reader, notes)
     for text in notes if note is not None else ():
         note(text)
-    if tool_offset is not None:
-        traj = traj.with_tool_offset(tool_offset)
-    surfaces = []
-    if scene:
-        from perception.surfaces import load_scene
-
-        surfaces = load_scene(scene)
-    signals = prepare(traj, config, rate)
-    surfaces = surfaces_for(signals, surfaces, config, infer_surfaces)  # facing the demo
-    features = detect_signals(signals, surfaces, config)
-    relative = os.path.relpath(Path(demo).resolve(), out.resolve().parent)
-    params = parameters(config, signals)
-    if tool_offset is not None:
-        params["tool_offset"] = tool_offset
-    recorded = reader.to_parameters()
-    if recorded:  # how to read the demo again (approve, compile): the same reader options
-        params["reader"] = recorded
-    document = write_features(
-        out,
-        features,
-        demo=relative,
-        parameters=params,
-        surfaces=[surface_to_dict(s) for s in surfaces],
+    found, signals, surfaces = detect_with_signals(
+        traj,
+        scene,
+        config,
+        rate,
+        tool_offset,
+        infer_surfaces,
+        reader=reader.to_parameters(),
+        demo_ref=os.path.relpath(Path(demo).resolve(), out.resolve().parent),
     )
+    document = found.save(out)
+    features = list(found.features)
     return Detection(features, signals, surfaces, document, traj.gaps(), tuple(notes))
 
 
@@ -197,7 +181,7 @@ def summary(features, signals, n_surfaces: int, gaps=None) -> str:
     timestamps are 13 characters)."""
     import numpy as np
 
-    from features.detectors.signals import MAX_GAP
+    from tacit.features.detectors.signals import MAX_GAP
 
     gaps = np.empty((0, 2)) if gaps is None else np.asarray(gaps, dtype=float).reshape(-1, 2)
     if len(gaps):

@@ -30,8 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from features.evaluate import evaluate, report, to_json
-    from features.io import read_features
+    from tacit.features.evaluate import evaluate, report, to_json
+    from tacit.features.io import read_features
 
     truth = read_features(args.truth)
     detected = read_features(args.features)

@@ -7,8 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from core import defaults
 from tacit.commands._args import add_demo_flags
+from tacit.core import defaults
 
 MIN_RATE = 20.0  # [Hz] docs/formats.md: replays at their own rate, at least 20 Hz
 EXIT_MISSED = 3  # docs/formats.md, exit codes: ran, but the independent check misses one
@@ -89,14 +89,14 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from core.errors import InputError
-    from reconstruction.problem import OptimizerOptions
-    from reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
     from tacit.commands._args import demo_options, load_demo
+    from tacit.core.errors import InputError
+    from tacit.reconstruction.problem import OptimizerOptions
+    from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
 
     baselines = None
     if args.baselines is not None:
-        from reconstruction.baselines import check_inputs, parse_baselines
+        from tacit.reconstruction.baselines import check_inputs, parse_baselines
 
         baselines = parse_baselines(args.baselines)
         check_inputs(baselines, args.demo is not None)
@@ -117,8 +117,8 @@ def run(args: argparse.Namespace) -> int:
     grasp = parse_placement(args.grasp, "ee", "--grasp")
     surfaces = None
     if args.scene is not None:
-        from features.io import surface_to_dict
-        from perception.surfaces import load_scene
+        from tacit.features.io import surface_to_dict
+        from tacit.perception.surfaces import load_scene
 
         positions = None if demo is None else demo.position[demo.valid]
         surfaces = [surface_to_dict(s) for s in load_scene(args.scene, demo=positions)]

@@ -36,14 +36,14 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from perception.synthetic import TASKS, load_script
     from tacit.commands._pipeline import write_simulation
+    from tacit.perception.synthetic import TASKS, load_script
 
     task = args.task
     if task not in TASKS:
         path = Path(task)
         if path.suffix.lower() not in (".json", ".yaml", ".yml"):
-            from core.errors import InputError
+            from tacit.core.errors import InputError
 
             raise InputError(
                 f"unknown task '{task}': expected one of {', '.join(TASKS)} or a script file",

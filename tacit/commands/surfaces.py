@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from core.errors import InputError
 from tacit.commands._args import floats
+from tacit.core.errors import InputError
 
 DESCRIPTION = """\
 Find the planar surfaces of a scene and write them as surfaces.json (largest first; the first is
@@ -74,7 +74,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _config(args: argparse.Namespace):
     from dataclasses import replace
 
-    from perception.surfaces import SurfaceConfig
+    from tacit.perception.surfaces import SurfaceConfig
 
     overrides = {
         "voxel_size": args.voxel,
@@ -105,7 +105,7 @@ def format_table(surfaces) -> str:
 
 def run(args: argparse.Namespace) -> int:
 
-    from perception.surfaces import load_rgbd_scene, load_scene, write_surfaces
+    from tacit.perception.surfaces import load_rgbd_scene, load_scene, write_surfaces
 
     config = _config(args)
     if args.rgbd:
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("--rgbd needs --intrinsics FILE", "--intrinsics")
         camera2world = None
         if args.camera_pose:
-            from core.pose import Pose, check_pose7
+            from tacit.core.pose import Pose, check_pose7
 
             position, quat = check_pose7(
                 floats(args.camera_pose, 7, "--camera-pose"), "--camera-pose"

@@ -71,10 +71,10 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from perception.camera import load_camera
-    from perception.tags import DetectorConfig
-    from perception.track import TrackConfig, frame_size, track
     from tacit.commands._args import floats, print_notes
+    from tacit.perception.camera import load_camera
+    from tacit.perception.tags import DetectorConfig
+    from tacit.perception.track import TrackConfig, frame_size, track
 
     config = TrackConfig(
         tag_size=args.tag_size,

@@ -57,12 +57,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from core.errors import InputError
-    from features.io import KINDS, read_features
     from tacit.batch import find_demos
     from tacit.cluster import check_flags, dask_client
     from tacit.commands._args import demo_options
     from tacit.commands.batch import load_config
+    from tacit.core.errors import InputError
+    from tacit.features.io import KINDS, read_features
     from tacit.tune import config_toml, table, tune, write_config
 
     check_flags(args.workers, args.scheduler)

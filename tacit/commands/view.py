@@ -42,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import webbrowser
 
-    from reconstruction.viewer import LiveServer, scene_from_folder
+    from tacit.reconstruction.viewer import LiveServer, scene_from_folder
 
     scene = scene_from_folder(
         args.folder, robot=args.robot, spec=args.spec, demo=args.demo, surfaces=args.surfaces
