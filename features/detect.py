@@ -3,8 +3,10 @@
 ``detect(traj, surfaces, config)`` preprocesses the trajectory once (``features.detectors.signals``:
 glitch rejection, uniform resampling, noise estimation, adaptive smoothing), runs the detector of
 each kind (docs/formats.md) on the shared signals, and returns the features sorted by start
-time with stable ids ``<kind>-<k>``. Shaking runs first: its intervals are masked for the
-detectors that read the smoothed speed (a shake smoothed to a slow wobble is not a halt).
+time with stable ids ``<kind>-<k>``, each with its ``parent`` (``features.nesting``: the phase
+it is a detail of, decided after detection; no feature is dropped for being a detail).
+Shaking runs first: its intervals are masked for the detectors that read the smoothed speed
+(a shake smoothed to a slow wobble is not a halt).
 Surfaces are first turned to face the demonstration (``perception.surfaces.face_demo``: the
 side the object moves on is a surface's free side, so a tilted table, a wall or a board seen
 from behind are ordinary surfaces); callers that write the surfaces out (``tacit detect``) turn
@@ -22,9 +24,10 @@ from typing import Any
 from tacit.core.trajectory import Trajectory
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.angular import detect_constant_angular_velocity
-from tacit.features.detectors.axis_hold import detect_axis_hold, fragments
+from tacit.features.detectors.axis_hold import detect_axis_hold
 from tacit.features.detectors.direction import detect_constant_direction
 from tacit.features.detectors.intermediary_point import detect_intermediary_points, grid_parameters
+from tacit.features.detectors.movement import detect_movement
 from tacit.features.detectors.orientation_hold import detect_orientation_hold
 from tacit.features.detectors.shaking import band_activity, detect_shaking
 from tacit.features.detectors.signals import Signals, prepare
@@ -36,6 +39,7 @@ from tacit.features.detectors.speed import (
 from tacit.features.detectors.surface_inference import infer_surfaces as infer_planes
 from tacit.features.detectors.surface_proximity import detect_surface_proximity
 from tacit.features.io import KINDS, Feature, assign_ids
+from tacit.features.nesting import nest
 from tacit.perception.surfaces import face_demo
 
 
@@ -51,22 +55,19 @@ def detect_signals(
     if band is not None:
         s = replace(s, band_active=band[1] > band[2])
     found: list[Feature] = list(shakes)
-    found += detect_intermediary_points(s, config)
+    halts = detect_intermediary_points(s, config)
+    found += halts
+    found += detect_movement(s, config, halts)
     found += detect_surface_proximity(s, config, surfaces)
     found += detect_speed_below(s, config)
     found += detect_constant_speed(s, config)
     found += detect_acceleration(s, config)
     found += detect_constant_angular_velocity(s, config)
     found += detect_constant_direction(s, config)
-    holds = detect_orientation_hold(s, config)
-    axis_holds = detect_axis_hold(s, config)
-    # an orientation hold inside a longer axis hold is a piece of that phase, not its own
-    pieces = fragments(
-        [(f.t_start, f.t_end) for f in holds], [(f.t_start, f.t_end) for f in axis_holds]
-    )
-    found += [f for f, piece in zip(holds, pieces, strict=True) if not piece]
-    found += axis_holds
-    return assign_ids(found)
+    found += detect_orientation_hold(s, config)
+    found += detect_axis_hold(s, config)
+    # every feature by its definition; then which phase each detail belongs to
+    return nest(assign_ids(found))
 
 
 def mask_shaking(s: Signals, shakes: Sequence[Feature]) -> Signals:

@@ -2,8 +2,9 @@
 
 A feature is a frozen ``Feature`` dataclass: the common keys ``id``, ``kind``, ``t_start``,
 ``t_end`` [s], ``approved`` (None, True or False), ``score`` in [0, 1], ``optional`` (ground
-truth only) and ``fields``, a mapping with the kind's extra keys exactly as the contract names
-them (``position``, ``surface``/``distance``, ``threshold``/``max_speed``, ``speed``,
+truth only), ``parent`` (the id of the phase this feature is a detail of, None for a phase;
+``features.nesting``) and ``fields``, a mapping with the kind's extra keys exactly as the
+contract names them (``position``, ``surface``/``distance``, ``threshold``/``max_speed``, ``speed``,
 ``axis``/``rate``, ``acceleration``, ``direction``, ``frequency``/``amplitude``,
 ``orientation``/``tolerance``, ``axis``/``direction``/``tolerance``) plus any additional
 figures a detector reports. Vectors are plain lists of floats so that a ``Feature`` maps
@@ -43,6 +44,7 @@ KINDS = (
     "shaking",
     "orientation_hold",
     "axis_hold",
+    "movement",
 )
 
 # the extra fields each kind must carry (docs/formats.md)
@@ -58,9 +60,10 @@ EXTRA_FIELDS: dict[str, tuple[str, ...]] = {
     "shaking": ("frequency", "amplitude"),
     "orientation_hold": ("orientation", "tolerance"),
     "axis_hold": ("axis", "direction", "tolerance"),
+    "movement": (),
 }
 
-_COMMON = ("id", "kind", "t_start", "t_end", "approved", "score", "optional")
+_COMMON = ("id", "kind", "t_start", "t_end", "approved", "score", "optional", "parent")
 
 
 def _plain(value: Any) -> Any:
@@ -90,6 +93,7 @@ class Feature:
     score: float | None = None  # [1] detector confidence in [0, 1]
     approved: bool | None = None
     optional: bool = False  # ground truth near a threshold: missing it costs nothing
+    parent: str | None = None  # id of the phase this is a detail of (None: a phase)
     fields: Mapping[str, Any] = field(default_factory=dict)
 
     @property
@@ -115,6 +119,7 @@ class Feature:
             "t_start": _plain(self.t_start),
             "t_end": _plain(self.t_end),
             "approved": self.approved,
+            "parent": self.parent,
         }
         if self.score is not None:
             doc["score"] = _plain(self.score)
@@ -134,6 +139,7 @@ class Feature:
             score=None if doc.get("score") is None else float(doc["score"]),
             approved=doc.get("approved"),
             optional=bool(doc.get("optional", False)),
+            parent=None if doc.get("parent") is None else str(doc["parent"]),
             fields={k: v for k, v in doc.items() if k not in _COMMON},
         )
 

@@ -32,6 +32,7 @@ COLORS = {
     "shaking": "#e377c2",
     "orientation_hold": "#7f7f7f",
     "axis_hold": "#393b79",
+    "movement": "#4c72b0",
 }
 LINEAR = ("speed_below", "constant_speed", "accelerating", "decelerating", "intermediary_point")
 ANGULAR = ("constant_angular_velocity",)

@@ -12,9 +12,10 @@ A misspelt key is reported as that unknown key, with the allowed key it resemble
     'position'? expected one of id, kind, ...
 
 After the schema, a few checks that a schema cannot express: finite numbers, unique ids,
-``t_start <= t_end``, spec times within ``[0, duration]``, non-zero vectors and quaternions of
-sensible norm, and each constraint kind's own checks (``Constraint.validate``: a
-surface-contact path increasing in time inside its interval).
+``t_start <= t_end``, a feature's ``parent`` naming a phase of the same file, spec times within
+``[0, duration]``, non-zero vectors and quaternions of sensible norm, and each constraint kind's
+own checks (``Constraint.validate``: a surface-contact path increasing in time inside its
+interval).
 """
 
 from __future__ import annotations
@@ -77,6 +78,7 @@ def validate_features(doc: Any, where: str = "features") -> None:
             _check_quaternion(feature["orientation"], f"{path}.orientation", where)
     for i, surface in enumerate(doc.get("surfaces", [])):
         _check_nonzero(surface["normal"], f"$.surfaces[{i}].normal", where)
+    _check_parents(doc["features"], where)
 
 
 def validate_spec(doc: Any, where: str = "spec") -> None:
@@ -322,6 +324,24 @@ def _check_interval(item: dict, path: str, where: str) -> None:
             f"expected a time >= t_start ({item['t_start']!r}), got {item['t_end']!r}",
             f"{where}: {path}.t_end",
         )
+
+
+def _check_parents(features: list[dict], where: str) -> None:
+    """A ``parent`` names a phase of the same file: an existing feature without a parent."""
+    top = {f["id"]: f.get("parent") for f in features}
+    for i, feature in enumerate(features):
+        parent = feature.get("parent")
+        if parent is None:
+            continue
+        path = f"{where}: $.features[{i}].parent"
+        if parent not in top:
+            raise InputError(f"expected the id of a feature in this file, got {parent!r}", path)
+        if top[parent] is not None:
+            raise InputError(
+                f"expected a phase (a feature without a parent), got {parent!r}, itself a detail "
+                f"of {top[parent]!r}",
+                path,
+            )
 
 
 def _norm(values: list[float]) -> float:

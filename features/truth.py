@@ -7,6 +7,10 @@ is found longest first: the longest interval on which the criterion holds is tak
 time before and after it is searched the same way. On the generator's motions (plateaus joined
 by ramps) this is the plateau plus the parts of its ramps that lie inside the band.
 
+Movements are the stretches between rests (the start's, the goal's, each halt, each pause below
+``v_rest`` of at least ``min_dwell``). Every kind is labelled by its definition alone; the
+labels are then nested as detect nests its features (``features.nesting``).
+
 Truth whose duration or magnitude lies within ``truth.optional_margin`` (15 %) of a threshold is
 marked ``optional``. Shaking is labelled over each ``shake`` primitive whose frequency, amplitude,
 reversal count and duration meet the definition (its reversals are exact there and nowhere else:
@@ -25,8 +29,9 @@ from tacit.core.trajectory import Trajectory
 from tacit.features import io
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors import common
-from tacit.features.detectors.axis_hold import fragments, mean_axes
+from tacit.features.detectors.axis_hold import mean_axes
 from tacit.features.detectors.band import longest_intervals
+from tacit.features.nesting import nest_dicts
 
 LABEL_RATE = 25.0  # [Hz] decimation for the greedy band searches
 
@@ -64,7 +69,8 @@ def label(
     cfg = config or DetectionConfig()
     ex = _Exact(clean)
     found: list[dict] = []
-    found += _intermediary_points(ex, cfg)
+    halts = _intermediary_points(ex, cfg)
+    found += halts + _movement(ex, halts, cfg)
     found += _surface_proximity(ex, surfaces, cfg)
     found += _speed_below(ex, cfg)
     found += _acceleration(ex, cfg)
@@ -73,19 +79,14 @@ def label(
     found += _constant_speed(dec, cfg)
     found += _constant_direction(dec, cfg)
     found += _constant_angular_velocity(dec, cfg)
-    holds, axis_holds = _orientation_hold(dec, cfg), _axis_hold(dec, cfg)
-    # as detect: an orientation hold inside a longer axis hold is a piece of that phase
-    pieces = fragments(
-        [(f["t_start"], f["t_end"]) for f in holds],
-        [(f["t_start"], f["t_end"]) for f in axis_holds],
-    )
-    found += [f for f, piece in zip(holds, pieces, strict=True) if not piece] + axis_holds
+    found += _orientation_hold(dec, cfg) + _axis_hold(dec, cfg)
     counts: dict[str, int] = {}
     out = []
     for f in sorted(found, key=lambda f: (f["t_start"], f["kind"])):
         k = counts.get(f["kind"], 0) + 1  # ids as features.io.assign_ids: <kind>-<k>, k from 1
         counts[f["kind"]] = k
         out.append({"id": f"{f['kind']}-{k}", **f, "approved": True, "score": 1.0})
+    nest_dicts(out)  # phases and details as detect nests them
     return out
 
 
@@ -156,6 +157,33 @@ def _intermediary_points(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
                 "intermediary_point", ex.t[a], ex.t[b], optional, position=pos.round(5).tolist()
             )
         )
+    return out
+
+
+def _movement(ex: _Exact, halts: Sequence[dict], cfg: DetectionConfig) -> list[dict]:
+    """Movements between rests: the start's and the goal's, the halts, and the pauses below
+    ``v_rest`` of at least ``min_dwell``. A movement bounded by a pause within the optional
+    margin of ``min_dwell`` (or split by one just shorter) is optional: a detector may read that
+    pause either way."""
+    min_dwell, margin = cfg.intermediary_point.min_dwell, cfg.truth.optional_margin
+    n = len(ex.t)
+    rest = np.zeros(n, bool)
+    near = np.zeros(n, bool)  # pauses whose length is within the margin of min_dwell
+    for a, b in inclusive_runs(ex.speed < cfg.motion.v_rest):
+        dur = ex.t[b] - ex.t[a]
+        if a == 0 or b == n - 1 or dur >= min_dwell:
+            rest[a : b + 1] = True
+        if 0 < a and b < n - 1 and abs(dur - min_dwell) < margin * min_dwell:
+            near[max(a - 1, 0) : b + 2] = True
+    for h in halts:
+        rest |= (ex.t >= h["t_start"]) & (ex.t <= h["t_end"])
+    out = []
+    for a, b in inclusive_runs(~rest):
+        if b <= a:
+            continue
+        lo, hi = max(a - 1, 0), min(b + 2, n)
+        optional = bool(near[lo:hi].any())
+        out.append(_feature("movement", ex.t[a], ex.t[b], optional))
     return out
 
 

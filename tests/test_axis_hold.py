@@ -10,7 +10,6 @@ from scipy.spatial.transform import Rotation
 
 from tacit.features.config import DetectionConfig
 from tacit.features.detect import detect
-from tacit.features.detectors.axis_hold import fragments
 from tacit.features.evaluate import evaluate
 from tacit.features.io import Feature
 from tacit.features.truth import label
@@ -98,13 +97,6 @@ def test_up_is_a_vector_setting():
         DetectionConfig.from_dict({"axis_hold": {"up": [0, 1]}})
     assert DetectionConfig.from_dict({"axis_hold": {"up": [0, -1, 0]}}).axis_hold.up == (0, -1, 0)
     assert DetectionConfig().to_dict()["axis_hold"]["up"] == (0.0, 0.0, 1.0)
-
-
-def test_orientation_holds_inside_a_longer_axis_hold_are_its_fragments():
-    axis = [(0.0, 20.0), (30.0, 34.0)]
-    holds = [(1.0, 6.0), (6.5, 19.9), (0.0, 19.0), (29.0, 33.0), (40.0, 45.0)]
-    np.testing.assert_array_equal(fragments(holds, axis), [True, False, False, False, False])
-    assert fragments([], axis).shape == (0,) and not fragments(holds, []).any()
 
 
 def test_an_approved_axis_hold_is_compiled_and_held_by_reconstruct(tmp_path):

@@ -23,12 +23,8 @@ window holds when every sample's axis lies within ``tolerance`` plus ``K_ANGLE``
 smoothed orientation noise of the mean direction. Pieces that follow each other without a gap
 (a phase the hand wavered in) are segmented again longest first, as the ground truth is.
 Travel as for ``orientation_hold``: the path length while moving. Score: geometric mean of the
-angle, duration and travel margins.
-
-``fragments`` is the rule by which the two holds coexist (``features.detect`` and the ground
-truth apply it alike): an orientation hold that lies inside a longer axis hold and covers less
-than half of it is a piece of that "keep it upright" phase, not a phase of its own, and is not
-proposed; one that covers most of it (the glass carried still) stays beside it.
+angle, duration and travel margins. An orientation hold inside a longer axis hold is reported
+as well, as that hold's detail (``features.nesting``).
 """
 
 from __future__ import annotations
@@ -46,8 +42,6 @@ from tacit.features.detectors.signals import Signals
 from tacit.features.io import Feature
 
 K_ANGLE = 3.0  # [1] noise slack of the cone, in smoothed orientation-noise sigmas
-INSIDE = 0.9  # [1] an orientation hold this much inside an axis hold ...
-COVERS = 0.5  # [1] ... covering less than this share of it is a fragment of it
 RATE = 20.0  # [Hz] the searches run at most at this rate (holds last 2 s; the rotations are
 # smoothed over at least 0.1 s)
 CHAIN_RATE = 10.0  # [Hz] grid of the longest-first search in chains of pieces
@@ -185,22 +179,3 @@ def _longest_in_chains(
         )
         out += [(int(grid[i]), int(grid[j])) for i, j in coarse] or [pieces[k] for k in chain]
     return sorted(out)
-
-
-def fragments(holds: np.ndarray, axis_holds: np.ndarray) -> np.ndarray:
-    """(n,) bool: which orientation holds ``holds`` (n, 2) [s] are fragments of an axis hold of
-    ``axis_holds`` (m, 2) [s]: at least ``INSIDE`` of their duration inside it while covering
-    less than ``COVERS`` of it (see the module docstring)."""
-    holds = np.asarray(holds, float).reshape(-1, 2)
-    axis_holds = np.asarray(axis_holds, float).reshape(-1, 2)
-    if len(holds) == 0 or len(axis_holds) == 0:
-        return np.zeros(len(holds), bool)
-    inter = np.clip(
-        np.minimum(holds[:, None, 1], axis_holds[None, :, 1])
-        - np.maximum(holds[:, None, 0], axis_holds[None, :, 0]),
-        0.0,
-        None,
-    )
-    own = np.maximum(holds[:, 1] - holds[:, 0], 1e-12)[:, None]
-    theirs = np.maximum(axis_holds[:, 1] - axis_holds[:, 0], 1e-12)[None, :]
-    return ((inter >= INSIDE * own) & (inter < COVERS * theirs)).any(axis=1)

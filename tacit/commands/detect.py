@@ -217,6 +217,7 @@ def summary(features, signals, n_surfaces: int, gaps=None) -> str:
         "shaking": ("frequency", "Hz"),
         "orientation_hold": ("max_angle", "rad"),
         "axis_hold": ("direction", ""),
+        "movement": ("peak_speed", "m/s"),
     }
     for f, start, end in zip(features, starts, ends, strict=True):
         key, unit = keys[f.kind]
@@ -227,5 +228,6 @@ def summary(features, signals, n_surfaces: int, gaps=None) -> str:
             text = f"{value:.3f}"
         lines.append(
             f"{f.id:<{w_id}} {start:>{w_t}} {end:>{w_t}} {f.score:>6.2f}  {key} {text} {unit}"
+            + ("" if f.parent is None else f"  (detail of {f.parent})")
         )
     return "\n".join(lines)

@@ -1,0 +1,89 @@
+"""Phases and their details: the ``parent`` of every feature (docs/formats.md).
+
+Every feature is reported by its definition; nesting only orders what the oracle sees first. A
+feature without a parent is a **phase**, what a person would name. The kinds that are always
+phases: ``movement`` ("reach the tap"), ``intermediary_point`` ("hold it there"),
+``surface_proximity`` ("wipe the table"), ``shaking`` ("shake it"), ``axis_hold`` ("keep it
+upright") and ``constant_angular_velocity`` ("turn it", the pour). The other kinds describe how a
+phase is done and are **details** when a phase may hold them (``PARENT_KINDS``):
+
+- the ramps, straight pieces and speed bands of a motion (``accelerating``, ``decelerating``,
+  ``constant_direction``, ``constant_speed``, ``speed_below``) belong to the ``movement`` they lie
+  in;
+- an ``orientation_hold`` belongs to a longer ``axis_hold`` it lies in (the upright carry held
+  the whole orientation for a while).
+
+A detail lies in a phase when at least ``INSIDE`` of its duration is inside the phase's interval
+(a ramp's smoothing may start it a little before the movement's first moving sample) and the
+phase is longer. A detail in several phases takes the shortest (the earliest on a tie). A
+feature of a detail kind that lies in no phase is a phase itself: nothing is hidden. Nesting is
+one level deep: the parent kinds are never details.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
+from typing import Any
+
+from tacit.features.io import Feature
+
+INSIDE = 0.5  # [1] share of a detail's duration that lies inside its phase
+
+PARENT_KINDS: dict[str, tuple[str, ...]] = {
+    "accelerating": ("movement",),
+    "decelerating": ("movement",),
+    "constant_direction": ("movement",),
+    "constant_speed": ("movement",),
+    "speed_below": ("movement",),
+    "orientation_hold": ("axis_hold",),
+}
+
+
+def parents(items: Sequence[tuple[str, str, float, float]]) -> list[str | None]:
+    """The parent id (or None) of each ``(id, kind, t_start, t_end)`` in ``items``."""
+    by_kind: dict[str, list[tuple[str, float, float]]] = {}
+    for fid, kind, t0, t1 in items:
+        by_kind.setdefault(kind, []).append((fid, t0, t1))
+    out: list[str | None] = []
+    for _fid, kind, t0, t1 in items:
+        best: tuple[float, float, str] | None = None
+        own = t1 - t0
+        for parent_kind in PARENT_KINDS.get(kind, ()):
+            for pid, p0, p1 in by_kind.get(parent_kind, ()):
+                length = p1 - p0
+                inter = min(t1, p1) - max(t0, p0)
+                if length <= own or inter < INSIDE * own or inter <= 0:
+                    continue
+                if best is None or (length, p0) < best[:2]:
+                    best = (length, p0, pid)
+        out.append(None if best is None else best[2])
+    return out
+
+
+def nest(features: Iterable[Feature]) -> list[Feature]:
+    """``features`` with their ``parent`` set (ids must be assigned)."""
+    features = list(features)
+    ids = parents([(f.id, f.kind, f.t_start, f.t_end) for f in features])
+    return [replace(f, parent=p) for f, p in zip(features, ids, strict=True)]
+
+
+def nest_dicts(features: list[dict[str, Any]]) -> None:
+    """Set ``parent`` in place on feature objects of a features document."""
+    items = [(f["id"], f["kind"], f["t_start"], f["t_end"]) for f in features]
+    for f, p in zip(features, parents(items), strict=True):
+        f["parent"] = p
+
+
+def children(features: Sequence[Any], parent_id: str) -> list[Any]:
+    """The details of the phase ``parent_id`` (features or dicts), in file order."""
+    return [f for f in features if _get(f, "parent") == parent_id]
+
+
+def phases(features: Sequence[Any]) -> list[Any]:
+    """The features without a parent (features or dicts), in file order."""
+    return [f for f in features if _get(f, "parent") is None]
+
+
+def _get(f: Any, key: str) -> Any:
+    return f.get(key) if isinstance(f, dict) else getattr(f, key)
