@@ -5,13 +5,15 @@ saying why, when absent.
 A set is a folder of demonstration CSVs, each with ``<demo>.labels.json``: the phases the
 demonstrator declared (``phases``: ``t_start``, ``t_end``, ``applied``: the ids of the
 constraints applied then). A constraint's declared span runs from the first to the last phase
-that applies it. Per demo the table prints the candidates ``detect`` proposes (all kinds), and
+that applies it. Per demo the table prints the candidates ``detect`` proposes (all kinds), how
+many of them are phases (no ``parent``) and how many details (``--features`` lists each phase
+with its details under it), and
 per declared constraint the features that lie in its span (more than half of their duration
 inside) and the best single feature's time IoU with the span (its kind in brackets).
 
 For ``cairo_pouring`` (constraint 1: keep the cup upright, a 15 deg cone about one hand axis;
 2: over the target cup, where the pour happens; 3: below a height limit) two checks of the
-upright phase. ``one``: the best single feature has IoU >= 0.5 with the declared upright span.
+upright phase. ``one``: the best single phase has IoU >= 0.5 with the declared upright span.
 ``past``: how far past the pour the holds of the cup's upright axis reach [s] (0 when none
 does): the upright axis is the object axis that points up (world +z) on average over the first
 half of the declared upright span, its direction its mean there (from the data, not from the
@@ -24,8 +26,9 @@ hold of the pour's own tilt axis during the pour is the pour, not a hold swallow
     .venv/bin/python benchmarks/real.py --set cairo_pouring --features   # list each demo's
     .venv/bin/python benchmarks/real.py --config ramps.toml   # other detection settings
 
-The summary also counts the candidates without ``accelerating``/``decelerating``, the two kinds
-that compile to no constraint (the rest is what the oracle's approval can put in a spec).
+The summary also counts the candidates without the kinds that compile to no constraint
+(``accelerating``, ``decelerating``, ``movement``: the rest is what the oracle's approval can put
+in a spec).
 
 ``--replay [DEMO ...]`` (cairo_pouring, recorded in a Sawyer's base frame with the end effector's
 own pose): each demo's pauses (``speed_below``) and upright holds (``axis_hold``) approved,
@@ -120,7 +123,7 @@ def best(features, span) -> tuple[float, str]:
     return float(iou[k]), features[k].kind
 
 
-# the feature kinds that compile to no constraint (accelerating, decelerating)
+# the feature kinds that compile to no constraint (accelerating, decelerating, movement)
 UNCOMPILED = tuple(k for k in FEATURE_KINDS if k not in FEATURE_TO_CONSTRAINT)
 
 
@@ -130,12 +133,13 @@ def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> 
     upright = UPRIGHT.get(name)
     demos = sorted(p for p in folder.glob("*.csv") if p.with_suffix(".labels.json").is_file())
     rows, counts, ones, swallowed, worst, kinds = [], [], 0, 0, 0.0, Counter()
+    n_phases, n_details, phase_kinds = [], [], Counter()
     compiled = []  # candidates per demo whose kind compiles to a constraint
     spans_all = [
         declared_spans(json.loads(p.with_suffix(".labels.json").read_text())) for p in demos
     ]
     constraints = sorted({c for spans in spans_all for c in spans})
-    head = f"{'demo':<14} {'s':>5} {'cand':>4}"
+    head = f"{'demo':<14} {'s':>5} {'cand':>4} {'phase':>5} {'detail':>6}"
     for c in constraints:
         head += f" | {names.get(c, f'constraint {c}'):>12}: in  best IoU (kind)      "
     if upright is not None:
@@ -148,7 +152,12 @@ def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> 
         counts.append(len(found))
         compiled.append(sum(f.kind not in UNCOMPILED for f in found))
         kinds.update(f.kind for f in found)
-        row = f"{path.stem:<14} {traj.duration:5.1f} {len(found):>4}"
+        phases = [f for f in found if f.parent is None]
+        n_phases.append(len(phases))
+        n_details.append(len(found) - len(phases))
+        phase_kinds.update(f.kind for f in phases)
+        row = f"{path.stem:<14} {traj.duration:5.1f} {len(found):>4} {len(phases):>5}"
+        row += f" {len(found) - len(phases):>6}"
         for c in constraints:
             if c not in spans:
                 row += f" | {'':>12}  {'':>2}  {'':<20}"
@@ -157,7 +166,7 @@ def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> 
             row += f" | {'':>12}  {len(inside(found, spans[c])):>2}  {iou:4.2f} ({kind:<17})"
         if upright is not None and upright in spans:
             span = spans[upright]
-            iou, _ = best(found, span)
+            iou, _ = best(phases, span)  # the upright phase as one phase
             ones += iou >= 0.5
             t_pour, axis = pour_moment(traj, span)
             past = 0.0
@@ -169,8 +178,10 @@ def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> 
             row += f" | {'yes' if iou >= 0.5 else 'no':>3} {past:7.2f}"
         rows.append(row)
         if show:
-            for f in found:
+            for f in phases:
                 rows.append(f"    {f.id:<26} {f.t_start:7.2f} {f.t_end:7.2f}  {f.score:.2f}")
+                for d in (g for g in found if g.parent == f.id):
+                    rows.append(f"      {d.id:<24} {d.t_start:7.2f} {d.t_end:7.2f}  {d.score:.2f}")
     rows.append("")
     rows.append(
         f"{name}: {len(demos)} demos, candidates per demo median {np.median(counts):g} "
@@ -181,9 +192,15 @@ def run_set(folder: Path, show: bool, config: DetectionConfig | None = None) -> 
         f"{name}: without {' and '.join(UNCOMPILED)} (no constraint kind): candidates per demo "
         f"median {np.median(compiled):g} (min {min(compiled)}, max {max(compiled)})"
     )
+    rows.append(
+        f"{name}: phases per demo median {np.median(n_phases):g} (min {min(n_phases)}, max "
+        f"{max(n_phases)}), details per demo median {np.median(n_details):g}; phases per kind, "
+        "mean per demo: "
+        + ", ".join(f"{k} {v / len(demos):.1f}" for k, v in phase_kinds.most_common())
+    )
     if upright is not None:
         rows.append(
-            f"{name}: upright phase as one feature (IoU >= 0.5) in {ones} of {len(demos)} "
+            f"{name}: upright phase as one phase (IoU >= 0.5) in {ones} of {len(demos)} "
             f"demos; demos whose upright hold reaches more than {MARGIN:g} s past the pour: "
             f"{swallowed} (furthest {worst:.2f} s)"
         )
