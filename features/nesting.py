@@ -9,13 +9,14 @@ phase is done and are **details** when a phase may hold them (``PARENT_KINDS``):
 
 - the ramps, straight pieces and speed bands of a motion (``accelerating``, ``decelerating``,
   ``constant_direction``, ``constant_speed``, ``speed_below``) belong to the ``movement`` they lie
-  in;
+  in; a ramp may also belong to a halt (``intermediary_point``: the object settling into it or
+  leaving it, while its speed is already below ``v_rest``);
 - an ``orientation_hold`` belongs to a longer ``axis_hold`` it lies in (the upright carry held
   the whole orientation for a while).
 
 A detail lies in a phase when at least ``INSIDE`` of its duration is inside the phase's interval
-(a ramp's smoothing may start it a little before the movement's first moving sample) and the
-phase is longer. A detail in several phases takes the shortest (the earliest on a tie). A
+widened by ``SLACK`` at either end (a ramp's smoothing may start it a little before the
+movement's first moving sample) and the phase is longer. A detail in several phases takes the shortest (the earliest on a tie). A
 feature of a detail kind that lies in no phase is a phase itself: nothing is hidden. Nesting is
 one level deep: the parent kinds are never details.
 """
@@ -28,16 +29,19 @@ from typing import Any
 
 from tacit.features.io import Feature
 
-INSIDE = 0.5  # [1] share of a detail's duration that lies inside its phase
+INSIDE = 0.5  # [1] share of a detail's duration that lies inside its phase ...
+SLACK = 0.2  # [s] ... widened by this at either end (a rest's edge is read where the smoothed
+# speed crosses v_rest, a ramp's where its rate does: they differ by a fraction of the window)
 
 PARENT_KINDS: dict[str, tuple[str, ...]] = {
-    "accelerating": ("movement",),
-    "decelerating": ("movement",),
+    "accelerating": ("movement", "intermediary_point"),
+    "decelerating": ("movement", "intermediary_point"),
     "constant_direction": ("movement",),
     "constant_speed": ("movement",),
     "speed_below": ("movement",),
     "orientation_hold": ("axis_hold",),
 }
+LONGER = ("orientation_hold",)  # kinds whose phase must also be longer than they are
 
 
 def parents(items: Sequence[tuple[str, str, float, float]]) -> list[str | None]:
@@ -52,7 +56,7 @@ def parents(items: Sequence[tuple[str, str, float, float]]) -> list[str | None]:
         for parent_kind in PARENT_KINDS.get(kind, ()):
             for pid, p0, p1 in by_kind.get(parent_kind, ()):
                 length = p1 - p0
-                inter = min(t1, p1) - max(t0, p0)
+                inter = min(t1, p1 + SLACK) - max(t0, p0 - SLACK)
                 if length <= own or inter < INSIDE * own or inter <= 0:
                     continue
                 if best is None or (length, p0) < best[:2]:

@@ -177,10 +177,12 @@ def _movement(ex: _Exact, halts: Sequence[dict], cfg: DetectionConfig) -> list[d
             near[max(a - 1, 0) : b + 2] = True
     for h in halts:
         rest |= (ex.t >= h["t_start"]) & (ex.t <= h["t_end"])
+    ip = cfg.intermediary_point
     out = []
     for a, b in inclusive_runs(~rest):
-        if b <= a:
-            continue
+        shift = float(np.linalg.norm(ex.position[b] - ex.position[a]))
+        if b <= a or (shift < ip.min_separation and ex.t[b] - ex.t[a] < min_dwell):
+            continue  # a tremor between two rests is not a movement (as detect)
         lo, hi = max(a - 1, 0), min(b + 2, n)
         optional = bool(near[lo:hi].any())
         out.append(_feature("movement", ex.t[a], ex.t[b], optional))

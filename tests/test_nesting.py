@@ -32,8 +32,10 @@ def test_a_detail_takes_the_shortest_phase_that_contains_it_earliest_on_a_tie():
         _f("axis_hold-1", "axis_hold", 0.0, 10.0),
         _f("orientation_hold-1", "orientation_hold", 1.0, 4.0),
         _f("orientation_hold-2", "orientation_hold", 0.0, 10.0),  # not shorter: a phase
-        _f("constant_direction-1", "constant_direction", 9.8, 10.6),  # 25 % inside: a phase
-        _f("constant_speed-1", "constant_speed", 9.0, 10.4),  # 71 % inside: a detail
+        _f("constant_direction-1", "constant_direction", 9.9, 10.9),  # 30 % (0.2 s slack): a phase
+        _f("constant_speed-1", "constant_speed", 9.0, 10.4),  # 86 % with the slack: a detail
+        _f("intermediary_point-1", "intermediary_point", 11.0, 13.0),
+        _f("decelerating-2", "decelerating", 10.9, 11.3),  # the settling into the halt
     ]
     got = dict(zip([i[0] for i in items], parents(items), strict=True))
     assert got["accelerating-1"] == "movement-2"
@@ -43,6 +45,7 @@ def test_a_detail_takes_the_shortest_phase_that_contains_it_earliest_on_a_tie():
     assert got["orientation_hold-2"] is None
     assert got["constant_direction-1"] is None
     assert got["constant_speed-1"] == "movement-1"
+    assert got["decelerating-2"] == "intermediary_point-1"
     # phases are never details: one level deep
     for kind_id in ("movement-1", "movement-2", "movement-3", "axis_hold-1"):
         assert got[kind_id] is None
@@ -109,11 +112,12 @@ def test_details_are_nested_under_their_movement_and_none_is_dropped(reach_and_c
     truth, found = reach_and_carry
     by_id = {f.id: f for f in found}
     ramps = [f for f in found if f.kind in ("accelerating", "decelerating")]
-    assert ramps and all(by_id[f.parent].kind == "movement" for f in ramps)
+    assert ramps and all(by_id[f.parent].kind in ("movement", "intermediary_point") for f in ramps)
+    assert sum(by_id[f.parent].kind == "movement" for f in ramps) >= len(ramps) - 2
     for f in found:
         if f.parent is not None:
             phase = by_id[f.parent]
-            inside = min(f.t_end, phase.t_end) - max(f.t_start, phase.t_start)
+            inside = min(f.t_end, phase.t_end + 0.2) - max(f.t_start, phase.t_start - 0.2)
             assert inside >= 0.5 * f.duration and phase.parent is None
     # the truth nests alike, and labels every orientation hold by its definition
     truth_ids = {f.id: f for f in truth}

@@ -5,7 +5,9 @@ intermediary points. The rests are: the start's rest (from the first valid sampl
 object is still), the goal's rest (to the last), every detected halt (``intermediary_point``,
 found by its own detector) and every pause below ``v_rest`` lasting at least ``min_dwell`` (a
 pause at a place the voxel grid does not call a halt, or one merged away). A movement is a
-maximal stretch between two rests that holds at least one moving sample; it has no fields and no
+maximal stretch between two rests that holds at least one moving sample, unless it shifts the
+object less than ``min_separation`` in less than ``min_dwell`` (a tremor between two rests, as two
+such rests would be one halt); it has no fields and no
 constraint: it is the phase the oracle sees first ("reach the tap"), whose ramps and straight
 pieces are its details (``features.nesting``).
 
@@ -72,18 +74,20 @@ def detect_movement(
     span[valid_idx[0] : valid_idx[-1] + 1] = True
     start, stop = runs(span & ~rest)
     moving = (s.speed >= v_rest) | s.oscillating | ~s.valid
+    ip = config.intermediary_point
     out = []
     for a, b in zip(start.tolist(), stop.tolist(), strict=True):
         if not moving[a:b].any() or b - a < 2:
             continue
+        shift = float(np.linalg.norm(s.position[b - 1] - s.position[a]))
+        if shift < ip.min_separation and s.t[b - 1] - s.t[a] < ip.min_dwell:
+            continue  # a tremor between two rests, not a movement (see the module docstring)
         peak = float(s.speed[a:b].max())
-        before = s.speed[max(a - 1, 0)]
-        after = s.speed[min(b, len(s.t) - 1)]
+        ends = [s.speed[i] for i in (a - 1, b) if 0 <= i < len(s.t) and rest[i]]
         noise = max(s.speed_noise, 0.1 * v_rest)
-        score = min(
-            margin_score(peak, v_rest, noise),
-            margin_score(v_rest - max(before, after), 0.0, noise),
-        )
+        score = margin_score(peak, v_rest, noise)
+        if ends:
+            score = min(score, margin_score(v_rest - max(ends), 0.0, noise))
         out.append(
             Feature(
                 id="",
