@@ -6,20 +6,27 @@ every other field of the file is kept as it was. Two ways:
 - ``apply_decisions``: ``accept_all`` first, then kinds (``accept_kinds``/``reject_kinds``), then
   ids (``accept``/``reject``): the more specific decision wins. An id or kind named on both
   sides, an id not in the file or a name that is not a feature kind is an ``InputError``.
-- ``Session`` (interactive): walks the undecided candidates in file order, printing kind,
-  interval, key figures and the path of a small PNG plot of the demo's speed around the interval,
-  and reads one answer per line from a text stream: ``y`` accept, ``n`` reject, ``a`` accept
-  this and every undecided feature of its kind, ``r`` reject them, ``t`` change this feature's
-  tolerance and re-run its detector (``speed_below`` threshold, ``constant_speed`` +-%,
-  ``constant_angular_velocity`` axis and rate tolerances, ``orientation_hold``, ``axis_hold``
-  (the cone's half-angle) and ``constant_direction`` tolerances), ``q`` quit (the rest stay
-  undecided), ``?`` help. End of input is ``q``.
+- ``Session`` (interactive): walks the phases (features without a ``parent``,
+  ``features.nesting``) in file order, each while it or one of its details is undecided,
+  printing kind, interval, key figures, its details' count and the path of a small PNG plot of
+  what its definition measures (``features.measure``), and reads one answer per line from a
+  text stream: ``y`` accept, ``n`` reject, ``a`` accept this and every undecided feature of its
+  kind, ``r`` reject them, ``o`` open the phase's details (asked about in turn with the same
+  answers, ``b`` going back to the phases; the phase is asked again after, when undecided),
+  ``t`` change this feature's tolerance and re-run its detector (``speed_below`` threshold,
+  ``constant_speed`` +-%, ``constant_angular_velocity`` axis and rate tolerances,
+  ``orientation_hold``, ``axis_hold`` (the cone's half-angle) and ``constant_direction``
+  tolerances), ``q`` quit (the rest stay undecided), ``?`` help. End of input is ``q``.
+  Approving a phase approves none of its details. A file without ``parent`` keys is nested
+  on the fly.
 
 Re-detection (the paper leaves "constant" tolerances to the oracle, per interval) runs the
 kind's detector on the whole demonstration with the new setting and keeps the detections that
 overlap the candidate's interval: they replace the candidate in the file (ids ``<id>.t<n>``,
 undecided, carrying the tolerance used) and are asked about next. When nothing is found the
-candidate stays as it was.
+candidate stays as it was. The document is nested again after a replacement (a replaced
+phase's details move to what replaced it). ``replace_feature`` is that step, shared with the
+oracle page (``features.oracle``).
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ from typing import Any, TextIO
 
 from tacit.core.errors import InputError
 from tacit.features.io import KINDS
+from tacit.features.nesting import nest_dicts
 from tacit.features.schemas import validate_features
 
 
@@ -260,53 +268,39 @@ def with_recorded_offset(demo, parameters: dict, where: str = "features"):
     return demo.with_tool_offset(offset)
 
 
-def plot_feature(feature: dict, signals, path: Path) -> Path:
-    """A small PNG: the speed around the feature's interval, the interval shaded.
+def plot_feature(
+    feature: dict, signals, path: Path, surfaces: list | None = None, parameters: dict | None = None
+) -> Path:
+    """A small PNG of what the feature's definition measures (``features.measure``: distance to
+    the surface for a contact, the angle for a hold, the speed for the speed kinds) around its
+    interval, the interval shaded, the deciding limits drawn.
 
-    ``signals`` has ``t`` (N,) [s], ``speed`` (N,) [m/s] and ``angular_speed`` (N,) [rad/s],
-    e.g. ``Trajectory.kinematics()``. Rotational kinds also show the angular speed; an axis
-    hold shows the angle [deg] of its object axis to its direction (from ``quat`` (N, 4), when
-    the signals have it) against its tolerance.
+    ``signals``: what the detectors saw (``plot_signals``); ``surfaces``: the file's surfaces;
+    ``parameters``: the file's detector parameters (the limits drawn).
     """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    import numpy as np
 
+    from tacit.features.measure import measure
+
+    m = measure(feature, signals, surfaces or [], detection_config(parameters or {}, {}))
     t0, t1 = feature["t_start"], feature["t_end"]
-    pad = max(1.0, 0.5 * (t1 - t0))
-    sel = (signals.t >= t0 - pad) & (signals.t <= t1 + pad)
-    t = signals.t[sel]
     fig, ax = plt.subplots(figsize=(6.0, 2.4), dpi=80, layout="constrained")
     try:
-        ax.plot(t, signals.speed[sel], color="C0", lw=1.2, label="speed")
+        ax.plot(m.t, m.y, color="C0", lw=1.2, label=m.quantity)
         ax.axvspan(t0, t1, color="C1", alpha=0.25, label=feature["kind"])
-        kind = feature["kind"]
-        if kind == "speed_below":
-            ax.axhline(feature["threshold"], color="C3", ls="--", lw=1, label="threshold")
-        if kind == "constant_speed":
-            tol = feature.get("tolerance", 0.15)
-            band = feature["speed"] * np.array([1 - tol, 1 + tol])
-            ax.fill_between([t0, t1], *band, color="C2", alpha=0.3, label=f"+-{100 * tol:.0f} %")
+        for i, (name, value) in enumerate(m.lines.items()):
+            ax.axhline(value, color=f"C{3 + i}", ls="--", lw=1, label=name)
+        if m.band is not None:
+            ax.fill_between([t0, t1], *m.band, color="C2", alpha=0.3, label="band")
+        if m.ramp is not None:
+            (a0, b0), (a1, b1) = m.ramp
+            ax.plot([a0, a1], [b0, b1], color="C2", lw=1.5, label="mean rate")
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("speed [m/s]")
-        ax.set_title(f"{feature['id']}: {kind} {t0:.2f}-{t1:.2f} s", fontsize=9)
-        if kind in ("constant_angular_velocity", "orientation_hold"):
-            ax2 = ax.twinx()
-            ax2.plot(t, signals.angular_speed[sel], color="C4", lw=1.0)
-            ax2.set_ylabel("angular speed [rad/s]", color="C4")
-        if kind == "axis_hold" and getattr(signals, "quat", None) is not None:
-            from scipy.spatial.transform import Rotation
-
-            from tacit.features.constraints.axis_hold import axis_angles
-
-            rotation = Rotation.from_quat(signals.quat[sel])
-            tilt = np.degrees(axis_angles(rotation, feature["axis"], feature["direction"]))
-            ax2 = ax.twinx()
-            ax2.plot(t, tilt, color="C4", lw=1.0)
-            ax2.axhline(math.degrees(feature["tolerance"]), color="C4", ls="--", lw=1)
-            ax2.set_ylabel("axis angle [deg]", color="C4")
+        ax.set_ylabel(f"{m.quantity} [{m.unit}]", fontsize=8)
+        ax.set_title(f"{feature['id']}: {feature['kind']} {t0:.2f}-{t1:.2f} s", fontsize=9)
         ax.legend(loc="upper right", fontsize=7)
         path.parent.mkdir(parents=True, exist_ok=True)
         from tacit.core.fileio import atomic_open
@@ -321,7 +315,8 @@ def plot_feature(feature: dict, signals, path: Path) -> Path:
 # ----- interactive -----------------------------------------------------------------------------
 HELP = (
     "answers: y accept, n reject, a accept all of this kind, r reject all of this kind, "
-    "t change tolerance and re-detect, q quit (the rest stay undecided), ? help"
+    "t change tolerance and re-detect, o open the phase's details, b back to the phases, "
+    "q quit (the rest stay undecided), ? help"
 )
 
 
@@ -346,6 +341,8 @@ class Session:
     ):
         validate_features(doc, where)
         self.doc = copy.deepcopy(doc)
+        if any("parent" not in f for f in self.doc["features"]):
+            nest_dicts(self.doc["features"])  # a file from before nesting: phases found here
         self.stdin, self.stdout = stdin, stdout
         # what detect saw: the reference point moved by the recorded tool offset
         self.demo = (
@@ -375,19 +372,37 @@ class Session:
 
     # -- the walk
     def run(self) -> dict:
-        """Ask about every undecided feature; returns the edited document."""
+        """Walk the phases, opening details on ``o``; returns the edited document."""
         features = self.doc["features"]
         pending = sum(f["approved"] is None for f in features)
-        self.say(f"{pending} undecided feature(s). {HELP}")
+        n_phases = sum(f.get("parent") is None for f in features)
+        self.say(
+            f"{pending} undecided feature(s) in {n_phases} phase(s); details open with o. {HELP}"
+        )
+        self._walk(lambda f: f.get("parent") is None, phases=True)
+        approved, rejected, undecided = counts(self.doc)
+        self.say(f"approved {approved}, rejected {rejected}, undecided {undecided}")
+        return self.doc
+
+    def _details(self, f: dict) -> list[dict]:
+        return [g for g in self.doc["features"] if g.get("parent") == f["id"]]
+
+    def _walk(self, belongs: Callable[[dict], bool], phases: bool) -> str:
+        """Ask about the features ``belongs`` selects, in file order (the list may change under
+        ``t``); a phase is visited while it or one of its details is undecided. Returns ``q``
+        when the user quit, ``b`` when they went back from details, else ``""``."""
+        features = self.doc["features"]
         i = 0
         while i < len(features):
             f = features[i]
-            if f["approved"] is not None:
+            details = self._details(f) if phases else []
+            open_details = any(g["approved"] is None for g in details)
+            if not belongs(f) or (f["approved"] is not None and not open_details):
                 i += 1
                 continue
-            answer = self._ask_about(f)
-            if answer == "q":
-                break
+            answer = self._ask_about(f, details, phases)
+            if answer in ("q", "b"):
+                return answer
             if answer in ("y", "n"):
                 f["approved"] = answer == "y"
             elif answer in ("a", "r"):
@@ -398,29 +413,45 @@ class Session:
                         n += 1
                 word = "accepted" if answer == "a" else "rejected"
                 self.say(f"  {word} {n} undecided {f['kind']} feature(s)")
+            elif answer == "o":
+                self.say(f"  {len(details)} detail(s) of {f['id']} (b: back to the phases)")
+                if self._walk(lambda g, pid=f["id"]: g.get("parent") == pid, False) == "q":
+                    return "q"
+                self.say(f"  back to the phases at {f['id']}")
+                if f["approved"] is None:
+                    continue  # the phase itself is asked about again
             elif answer == "t":
                 continue  # the feature (or what replaced it) is asked about again
             i += 1
-        approved, rejected, undecided = counts(self.doc)
-        self.say(f"approved {approved}, rejected {rejected}, undecided {undecided}")
-        return self.doc
+        return ""
 
-    def _ask_about(self, f: dict) -> str:
+    def _ask_about(self, f: dict, details: list[dict], phase: bool) -> str:
         self.say("")
+        where = "phase" if phase else f"detail of {f.get('parent')}"
+        state = "" if f["approved"] is None else (" (approved)" if f["approved"] else " (rejected)")
         self.say(
             f"{f['id']}: {f['kind']} {f['t_start']:.2f}-{f['t_end']:.2f} s "
-            f"({f['t_end'] - f['t_start']:.2f} s)"
+            f"({f['t_end'] - f['t_start']:.2f} s), {where}{state}"
         )
-        self.say(f"  {key_figures(f)}")
+        figures = key_figures(f)
+        if figures:
+            self.say(f"  {figures}")
+        if details:
+            undecided = sum(g["approved"] is None for g in details)
+            kinds = sorted({g["kind"] for g in details})
+            self.say(f"  {len(details)} detail(s), {undecided} undecided: {', '.join(kinds)}")
         plot = self._plot(f)
         if plot is not None:
             self.say(f"  plot: {plot}")
+        keys = "y/n/a/r/t" + ("/o" if details else "") + ("" if phase else "/b") + "/q/?"
         while True:
-            answer = self.ask("  accept? [y/n/a/r/t/q/?] ")
+            answer = self.ask(f"  accept? [{keys}] ")
             if answer is None:
                 return "q"
             answer = answer.lower()[:1]
-            if answer in ("y", "n", "a", "r", "q"):
+            if answer in ("y", "n", "a", "r", "q") or (answer == "o" and details):
+                return answer
+            if answer == "b" and not phase:
                 return answer
             if answer == "t":
                 if self._change_tolerance(f):
@@ -434,7 +465,13 @@ class Session:
         if self._signals is None:
             self._signals = plot_signals(self.demo, self.doc.get("parameters") or {})
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in f["id"])
-        return plot_feature(f, self._signals, self.plots_dir / f"{safe}.png")
+        return plot_feature(
+            f,
+            self._signals,
+            self.plots_dir / f"{safe}.png",
+            self.doc.get("surfaces", []),
+            self.doc.get("parameters") or {},
+        )
 
     def _change_tolerance(self, f: dict) -> bool:
         """Ask for new settings, re-detect; True when ``f`` was replaced."""
@@ -497,25 +534,35 @@ class Session:
             self.say(f"  expected a positive number, got {text!r}")
 
     def _replace(self, f: dict, found: list[dict], changes: dict, settings) -> None:
-        features = self.doc["features"]
-        ids = {g["id"] for g in features}
-        new = []
-        n = 0
-        for d in sorted(found, key=lambda d: d["t_start"]):
-            n += 1
-            while f"{f['id']}.t{n}" in ids:
-                n += 1
-            d = dict(d, id=f"{f['id']}.t{n}", approved=None)
-            for s in settings:
-                if s.field and s.section in changes and s.key in changes[s.section]:
-                    d[s.field] = changes[s.section][s.key]
-            ids.add(d["id"])
-            new.append(d)
-        at = features.index(f)
-        features[at : at + 1] = new
-        validate_features(self.doc, self.where)
+        new = replace_feature(self.doc, f, found, changes, settings, self.where)
         names = ", ".join(f"{d['id']} ({d['t_start']:.2f}-{d['t_end']:.2f} s)" for d in new)
         self.say(f"  re-detected: {names} replace {f['id']}")
+
+
+def replace_feature(
+    doc: dict, f: dict, found: list[dict], changes: dict, settings, where: str = "features"
+) -> list[dict]:
+    """Put the re-detections ``found`` in place of ``f`` in ``doc`` (ids ``<id>.t<n>``,
+    undecided, carrying the tolerance used), nest again and validate; the new features."""
+    features = doc["features"]
+    ids = {g["id"] for g in features}
+    new = []
+    n = 0
+    for d in sorted(found, key=lambda d: d["t_start"]):
+        n += 1
+        while f"{f['id']}.t{n}" in ids:
+            n += 1
+        d = dict(d, id=f"{f['id']}.t{n}", approved=None)
+        for s in settings:
+            if s.field and s.section in changes and s.key in changes[s.section]:
+                d[s.field] = changes[s.section][s.key]
+        ids.add(d["id"])
+        new.append(d)
+    at = features.index(f)
+    features[at : at + 1] = new
+    nest_dicts(features)  # the new features' phase, and the details of a replaced phase
+    validate_features(doc, where)
+    return new
 
 
 def _isatty(stream) -> bool:
