@@ -1,0 +1,1 @@
+"""The oracle as a page: ``tacit approve FEATURES --web`` (``features.oracle.server``)."""
