@@ -14,9 +14,11 @@ phase is done and are **details** when a phase may hold them (``PARENT_KINDS``):
 - an ``orientation_hold`` belongs to a longer ``axis_hold`` it lies in (the upright carry held
   the whole orientation for a while).
 
-A detail lies in a phase when at least ``INSIDE`` of its duration is inside the phase's interval
-widened by ``SLACK`` at either end (a ramp's smoothing may start it a little before the
-movement's first moving sample) and the phase is longer. A detail in several phases takes the shortest (the earliest on a tie). A
+A phase contains a detail when the detail lies inside the phase's interval widened by ``SLACK``
+at either end (a ramp's smoothing may start it a little before the movement's first moving
+sample); an axis hold must also be longer than the orientation hold. A detail in several phases
+takes the shortest that contains it (the earliest on a tie); one that no phase contains takes
+the phase holding the largest share of it, at least ``INSIDE``. A
 feature of a detail kind that lies in no phase is a phase itself: nothing is hidden. Nesting is
 one level deep: the parent kinds are never details.
 """
