@@ -53,17 +53,18 @@ def parents(items: Sequence[tuple[str, str, float, float]]) -> list[str | None]:
         by_kind.setdefault(kind, []).append((fid, t0, t1))
     out: list[str | None] = []
     for _fid, kind, t0, t1 in items:
-        best: tuple[float, float, str] | None = None
-        own = t1 - t0
+        own = max(t1 - t0, 1e-9)
+        ranked = []
         for parent_kind in PARENT_KINDS.get(kind, ()):
             for pid, p0, p1 in by_kind.get(parent_kind, ()):
                 length = p1 - p0
-                inter = min(t1, p1 + SLACK) - max(t0, p0 - SLACK)
-                if length <= own or inter < INSIDE * own or inter <= 0:
+                share = (min(t1, p1 + SLACK) - max(t0, p0 - SLACK)) / own
+                if share < INSIDE or (kind in LONGER and length <= t1 - t0):
                     continue
-                if best is None or (length, p0) < best[:2]:
-                    best = (length, p0, pid)
-        out.append(None if best is None else best[2])
+                # containing phases first (the shortest, the earliest), then the largest share
+                contained = share >= 1.0 - 1e-9
+                ranked.append((not contained, 0.0 if contained else -share, length, p0, pid))
+        out.append(min(ranked)[-1] if ranked else None)
     return out
 
 

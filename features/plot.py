@@ -2,8 +2,10 @@
 
 Left: the smoothed speed with its thresholds (``v_rest``, the speed_below threshold) and the
 linear-motion features shaded; the angular speed with constant angular velocity shaded; a
-timeline with one lane per kind (all ten). Tracking gaps are tinted red. Right: the 3D path
-coloured by time, the intermediary points and the scene's surfaces (their extent rectangles).
+timeline of the phases, one lane per phase kind, each followed by lanes of its phases' details
+(``features.nesting``), drawn lighter and indented ("accelerating in" under "movement").
+Tracking gaps are tinted red. Right: the 3D path coloured by time, the intermediary points and
+the scene's surfaces (their extent rectangles).
 """
 
 from __future__ import annotations
@@ -36,6 +38,27 @@ COLORS = {
 }
 LINEAR = ("speed_below", "constant_speed", "accelerating", "decelerating", "intermediary_point")
 ANGULAR = ("constant_angular_velocity",)
+
+
+def timeline_lanes(features: Sequence[Feature]) -> list[tuple[str, list[Feature], bool]]:
+    """The timeline's lanes (label, features, is a detail lane): one lane per phase kind, each
+    followed by one lane per kind of the details of those phases (indented, "<kind> in")."""
+    by_id = {f.id: f for f in features}
+    lanes: list[tuple[str, list[Feature], bool]] = []
+    for kind in KINDS:
+        phases = [f for f in features if f.parent is None and f.kind == kind]
+        if not phases:
+            continue
+        lanes.append((kind.replace("_", " "), phases, False))
+        for detail in KINDS:
+            members = [
+                f
+                for f in features
+                if f.kind == detail and f.parent in by_id and by_id[f.parent].kind == kind
+            ]
+            if members:
+                lanes.append((f"  {detail.replace('_', ' ')} in", members, True))
+    return lanes
 
 
 def plot_features(
@@ -74,13 +97,20 @@ def plot_features(
         ax = ax_v if f.kind in LINEAR else ax_w if f.kind in ANGULAR else None
         if ax is not None:
             ax.axvspan(f.t_start - t0, f.t_end - t0, color=COLORS[f.kind], alpha=0.18, lw=0)
-    for lane, kind in enumerate(KINDS):
-        spans = [(f.t_start - t0, f.t_end - t0) for f in features if f.kind == kind]
+    lanes = timeline_lanes(features)
+    for lane, (_, members, detail) in enumerate(lanes):
+        spans = [(f.t_start - t0, f.t_end - t0) for f in members]
         ax_k.broken_barh(
-            [(a, b - a) for a, b in spans], (lane - 0.4, 0.8), color=COLORS[kind], alpha=0.85
+            [(a, b - a) for a, b in spans],
+            (lane - 0.4, 0.8),
+            color=COLORS[members[0].kind],
+            alpha=0.5 if detail else 0.9,
+            edgecolor="k" if not detail else "none",
+            lw=0.5,
         )
-    ax_k.set_yticks(range(len(KINDS)), [k.replace("_", " ") for k in KINDS], fontsize=7)
-    ax_k.set_ylim(len(KINDS) - 0.5, -0.5)
+    names = [label for label, _, _ in lanes]
+    ax_k.set_yticks(range(len(lanes)), names, fontsize=6 if len(lanes) > 14 else 7)
+    ax_k.set_ylim(len(lanes) - 0.5, -0.5)
     ax_k.set_xlabel("time [s]")
     ax_k.set_xlim(t[0], t[-1])
     ax_v.legend(

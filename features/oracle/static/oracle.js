@@ -164,6 +164,7 @@ function drawMeasure(canvas, f, m) {
   ctx.fillText(`${m.quantity} [${m.unit}]`, L, 10);
   ctx.fillText(hi.toPrecision(3), 2, 14); ctx.fillText(lo.toPrecision(3), 2, H - B);
   ctx.fillText(`${t0.toFixed(1)} s`, L, H - 8); ctx.fillText(`${t1.toFixed(1)} s`, W - 50, H - 8);
+  window.tacitOpened = performance.now();
 }
 
 function drawTolerance(f) {
