@@ -73,7 +73,7 @@ _DEG = math.pi / 180.0
 GROUPS: tuple[Group, ...] = (
     Group(
         "intermediary_point",
-        ("intermediary_point",),
+        ("intermediary_point", "movement"),  # a movement runs between the rests these define
         (
             Setting("intermediary_point", "min_dwell"),
             Setting("intermediary_point", "min_separation"),

@@ -128,3 +128,19 @@ def test_details_are_nested_under_their_movement_and_none_is_dropped(reach_and_c
     axis = [f for f in truth if f.kind == "axis_hold"]
     assert axis and holds
     assert evaluate(truth, found)["orientation_hold"].fn == 0
+
+
+def test_an_approved_movement_compiles_to_no_constraint():
+    from tacit.features.compile import compile_features
+
+    m = MotionBuilder([0.4, -0.2, 0.15])
+    m.dwell(1.0)
+    m.line([0.5, 0.05, 0.25], speed=0.2)
+    m.dwell(1.0)
+    demo = m.build("test")
+    doc = FeatureSet(tuple(detect(demo))).approve(kinds=["movement"]).to_dict()
+    moves = [f["id"] for f in doc["features"] if f["kind"] == "movement"]
+    assert moves == ["movement-1"]
+    spec, notes = compile_features(doc, demo)
+    assert f"movement has no constraint kind; left out 1: {moves[0]}" in notes
+    assert all(moves[0] not in c.source for c in spec.constraints)
