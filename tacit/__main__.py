@@ -1,3 +1,6 @@
+"""``python -m tacit``: the console script."""
+
 from tacit.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":
+    raise SystemExit(main())
