@@ -62,9 +62,9 @@ from tacit.reconstruction.reconstruct import (  # noqa: E402
     reconstruct,
     replay_baselines,
     smoothed_reference,
-    warm_start,
 )
 from tacit.reconstruction.solve import solve  # noqa: E402
+from tacit.reconstruction.warm_start import warm_start  # noqa: E402
 from tacit.robots.registry import load_robot  # noqa: E402
 
 MOVE = 0.05  # [m] how far a goal is moved

@@ -80,7 +80,7 @@ class Owned:
 
 def owned_demands(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> list[Owned]:
     """Every demand of the spec with its owner: the start, the goal, then the constraints."""
-    from tacit.reconstruction.problem import anchors_of
+    from tacit.reconstruction.anchors import anchors_of
 
     out: list[Owned] = []
     start, goal = anchors_of(spec)

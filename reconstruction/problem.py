@@ -60,7 +60,6 @@ from scipy.spatial.transform import Rotation
 
 from tacit.core import defaults
 from tacit.core.errors import InputError
-from tacit.features.constraints.anchor import Anchor
 from tacit.features.constraints.base import (
     JudgeConfig,
     ObjectMotion,
@@ -70,6 +69,7 @@ from tacit.features.constraints.base import (
 )
 from tacit.features.constraints.knots import Extra, KnotContext, dot
 from tacit.features.spec import TaskSpec
+from tacit.reconstruction.anchors import anchors_of
 from tacit.reconstruction.layout import knot_times
 from tacit.reconstruction.placement import BaseVariables
 
@@ -328,14 +328,6 @@ class Problem:
         g = np.asarray(self.rows_function(x, p), float).reshape(-1)
         ok = (g >= self.g_lb - slack) & (g <= self.g_ub + slack)
         return {o.id: bool(ok[list(o.rows)].all()) for o in self.owners}
-
-
-def anchors_of(spec: TaskSpec) -> tuple[Anchor, Anchor]:
-    """The spec's start and goal as anchors."""
-    return (
-        Anchor("start", spec.start.position, spec.start.orientation),
-        Anchor("goal", spec.goal.position, spec.goal.orientation),
-    )
 
 
 # ----- building -----------------------------------------------------------------------------

@@ -9,11 +9,17 @@ IK step (Pinocchio's ``log6`` error with its ``Jlog6`` correction, ee frame LOCA
 Joint limits are kept by clamping each step, and a small null-space pull toward mid-range keeps
 redundant arms away from them. :class:`DLSSolver` keeps the state for many solves (naive
 cloning warm-starts each sample from the previous one); :func:`solve_ik` is one solve.
+
+:class:`HoldIK` solves for targets that hold only part of the pose (the position, an axis) and
+turn what is left free toward a reference in the null space: the IK trial of ``--base auto``
+(``reconstruction.placement.trial``) follows the task's keys with it.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -138,3 +144,145 @@ def object_shift_joints(
         gram = weighted @ jac_object.T + damping * scale * np.eye(m)
         out[k] = weighted.T @ np.linalg.solve(gram, target)
     return out
+
+
+class HoldIK:
+    """Damped least-squares IK of a placed robot at targets that hold part of the pose: the whole
+    pose (``hold`` "pose"), the position and one axis ("axis": the ee's ``axis`` (3,) within
+    ``angle`` / 2 of the world ``direction`` (3,)), or the position alone ("toward"): what
+    counts, the primary task. Where that leaves the rotation free, a secondary task in its null
+    space turns it toward the target's own rotation (that of its ``ee2world`` (4, 4)), and a
+    pull toward mid-range in what is left keeps a redundant arm away from its limits. Errors
+    and Jacobians in the base frame (``LOCAL_WORLD_ALIGNED``); a joint a step would drive past
+    its limit is held still for that step.
+
+    A target is any object with ``ee2world``, ``hold``, ``angle``, ``axis`` and ``direction``
+    (``reconstruction.placement.attitude.Key``); reached means within ``position_tolerance``
+    [m] and, where the orientation counts, ``orientation_tolerance`` [rad] (or the target's own
+    ``angle`` if tighter)."""
+
+    damping = 1e-4  # [m^2]
+    axis_weight = 0.2  # [m] per unit of axis error (as the clone weighs rotations)
+    max_step = 0.3  # [rad] largest joint change per iteration
+    null_space_gain = 0.1  # [1/iteration]
+    settled = 1e-3  # [rad] a step this small ends the solve once the primary task is met
+    turn_damping = 1e-2  # [m^2] of the turn toward the reference: gentle where it is ill-posed
+    turn_iterations = 15  # [1] at most per key once what counts is met (the next goes on)
+
+    def __init__(
+        self,
+        robot: Robot,
+        position_tolerance: float,
+        orientation_tolerance: float,
+        rng: np.random.Generator,
+    ):
+        self.robot, self.rng = robot, rng
+        self.position_tolerance = float(position_tolerance)
+        self.orientation_tolerance = float(orientation_tolerance)
+        self.model, self.data = robot.model, robot.model.createData()
+        self.frame = robot.ee_frame_id
+        self.lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
+        self.hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+        self.mid, self.span = 0.5 * (self.lo + self.hi), self.hi - self.lo
+        self.world2base = robot.base.inverse().homogeneous
+
+    def _error(self, key: Any, q: np.ndarray, jacobian: bool):
+        """(primary error, whether the key is reached, primary Jacobian, secondary error,
+        secondary Jacobian); the Jacobians None without ``jacobian``, the secondary None where
+        the primary task holds the whole orientation."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        ee = self.data.oMf[self.frame]
+        target = self.world2base @ key.ee2world
+        e = [target[:3, 3] - ee.translation]
+        ok = np.linalg.norm(e[0]) <= self.position_tolerance
+        rot = self.axis_weight * pin.log3(target[:3, :3] @ ee.rotation.T)  # world-aligned
+        if key.hold == "pose":
+            e.append(rot)
+            ok &= np.linalg.norm(rot) <= self.axis_weight * min(
+                key.angle, self.orientation_tolerance
+            )
+        elif key.hold == "axis":
+            a = ee.rotation @ key.axis
+            d = self.world2base[:3, :3] @ key.direction
+            e.append(self.axis_weight * (d - a))
+            ok &= math.acos(float(np.clip(a @ d, -1.0, 1.0))) <= 0.5 * key.angle
+        second = None if key.hold == "pose" else rot
+        if not jacobian:
+            return np.concatenate(e), bool(ok), None, second, None
+        j = pin.computeFrameJacobian(self.model, self.data, q, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        rows = [j[:3]]
+        if key.hold == "pose":
+            rows.append(self.axis_weight * j[3:])
+        elif key.hold == "axis":
+            rows.append(self.axis_weight * -pin.skew(ee.rotation @ key.axis) @ j[3:])
+        j2 = None if second is None else self.axis_weight * j[3:]
+        return np.concatenate(e), bool(ok), np.vstack(rows), second, j2
+
+    def _pinv(self, jac: np.ndarray, damping: float | None = None) -> np.ndarray:
+        damping = self.damping if damping is None else damping
+        return jac.T @ np.linalg.inv(jac @ jac.T + damping * np.eye(len(jac)))
+
+    def solve(self, key: Any, q: np.ndarray, iterations: int) -> np.ndarray | None:
+        """Joint positions reaching ``key`` from ``q`` within the trial's tolerances, or None:
+        turned toward the attitude reference, or where that turn drives a joint into its limit
+        and the key is missed so, reaching what counts alone."""
+        out = self._solve(key, q, iterations, turn=True)
+        if out is None and key.hold != "pose":
+            out = self._solve(key, q, iterations, turn=False)
+        return out
+
+    def _step(self, q, e, jac, e2, j2) -> tuple[np.ndarray, np.ndarray]:
+        """(the tasks' step (nv,), the step with the pull from the limits): the primary task,
+        the turn toward the reference in its null space, the pull in what both leave. A joint
+        the step would drive past its limit is held still and the step computed again without
+        it (rather than clipped afterwards, which throws the arm off its tasks and, at a wrist
+        limit, into another configuration)."""
+        free = np.ones(len(q), bool)
+        for _ in range(len(q)):
+            hold = np.diag(free.astype(float))
+            jac_free = jac @ hold
+            pinv = self._pinv(jac_free)
+            dq = pinv @ e
+            null = hold - pinv @ jac_free
+            if e2 is not None:
+                j2n = j2 @ null
+                pinv2 = self._pinv(j2n, self.turn_damping)
+                dq = dq + null @ (pinv2 @ (e2 - j2 @ dq))
+                null = null @ (np.eye(len(q)) - pinv2 @ j2n)
+            pull = self.null_space_gain * (self.mid - q) / (0.5 * self.span) ** 2
+            total = dq + null @ pull
+            scale = min(1.0, self.max_step / max(np.max(np.abs(total)), 1e-12))
+            after = q + scale * total
+            over = free & ((after > self.hi) | (after < self.lo))
+            if not over.any():
+                return dq, total
+            free &= ~over
+        return dq, total
+
+    def _solve(self, key: Any, q: np.ndarray, iterations: int, turn: bool) -> np.ndarray | None:
+        q = np.clip(np.asarray(q, float), self.lo, self.hi)
+        for it in range(iterations):
+            e, ok, jac, e2, j2 = self._error(key, q, jacobian=True)
+            dq, total = self._step(q, e, jac, e2 if turn else None, j2)
+            if ok and np.linalg.norm(e) < 1e-4:
+                if np.max(np.abs(dq)) < self.settled or it >= self.turn_iterations:
+                    return q  # the next key goes on turning from here
+            peak = np.max(np.abs(total))
+            if peak > self.max_step:
+                total = total * (self.max_step / peak)
+            q = np.clip(pin.integrate(self.model, q, total), self.lo, self.hi)
+        return q if self._error(key, q, jacobian=False)[1] else None
+
+    def seeds(self, count: int) -> list[np.ndarray]:
+        return [self.robot.q_home] + [self.rng.uniform(self.lo, self.hi) for _ in range(count)]
+
+    def margin(self, q: np.ndarray) -> float:
+        """The smallest distance to a joint limit, relative to the joint's range [1]."""
+        return float(np.min(np.minimum(q - self.lo, self.hi - q) / self.span))
+
+    def anywhere(self, key: Any) -> np.ndarray | None:
+        for seed in self.seeds(3):
+            q = self.solve(key, seed, 300)
+            if q is not None:
+                return q
+        return None

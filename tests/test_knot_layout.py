@@ -20,7 +20,7 @@ from tacit.features.spec import TaskSpec, save_spec
 from tacit.reconstruction.io import read_joint_csv
 from tacit.reconstruction.layout import knot_times, refined_times
 from tacit.reconstruction.problem import OptimizerOptions
-from tacit.reconstruction.reconstruct import smooth_joints, warm_start_windows
+from tacit.reconstruction.warm_start import smooth_joints, warm_start_windows
 
 UP = [0.0, 0.0, 0.0, 1.0]
 

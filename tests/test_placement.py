@@ -255,7 +255,7 @@ def test_a_small_arm_with_the_base_chosen_serves_what_it_can_reach(tmp_path):
 
 
 def test_the_candidates_tried_first_are_spread_apart():
-    from tacit.reconstruction.placement import _spread
+    from tacit.reconstruction.placement.search import _spread
 
     # the grid's best are neighbours 5 cm apart; a far one comes later in the ranking
     ranked = [np.array([0.05 * i, 0.0, 0.0, 0.0]) for i in range(4)] + [np.array([1.0, 1, 0, 0])]

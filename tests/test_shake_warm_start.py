@@ -25,10 +25,9 @@ from tacit.reconstruction.problem import OptimizerOptions, build_problem, joint_
 from tacit.reconstruction.reconstruct import (
     ReconstructionConfig,
     demo_in_spec_time,
-    second_differences,
     smoothed_reference,
-    warm_start,
 )
+from tacit.reconstruction.warm_start import second_differences, warm_start
 from tacit.robots.ik import object_shift_joints
 
 

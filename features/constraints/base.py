@@ -203,7 +203,7 @@ class Constraint:
         """Displacement (K, 3) [m] of the object the warm start adds at the knot times ``t`` (the
         smoothed demonstration has lost what this constraint needs, e.g. a shake), through the
         arm's Jacobian and scaled down to a share of the acceleration limits
-        (``reconstruction.reconstruct.warm_start``); or None."""
+        (``reconstruction.warm_start.warm_start``); or None."""
         return None
 
     def warm_start_window(self) -> float | None:
