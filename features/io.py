@@ -93,8 +93,8 @@ class Feature:
     score: float | None = None  # [1] detector confidence in [0, 1]
     approved: bool | None = None
     optional: bool = False  # ground truth near a threshold: missing it costs nothing
-    parent: str | None = None  # id of the phase this is a detail of (None: a phase)
     fields: Mapping[str, Any] = field(default_factory=dict)
+    parent: str | None = None  # id of the phase this is a detail of (None: a phase)
 
     @property
     def duration(self) -> float:

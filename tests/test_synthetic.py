@@ -157,6 +157,20 @@ def test_labels_obey_the_definitions(sims, labels):
                 assert d.max() <= 0.03 and d.min() >= -0.005, where
             elif f["kind"] == "shaking":
                 assert 1.5 <= f["frequency"] <= 8 and f["amplitude"] >= 0.005, where
+            elif f["kind"] == "movement":  # from rest to rest: moving, no halt or pause inside
+                assert speed[m].max() >= CFG.motion.v_rest, where
+                still = speed[m] < CFG.motion.v_rest
+                t = sim.clean.t[m]
+                edges = np.flatnonzero(np.diff(np.concatenate([[0], still, [0]]).astype(int)))
+                pauses = [t[b - 1] - t[a] for a, b in zip(edges[::2], edges[1::2], strict=True)]
+                assert max(pauses, default=0.0) < CFG.intermediary_point.min_dwell, where
+                for h in labels[task]:
+                    if h["kind"] == "intermediary_point":
+                        gap = min(f["t_end"], h["t_end"]) - max(f["t_start"], h["t_start"])
+                        assert gap <= 0.01, where
+            if f.get("parent") is not None:  # a detail's phase is a phase of the same labels
+                phase = next(g for g in labels[task] if g["id"] == f["parent"])
+                assert phase.get("parent") is None, where
 
 
 def _min_duration(kind):
@@ -172,6 +186,7 @@ def _min_duration(kind):
         "shaking": CFG.shaking.min_duration,
         "orientation_hold": CFG.orientation_hold.min_duration,
         "axis_hold": CFG.axis_hold.min_duration,
+        "movement": 0.0,  # no length of its own: from one rest to the next
     }[kind]
 
 
