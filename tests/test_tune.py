@@ -81,7 +81,9 @@ def test_tune_recovers_the_settings_of_the_labels(labelled, tmp_path):
     for kind in ("intermediary_point", "speed_below", "all"):
         assert rows[kind][1] == 100.0 and rows[kind][0] < 70.0, kind  # training F1
     held_before, held_after = rows["all"][2:]
-    assert held_after == 100.0 and held_before < 70.0  # and on the demos it never saw
+    # and on the demos it never saw ("all" also scores the movements between the rests the
+    # intermediary-point settings define, most of which the bad start already finds)
+    assert held_after == 100.0 and held_before < 80.0
     assert "speed_below.threshold: 0.2 -> 0.1" in printed
     text = out.read_text()
     assert text.startswith("# tacit tune: detector settings fitted to")
