@@ -226,6 +226,8 @@ def make_handler(oracle: Oracle, token: str, stop: threading.Event):
                 self._json(400, {"error": str(err)})
             except (ValueError, TypeError) as err:
                 self._json(400, {"error": f"bad request: {err}"})
+            except OSError as err:  # --out cannot be written: say so, keep serving
+                self._json(500, {"error": f"cannot write: {err}"})
 
         def do_GET(self) -> None:  # noqa: N802 (http.server's name)
             self._route("GET")

@@ -38,6 +38,10 @@ function el(tag, attrs, ...kids) {
   return e;
 }
 
+function esc(text) {
+  return String(text).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`);
+}
+
 function status(text) { document.getElementById("status").textContent = text; }
 
 function summary() {
@@ -73,16 +77,16 @@ function drawTimeline() {
   const x = (t) => 90 + (width - 100) * (t - state.t0) / (state.t1 - state.t0);
   const parts = [];
   lanes.forEach((k, i) => {
-    parts.push(`<text x="0" y="${top + i * laneH + 10}" font-size="10">${k}</text>`);
+    parts.push(`<text x="0" y="${top + i * laneH + 10}" font-size="10">${esc(k)}</text>`);
   });
   for (const f of state.phases) {
     const i = lanes.indexOf(f.kind);
     const w = Math.max(2, x(f.t_end) - x(f.t_start));
     const d = decisions[f.id];
     const stroke = d === true ? "#0a0" : d === false ? "#c00" : "none";
-    parts.push(`<rect data-id="${f.id}" x="${x(f.t_start)}" y="${top + i * laneH + 1}" ` +
+    parts.push(`<rect data-id="${esc(f.id)}" x="${x(f.t_start)}" y="${top + i * laneH + 1}" ` +
       `width="${w}" height="${laneH - 3}" fill="${COLORS[f.kind] || "#999"}" ` +
-      `stroke="${stroke}" stroke-width="2"><title>${f.id}</title></rect>`);
+      `stroke="${stroke}" stroke-width="2"><title>${esc(f.id)}</title></rect>`);
   }
   const y = top + lanes.length * laneH + 11;
   const step = Math.max(1, Math.round((state.t1 - state.t0) / 10));
