@@ -41,6 +41,7 @@ nav:
       - Feature detection: guide/features.md
       - Batch and tune: guide/batch.md
       - The oracle and the task spec: guide/oracle.md
+      - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
       - Viewer: guide/viewer.md
   - Formats and command line: formats.md
