@@ -35,12 +35,11 @@ import copy
 import math
 import os
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
 from tacit.core.errors import InputError
-from tacit.features.io import KINDS
+from tacit.features.kind import Tolerance, names, registry
 from tacit.features.nesting import nest_dicts
 from tacit.features.schemas import validate_features
 
@@ -61,9 +60,9 @@ def apply_decisions(
     accept_kinds, reject_kinds = list(accept_kinds), list(reject_kinds)
     ids = {f["id"] for f in doc["features"]}
     for name in accept_kinds + reject_kinds:
-        if name not in KINDS:
+        if name not in names():
             raise InputError(
-                f"unknown feature kind {name!r}: expected one of {', '.join(KINDS)}", where
+                f"unknown feature kind {name!r}: expected one of {', '.join(names())}", where
             )
     for fid in accept + reject:
         if fid not in ids:
@@ -96,111 +95,21 @@ def counts(doc: dict) -> tuple[int, int, int]:
 
 
 # ----- key figures -------------------------------------------------------------------------
-def _vec(values, digits: int = 3) -> str:
-    return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
-
-
-def _sig(value: float, digits: int = 3) -> str:
-    """``value`` to ``digits`` significant digits (a tolerance of 0.03 deg is not "0.0")."""
-    return f"{value:.{digits}g}"
-
-
 def key_figures(feature: dict) -> str:
-    """The figures that decide a feature of this kind, in the user's units."""
-    k = feature["kind"]
-    g = feature.get
-    parts: list[str] = []
-    if k == "intermediary_point":
-        parts.append(f"position {_vec(g('position'))} m")
-    elif k == "surface_proximity":
-        parts.append(f"surface {g('surface')}, distance {1000 * g('distance'):.1f} mm")
-    elif k == "speed_below":
-        parts.append(
-            f"max speed {g('max_speed'):.3f} m/s below threshold {_sig(g('threshold'))} m/s"
-        )
-    elif k == "constant_speed":
-        parts.append(f"speed {g('speed'):.3f} m/s")
-        if g("tolerance") is not None:
-            parts.append(f"+-{_sig(100 * g('tolerance'))} %")
-    elif k == "constant_angular_velocity":
-        parts.append(f"rate {g('rate'):.3f} rad/s about {_vec(g('axis'), 2)}")
-    elif k in ("accelerating", "decelerating"):
-        parts.append(f"acceleration {g('acceleration'):+.3f} m/s^2")
-    elif k == "constant_direction":
-        parts.append(f"direction {_vec(g('direction'), 2)}")
-    elif k == "shaking":
-        parts.append(f"{g('frequency'):.2f} Hz, amplitude {1000 * g('amplitude'):.1f} mm")
-    elif k == "orientation_hold":
-        tolerance = _sig(math.degrees(g("tolerance")))
-        parts.append(f"orientation {_vec(g('orientation'), 3)} within {tolerance} deg")
-    elif k == "axis_hold":
-        tolerance = _sig(math.degrees(g("tolerance")))
-        which = "upright " if g("upright") else ""
-        parts.append(
-            f"{which}object axis {_vec(g('axis'), 2)} within {tolerance} deg of "
-            f"{_vec(g('direction'), 2)}"
-        )
-        if g("max_angle") is not None:
-            parts.append(f"worst {math.degrees(g('max_angle')):.1f} deg")
-        if g("travel") is not None:
-            parts.append(f"travel {g('travel'):.2f} m")
-    if g("score") is not None:
-        parts.append(f"score {g('score'):.2f}")
+    """The figures that decide a feature of this kind, in the user's units (the kind's own,
+    ``FeatureKind.key_figures``), then its score."""
+    kind = registry().get(feature["kind"])
+    parts = [] if kind is None else kind.key_figures(feature)
+    if feature.get("score") is not None:
+        parts.append(f"score {feature.get('score'):.2f}")
     return ", ".join(parts)
 
 
 # ----- tolerances ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Tolerance:
-    """One setting the oracle may change: config ``section.key``, shown in ``unit``.
+def tolerances() -> dict[str, tuple[Tolerance, ...]]:
+    """Kind -> the settings the oracle may change for it (each kind's ``TOLERANCES``)."""
+    return {name: kind.TOLERANCES for name, kind in registry().items() if kind.TOLERANCES}
 
-    ``scale`` converts the shown value to the config's unit (deg -> rad, % -> fraction);
-    ``field``: the feature field that records the value used (None: the detector writes it).
-    """
-
-    section: str
-    key: str
-    label: str
-    unit: str
-    scale: float
-    field: str | None
-
-
-TOLERANCES: dict[str, tuple[Tolerance, ...]] = {
-    "speed_below": (Tolerance("speed_below", "threshold", "threshold", "m/s", 1.0, None),),
-    "constant_speed": (
-        Tolerance("constant_speed", "tolerance", "speed band +-", "%", 0.01, "tolerance"),
-    ),
-    "constant_angular_velocity": (
-        Tolerance(
-            "constant_angular_velocity",
-            "axis_tolerance",
-            "axis tolerance",
-            "deg",
-            math.pi / 180,
-            "axis_tolerance",
-        ),
-        Tolerance(
-            "constant_angular_velocity",
-            "rate_tolerance",
-            "rate band +-",
-            "%",
-            0.01,
-            "rate_tolerance",
-        ),
-    ),
-    "orientation_hold": (
-        Tolerance("orientation_hold", "tolerance", "tolerance", "deg", math.pi / 180, None),
-    ),
-    "axis_hold": (
-        Tolerance("axis_hold", "tolerance", "cone half-angle", "deg", math.pi / 180, None),
-    ),
-    "constant_direction": (
-        Tolerance(
-            "constant_direction", "tolerance", "tolerance", "deg", math.pi / 180, "tolerance"
-        ),
-    ),
-}
 
 # (demo, feature, {section: {key: value}}, parameters, surfaces) -> re-detected feature dicts
 Redetect = Callable[[Any, dict, dict, dict, list], list[dict]]
@@ -475,9 +384,9 @@ class Session:
 
     def _change_tolerance(self, f: dict) -> bool:
         """Ask for new settings, re-detect; True when ``f`` was replaced."""
-        settings = TOLERANCES.get(f["kind"])
+        settings = tolerances().get(f["kind"])
         if not settings:
-            kinds = ", ".join(TOLERANCES)
+            kinds = ", ".join(tolerances())
             self.say(f"  {f['kind']} has no tolerance to change (those that do: {kinds})")
             return False
         if self.demo is None:

@@ -5,8 +5,9 @@ glitch rejection, uniform resampling, noise estimation, adaptive smoothing), run
 each kind (docs/formats.md) on the shared signals, and returns the features sorted by start
 time with stable ids ``<kind>-<k>``, each with its ``parent`` (``features.nesting``: the phase
 it is a detail of, decided after detection; no feature is dropped for being a detail).
-Shaking runs first: its intervals are masked for the detectors that read the smoothed speed
-(a shake smoothed to a slow wobble is not a halt).
+The detectors are the kinds' (``features.kinds``), run in their ``RUN_ORDER``: shaking first
+(its intervals are masked for the detectors that read the smoothed speed: a shake smoothed to a
+slow wobble is not a halt), the halts before the movements between them.
 Surfaces are first turned to face the demonstration (``perception.surfaces.face_demo``: the
 side the object moves on is a surface's free side, so a tilted table, a wall or a board seen
 from behind are ordinary surfaces); callers that write the surfaces out (``tacit detect``) turn
@@ -18,27 +19,15 @@ adapted quantities (noise, windows, voxel grid).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 from typing import Any
 
 from tacit.core.trajectory import Trajectory
 from tacit.features.config import DetectionConfig
-from tacit.features.detectors.angular import detect_constant_angular_velocity
-from tacit.features.detectors.axis_hold import detect_axis_hold
-from tacit.features.detectors.direction import detect_constant_direction
-from tacit.features.detectors.intermediary_point import detect_intermediary_points, grid_parameters
-from tacit.features.detectors.movement import detect_movement
-from tacit.features.detectors.orientation_hold import detect_orientation_hold
-from tacit.features.detectors.shaking import band_activity, detect_shaking
+from tacit.features.detectors.intermediary_point import grid_parameters
 from tacit.features.detectors.signals import Signals, prepare
-from tacit.features.detectors.speed import (
-    detect_acceleration,
-    detect_constant_speed,
-    detect_speed_below,
-)
 from tacit.features.detectors.surface_inference import infer_surfaces as infer_planes
-from tacit.features.detectors.surface_proximity import detect_surface_proximity
-from tacit.features.io import KINDS, Feature, assign_ids
+from tacit.features.io import Feature, assign_ids
+from tacit.features.kind import Run, names, run_order
 from tacit.features.nesting import nest
 from tacit.perception.surfaces import face_demo
 
@@ -48,37 +37,12 @@ def detect_signals(
 ) -> list[Feature]:
     """All kinds on prepared signals; features sorted, with ids."""
     config = config or DetectionConfig()
-    surfaces = face_demo(surfaces or (), s.position[s.valid])
-    shakes = detect_shaking(s, config)
-    s = mask_shaking(s, shakes)
-    band = band_activity(s, config)
-    if band is not None:
-        s = replace(s, band_active=band[1] > band[2])
-    found: list[Feature] = list(shakes)
-    halts = detect_intermediary_points(s, config)
-    found += halts
-    found += detect_movement(s, config, halts)
-    found += detect_surface_proximity(s, config, surfaces)
-    found += detect_speed_below(s, config)
-    found += detect_constant_speed(s, config)
-    found += detect_acceleration(s, config)
-    found += detect_constant_angular_velocity(s, config)
-    found += detect_constant_direction(s, config)
-    found += detect_orientation_hold(s, config)
-    found += detect_axis_hold(s, config)
+    run = Run(signals=s, config=config, surfaces=face_demo(surfaces or (), s.position[s.valid]))
+    for kind in run_order():  # every kind's detector (features.kinds), those another reads first
+        run.found[kind.kind] = kind.detect(run)
+    found = [f for features in run.found.values() for f in features]
     # every feature by its definition; then which phase each detail belongs to
     return nest(assign_ids(found))
-
-
-def mask_shaking(s: Signals, shakes: Sequence[Feature]) -> Signals:
-    """Mark detected shakes as oscillating: there the smoothed speed is not the true one, so no
-    halt, slow motion, ramp or constant speed or direction may be read from it."""
-    if not shakes:
-        return s
-    osc = s.oscillating.copy()
-    for f in shakes:
-        osc |= (s.t >= f.t_start) & (s.t <= f.t_end)
-    return replace(s, oscillating=osc)
 
 
 def detect(
@@ -127,9 +91,16 @@ def _one_kind(kind: str) -> Callable[..., list[Feature]]:
     return run
 
 
-# kind -> fn(signals, config, surfaces=()) -> list[Feature]: one kind alone, with the same
-# preparation and ids as ``detect_signals`` (what ``features.approve`` re-runs after an edit)
-DETECTORS: dict[str, Callable[..., list[Feature]]] = {k: _one_kind(k) for k in KINDS}
+def detectors() -> dict[str, Callable[..., list[Feature]]]:
+    """kind -> fn(signals, config, surfaces=()) -> list[Feature]: one kind alone, with the same
+    preparation and ids as ``detect_signals`` (what ``features.approve`` re-runs after an edit)."""
+    return {k: _one_kind(k) for k in names()}
+
+
+def __getattr__(name: str) -> Any:
+    if name == "DETECTORS":  # every registered kind's, read when asked for
+        return detectors()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def parameters(config: DetectionConfig, s: Signals | None = None) -> dict[str, Any]:

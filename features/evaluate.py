@@ -19,7 +19,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from tacit.features.detectors.common import interval_iou
-from tacit.features.io import KINDS, Feature
+from tacit.features.io import Feature
+from tacit.features.kind import names
 
 MIN_IOU = 0.5  # [1]
 MAX_POSITION_ERROR = 0.05  # [m] intermediary points
@@ -152,10 +153,12 @@ def match_kind(kind: str, truth: Sequence[Feature], detected: Sequence[Feature])
 
 
 def evaluate(
-    truth: Iterable[Feature], detected: Iterable[Feature], kinds: Sequence[str] = KINDS
+    truth: Iterable[Feature], detected: Iterable[Feature], kinds: Sequence[str] | None = None
 ) -> dict[str, KindScore]:
-    """Per-kind scores of ``detected`` against ``truth`` (both lists of ``Feature``)."""
+    """Per-kind scores of ``detected`` against ``truth`` (both lists of ``Feature``), for every
+    kind unless ``kinds`` are given."""
     truth, detected = list(truth), list(detected)
+    kinds = names() if kinds is None else kinds
     return {
         k: match_kind(k, [f for f in truth if f.kind == k], [f for f in detected if f.kind == k])
         for k in kinds
@@ -223,7 +226,7 @@ def truth_oracle(
     feature that the truth does not reject (``approved`` not false) of a kind in ``kinds``
     (default every kind); every other detection is rejected.
     """
-    wanted = set(KINDS if kinds is None else kinds)
+    wanted = set(names() if kinds is None else kinds)
     scores = evaluate(truth, detected)
     approved = {f.id for f in truth if f.approved is not False}
     matched = {m.detection for s in scores.values() for m in s.matches if m.truth in approved}

@@ -28,40 +28,21 @@ import numpy as np
 
 from tacit.core.errors import InputError
 from tacit.core.fileio import read_json, write_json
+from tacit.features.kind import names, registry
 
 FORMAT = "tacit.features"
 VERSION = 1
 
-KINDS = (
-    "intermediary_point",
-    "surface_proximity",
-    "speed_below",
-    "constant_speed",
-    "constant_angular_velocity",
-    "accelerating",
-    "decelerating",
-    "constant_direction",
-    "shaking",
-    "orientation_hold",
-    "axis_hold",
-    "movement",
-)
 
-# the extra fields each kind must carry (docs/formats.md)
-EXTRA_FIELDS: dict[str, tuple[str, ...]] = {
-    "intermediary_point": ("position",),
-    "surface_proximity": ("surface", "distance"),
-    "speed_below": ("threshold", "max_speed"),
-    "constant_speed": ("speed",),
-    "constant_angular_velocity": ("axis", "rate"),
-    "accelerating": ("acceleration",),
-    "decelerating": ("acceleration",),
-    "constant_direction": ("direction",),
-    "shaking": ("frequency", "amplitude"),
-    "orientation_hold": ("orientation", "tolerance"),
-    "axis_hold": ("axis", "direction", "tolerance"),
-    "movement": (),
-}
+def __getattr__(name: str) -> Any:
+    """``KINDS`` (the feature kinds' names in their order) and ``EXTRA_FIELDS`` (kind -> the
+    extra fields it must carry), read off the registered kinds (``features.kinds``)."""
+    if name == "KINDS":
+        return tuple(registry())
+    if name == "EXTRA_FIELDS":
+        return {name: kind.fields for name, kind in registry().items()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 _COMMON = ("id", "kind", "t_start", "t_end", "approved", "score", "optional", "parent")
 
@@ -231,7 +212,8 @@ def _plain_tree(value: Any) -> Any:
 
 def assign_ids(features: Iterable[Feature]) -> list[Feature]:
     """Sort by (start, kind, end) and name each ``<kind>-<k>``, k counting per kind from 1."""
-    ordered = sorted(features, key=lambda f: (f.t_start, KINDS.index(f.kind), f.t_end))
+    order = {kind: i for i, kind in enumerate(names())}
+    ordered = sorted(features, key=lambda f: (f.t_start, order[f.kind], f.t_end))
     count: dict[str, int] = {}
     out = []
     for f in ordered:

@@ -5,7 +5,8 @@ feature without a parent is a **phase**, what a person would name. The kinds tha
 phases: ``movement`` ("reach the tap"), ``intermediary_point`` ("hold it there"),
 ``surface_proximity`` ("wipe the table"), ``shaking`` ("shake it"), ``axis_hold`` ("keep it
 upright") and ``constant_angular_velocity`` ("turn it", the pour). The other kinds describe how a
-phase is done and are **details** when a phase may hold them (``PARENT_KINDS``):
+phase is done and are **details** when a phase may hold them (each kind's ``PARENTS``,
+``features.kinds``):
 
 - the ramps, straight pieces and speed bands of a motion (``accelerating``, ``decelerating``,
   ``constant_direction``, ``constant_speed``, ``speed_below``) belong to the ``movement`` they lie
@@ -30,24 +31,21 @@ from dataclasses import replace
 from typing import Any
 
 from tacit.features.io import Feature
+from tacit.features.kind import registry
 
 INSIDE = 0.5  # [1] share of a detail's duration that lies inside its phase ...
 SLACK = 0.2  # [s] ... widened by this at either end (a rest's edge is read where the smoothed
 # speed crosses v_rest, a ramp's where its rate does: they differ by a fraction of the window)
 
-PARENT_KINDS: dict[str, tuple[str, ...]] = {
-    "accelerating": ("movement", "intermediary_point"),
-    "decelerating": ("movement", "intermediary_point"),
-    "constant_direction": ("movement",),
-    "constant_speed": ("movement",),
-    "speed_below": ("movement",),
-    "orientation_hold": ("axis_hold",),
-}
-LONGER = ("orientation_hold",)  # kinds whose phase must also be longer than they are
+
+def parent_kinds() -> dict[str, tuple[str, ...]]:
+    """Detail kind -> the phase kinds it may belong to (each kind's ``PARENTS``)."""
+    return {name: kind.PARENTS for name, kind in registry().items() if kind.PARENTS}
 
 
 def parents(items: Sequence[tuple[str, str, float, float]]) -> list[str | None]:
     """The parent id (or None) of each ``(id, kind, t_start, t_end)`` in ``items``."""
+    kinds = registry()
     by_kind: dict[str, list[tuple[str, float, float]]] = {}
     for fid, kind, t0, t1 in items:
         by_kind.setdefault(kind, []).append((fid, t0, t1))
@@ -55,11 +53,12 @@ def parents(items: Sequence[tuple[str, str, float, float]]) -> list[str | None]:
     for _fid, kind, t0, t1 in items:
         own = max(t1 - t0, 1e-9)
         ranked = []
-        for parent_kind in PARENT_KINDS.get(kind, ()):
+        detail = kinds.get(kind)
+        for parent_kind in detail.PARENTS if detail is not None else ():
             for pid, p0, p1 in by_kind.get(parent_kind, ()):
                 length = p1 - p0
                 share = (min(t1, p1 + SLACK) - max(t0, p0 - SLACK)) / own
-                if share < INSIDE or (kind in LONGER and length <= t1 - t0):
+                if share < INSIDE or (detail.LONGER and length <= t1 - t0):
                     continue
                 # containing phases first (the shortest, the earliest), then the largest share
                 contained = share >= 1.0 - 1e-9

@@ -20,24 +20,21 @@ from tacit.core.fileio import atomic_open
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.signals import Signals
 from tacit.features.detectors.surface_proximity import _plane
-from tacit.features.io import KINDS, Feature
+from tacit.features.io import Feature
+from tacit.features.kind import names, registry
 
-COLORS = {
-    "intermediary_point": "#d62728",
-    "surface_proximity": "#8c564b",
-    "speed_below": "#1f77b4",
-    "constant_speed": "#2ca02c",
-    "constant_angular_velocity": "#9467bd",
-    "accelerating": "#ff7f0e",
-    "decelerating": "#bcbd22",
-    "constant_direction": "#17becf",
-    "shaking": "#e377c2",
-    "orientation_hold": "#7f7f7f",
-    "axis_hold": "#393b79",
-    "movement": "#4c72b0",
-}
-LINEAR = ("speed_below", "constant_speed", "accelerating", "decelerating", "intermediary_point")
-ANGULAR = ("constant_angular_velocity",)
+
+def colors() -> dict[str, str]:
+    """Kind -> its colour (each kind's ``COLOR``)."""
+    return {name: kind.COLOR for name, kind in registry().items()}
+
+
+def axis_kinds(axis: str) -> tuple[str, ...]:
+    """The kinds shaded on the speed (``"linear"``) or angular speed (``"angular"``) panel; the
+    kinds drawn as points on the path last (the legend's order)."""
+    kinds = registry()
+    on = [name for name, kind in kinds.items() if kind.PLOT_AXIS == axis]
+    return tuple(sorted(on, key=lambda name: kinds[name].POINT is not None))
 
 
 def timeline_lanes(features: Sequence[Feature]) -> list[tuple[str, list[Feature], bool]]:
@@ -45,12 +42,13 @@ def timeline_lanes(features: Sequence[Feature]) -> list[tuple[str, list[Feature]
     followed by one lane per kind of the details of those phases (indented, "<kind> in")."""
     by_id = {f.id: f for f in features}
     lanes: list[tuple[str, list[Feature], bool]] = []
-    for kind in KINDS:
+    kinds = names()
+    for kind in kinds:
         phases = [f for f in features if f.parent is None and f.kind == kind]
         if not phases:
             continue
         lanes.append((kind.replace("_", " "), phases, False))
-        for detail in KINDS:
+        for detail in kinds:
             members = [
                 f
                 for f in features
@@ -77,6 +75,8 @@ def plot_features(
     from matplotlib.patches import Patch
 
     config = config or DetectionConfig()
+    kinds, color = registry(), colors()
+    linear, angular = axis_kinds("linear"), axis_kinds("angular")
     fig = plt.figure(figsize=(15, 8.5), dpi=100)
     grid = fig.add_gridspec(3, 2, width_ratios=(1.6, 1.0), height_ratios=(1.0, 1.0, 0.9))
     ax_v = fig.add_subplot(grid[0, 0])
@@ -88,33 +88,33 @@ def plot_features(
 
     ax_v.plot(t, s.speed, color="k", lw=0.9, label="speed (smoothed)")
     ax_v.axhline(config.motion.v_rest, color="0.5", ls=":", lw=0.8, label="v_rest")
-    ax_v.axhline(config.speed_below.threshold, color=COLORS["speed_below"], ls="--", lw=0.8)
+    ax_v.axhline(config.speed_below.threshold, color=color["speed_below"], ls="--", lw=0.8)
     ax_v.set_ylabel("speed [m/s]")
     ax_w.plot(t, s.angular_speed, color="k", lw=0.9)
     ax_w.axhline(config.constant_angular_velocity.min_rate, color="0.5", ls=":", lw=0.8)
     ax_w.set_ylabel("angular speed [rad/s]")
     for f in features:
-        ax = ax_v if f.kind in LINEAR else ax_w if f.kind in ANGULAR else None
+        ax = ax_v if f.kind in linear else ax_w if f.kind in angular else None
         if ax is not None:
-            ax.axvspan(f.t_start - t0, f.t_end - t0, color=COLORS[f.kind], alpha=0.18, lw=0)
+            ax.axvspan(f.t_start - t0, f.t_end - t0, color=color[f.kind], alpha=0.18, lw=0)
     lanes = timeline_lanes(features)
     for lane, (_, members, detail) in enumerate(lanes):
         spans = [(f.t_start - t0, f.t_end - t0) for f in members]
         ax_k.broken_barh(
             [(a, b - a) for a, b in spans],
             (lane - 0.4, 0.8),
-            color=COLORS[members[0].kind],
+            color=color[members[0].kind],
             alpha=0.5 if detail else 0.9,
             edgecolor="k" if not detail else "none",
             lw=0.5,
         )
-    names = [label for label, _, _ in lanes]
-    ax_k.set_yticks(range(len(lanes)), names, fontsize=6 if len(lanes) > 14 else 7)
+    labels = [label for label, _, _ in lanes]
+    ax_k.set_yticks(range(len(lanes)), labels, fontsize=6 if len(lanes) > 14 else 7)
     ax_k.set_ylim(len(lanes) - 0.5, -0.5)
     ax_k.set_xlabel("time [s]")
     ax_k.set_xlim(t[0], t[-1])
     ax_v.legend(
-        handles=[Patch(color=COLORS[k], alpha=0.4, label=k.replace("_", " ")) for k in LINEAR],
+        handles=[Patch(color=color[k], alpha=0.4, label=k.replace("_", " ")) for k in linear],
         fontsize=7,
         loc="upper right",
     )
@@ -128,9 +128,10 @@ def plot_features(
     p = s.position
     ax_3.scatter(p[:, 0], p[:, 1], p[:, 2], c=t, cmap="viridis", s=2, lw=0)
     for f in features:
-        if f.kind == "intermediary_point":
-            x, y, z = f["position"]
-            ax_3.scatter([x], [y], [z], color=COLORS[f.kind], s=60, marker="o")
+        point = kinds[f.kind].POINT if f.kind in kinds else None
+        if point is not None:
+            x, y, z = f[point]
+            ax_3.scatter([x], [y], [z], color=color[f.kind], s=60, marker="o")
             ax_3.text(x, y, z, f" {f.id}", fontsize=7)
     lo, hi = p.min(axis=0), p.max(axis=0)
     for surface in surfaces:
@@ -140,8 +141,8 @@ def plot_features(
         (u0, u1), (v0, v1) = extent
         uv = np.array([[u0, v0], [u1, v0], [u1, v1], [u0, v1], [u0, v0]])
         corners = point + uv @ axes
-        ax_3.plot(corners[:, 0], corners[:, 1], corners[:, 2], color=COLORS["surface_proximity"])
-        ax_3.text(*point, sid, fontsize=7, color=COLORS["surface_proximity"])
+        ax_3.plot(corners[:, 0], corners[:, 1], corners[:, 2], color=color["surface_proximity"])
+        ax_3.text(*point, sid, fontsize=7, color=color["surface_proximity"])
         lo, hi = np.minimum(lo, corners.min(axis=0)), np.maximum(hi, corners.max(axis=0))
     centre, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 0.05)
     ax_3.set_xlim(centre[0] - half, centre[0] + half)

@@ -38,13 +38,16 @@ TIME_SLACK = 1e-6  # [s] rounding slack when comparing times
 def load_schema(name: str) -> dict[str, Any]:
     """The schema ``name`` (``"features"`` or ``"spec"``) as a dict.
 
-    The spec's is composed from the constraint kinds' fragments (``features.constraints``); the
-    shipped ``spec.schema.json`` is that composition, written out (a test checks they agree)."""
+    The spec's is composed from the constraint kinds' fragments (``features.constraints``), the
+    features file's from the feature kinds' (``features.kinds``); the shipped
+    ``*.schema.json`` files are those compositions, written out (a test checks they agree)."""
     if name == "spec":
         from tacit.features.constraints import spec_schema
 
         return spec_schema()
-    return shipped_schema(name)
+    from tacit.features.kinds import features_schema
+
+    return features_schema()
 
 
 def shipped_schema(name: str) -> dict[str, Any]:

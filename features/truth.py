@@ -31,6 +31,7 @@ from tacit.features.config import DetectionConfig
 from tacit.features.detectors import common
 from tacit.features.detectors.axis_hold import mean_axes
 from tacit.features.detectors.band import longest_intervals
+from tacit.features.kind import Run, run_order
 from tacit.features.nesting import nest_dicts
 
 LABEL_RATE = 25.0  # [Hz] decimation for the greedy band searches
@@ -43,7 +44,7 @@ def inclusive_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(start.tolist(), (stop - 1).tolist(), strict=True))
 
 
-class _Exact:
+class Exact:
     """Exact kinematics of a dense noise-free trajectory."""
 
     def __init__(self, traj: Trajectory):
@@ -67,19 +68,10 @@ def label(
 ) -> list[dict]:
     """Ground-truth features (dicts in the features-file format, ``approved: true``)."""
     cfg = config or DetectionConfig()
-    ex = _Exact(clean)
-    found: list[dict] = []
-    halts = _intermediary_points(ex, cfg)
-    found += halts + _movement(ex, halts, cfg)
-    found += _surface_proximity(ex, surfaces, cfg)
-    found += _speed_below(ex, cfg)
-    found += _acceleration(ex, cfg)
-    found += _shaking(segments, cfg)
-    dec = _decimate(ex)
-    found += _constant_speed(dec, cfg)
-    found += _constant_direction(dec, cfg)
-    found += _constant_angular_velocity(dec, cfg)
-    found += _orientation_hold(dec, cfg) + _axis_hold(dec, cfg)
+    run = Run(signals=Exact(clean), config=cfg, surfaces=surfaces, segments=segments)
+    for kind in run_order():  # every kind's rule (features.kinds), those another reads first
+        run.found[kind.kind] = kind.truth(run)
+    found = [f for labels in run.found.values() for f in labels]
     counts: dict[str, int] = {}
     out = []
     for f in sorted(found, key=lambda f: (f["t_start"], f["kind"])):
@@ -117,15 +109,20 @@ def _feature(kind: str, t0: float, t1: float, optional: bool, **fields) -> dict:
     }
 
 
-def _decimate(ex: _Exact) -> _Exact:
+def decimated(run: Run) -> Exact:
+    """The run's exact motion decimated to ``LABEL_RATE`` (once per run) for the band searches."""
+    return run.shared("decimated", lambda: decimate(run.signals))
+
+
+def decimate(ex: Exact) -> Exact:
     step = max(1, int(round(1.0 / (LABEL_RATE * np.median(np.diff(ex.t))))))
-    dec = object.__new__(_Exact)
+    dec = object.__new__(Exact)
     for name in ("t", "position", "quat", "velocity", "speed", "omega", "dspeed"):
         setattr(dec, name, getattr(ex, name)[::step])
     return dec
 
 
-def _intermediary_points(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+def intermediary_points(ex: Exact, cfg: DetectionConfig) -> list[dict]:
     ip, v_rest, margin = cfg.intermediary_point, cfg.motion.v_rest, cfg.truth.optional_margin
     # pieces shorter than a quarter of min_dwell (a shake's reversals) neither count nor merge
     piece = ip.min_dwell / 4.0
@@ -160,7 +157,7 @@ def _intermediary_points(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
     return out
 
 
-def _movement(ex: _Exact, halts: Sequence[dict], cfg: DetectionConfig) -> list[dict]:
+def movement(ex: Exact, halts: Sequence[dict], cfg: DetectionConfig) -> list[dict]:
     """Movements between rests: the start's and the goal's, the halts, and the pauses below
     ``v_rest`` of at least ``min_dwell``. A movement bounded by a pause within the optional
     margin of ``min_dwell`` (or split by one just shorter) is optional: a detector may read that
@@ -189,7 +186,7 @@ def _movement(ex: _Exact, halts: Sequence[dict], cfg: DetectionConfig) -> list[d
     return out
 
 
-def _surface_proximity(ex: _Exact, surfaces: Sequence[dict], cfg: DetectionConfig) -> list[dict]:
+def surface_proximity(ex: Exact, surfaces: Sequence[dict], cfg: DetectionConfig) -> list[dict]:
     sp, margin = cfg.surface_proximity, cfg.truth.optional_margin
     out = []
     for s in surfaces:
@@ -219,7 +216,7 @@ def _surface_proximity(ex: _Exact, surfaces: Sequence[dict], cfg: DetectionConfi
     return out
 
 
-def _speed_below(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+def speed_below(ex: Exact, cfg: DetectionConfig) -> list[dict]:
     sb, v_rest, margin = cfg.speed_below, cfg.motion.v_rest, cfg.truth.optional_margin
     out = []
     for a, b in inclusive_runs((ex.speed >= v_rest) & (ex.speed < sb.threshold)):
@@ -241,7 +238,7 @@ def _speed_below(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
     return out
 
 
-def _acceleration(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+def acceleration(ex: Exact, cfg: DetectionConfig) -> list[dict]:
     ac, margin = cfg.acceleration, cfg.truth.optional_margin
     out = []
     eps = 1e-3  # [m/s^2] a plateau's numerical ripple is not a rise
@@ -261,7 +258,7 @@ def _acceleration(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
     return out
 
 
-def _shaking(segments: Sequence, cfg: DetectionConfig) -> list[dict]:
+def shaking(segments: Sequence, cfg: DetectionConfig) -> list[dict]:
     sh, margin = cfg.shaking, cfg.truth.optional_margin
     out = []
     for seg in segments:
@@ -312,7 +309,7 @@ def _band_features(ex, kind, min_duration, ok, can_start, describe, cfg) -> list
     return out
 
 
-def _constant_speed(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+def constant_speed(ex: Exact, cfg: DetectionConfig) -> list[dict]:
     tol, v_rest, margin = cfg.constant_speed.tolerance, cfg.motion.v_rest, cfg.truth.optional_margin
     moving = ex.speed >= v_rest
 
@@ -340,7 +337,7 @@ def _angles_to_mean(unit: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(unit @ (mean / n), -1.0, 1.0))
 
 
-def _constant_direction(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+def constant_direction(ex: Exact, cfg: DetectionConfig) -> list[dict]:
     tol, v_rest = cfg.constant_direction.tolerance, cfg.motion.v_rest
     moving = ex.speed >= v_rest
     unit = ex.velocity / np.maximum(ex.speed, 1e-12)[:, None]
@@ -357,7 +354,7 @@ def _constant_direction(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
     )
 
 
-def _constant_angular_velocity(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+def constant_angular_velocity(ex: Exact, cfg: DetectionConfig) -> list[dict]:
     c, margin = cfg.constant_angular_velocity, cfg.truth.optional_margin
     rate = np.linalg.norm(ex.omega, axis=-1)
     turning = rate >= c.min_rate * (1 - margin) * (1 - c.rate_tolerance)
@@ -388,7 +385,7 @@ def _constant_angular_velocity(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
     )
 
 
-def _orientation_hold(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+def orientation_hold(ex: Exact, cfg: DetectionConfig) -> list[dict]:
     oh, margin = cfg.orientation_hold, cfg.truth.optional_margin
     quat = ex.quat * np.sign(ex.quat @ ex.quat[0])[:, None]
     step = np.linalg.norm(np.diff(ex.position, axis=0), axis=1)
@@ -418,7 +415,7 @@ def _orientation_hold(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
     )
 
 
-def _axis_hold(ex: _Exact, cfg: DetectionConfig) -> list[dict]:
+def axis_hold(ex: Exact, cfg: DetectionConfig) -> list[dict]:
     """Axis holds by the definition of ``features.detectors.axis_hold``: the upright axis first
     (when ``up`` is set), then the axis that varies least where no upright hold was labelled;
     maximal intervals longest first, travel of the exact positions."""

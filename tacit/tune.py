@@ -1,6 +1,7 @@
 """``tacit tune``: fit the detector settings of a config file to a labelled dataset.
 
-What is tuned: per group of kinds (:data:`GROUPS`), the settings of ``features.config`` that
+What is tuned: per group of kinds (:func:`groups`, read off the kinds' ``TUNE`` and
+``TUNE_GROUP``), the settings of ``features.config`` that
 define those kinds alone (thresholds, tolerances, minimum durations). ``motion.v_rest`` is not
 tuned (every kind reads it: no single kind's F1 may move it), nor ``truth`` (labelling only).
 
@@ -33,23 +34,16 @@ from typing import Any
 
 from tacit.batch import DemoInputs
 from tacit.core.errors import InputError, TacitError
+from tacit.features.kind import Setting as KindSetting
+from tacit.features.kind import registry
 
 FACTORS = (0.5, 0.7, 0.85, 1.0, 1.2, 1.4, 2.0)  # [1] candidates: current value times these
 INT_STEPS = (-2, -1, 0, 1, 2)  # integer settings: current value plus these
 
 
-@dataclass(frozen=True)
-class Setting:
-    """One tunable setting: ``section.key`` of ``DetectionConfig``, with its bounds."""
-
-    section: str
-    key: str
-    low: float = 0.0  # candidates below are clipped here (exclusive of 0 for floats)
-    high: float = math.inf
-
-    @property
-    def name(self) -> str:
-        return f"{self.section}.{self.key}"
+class Setting(KindSetting):
+    """One tunable setting: ``section.key`` of ``DetectionConfig``, with its bounds (declared by
+    the kinds, ``FeatureKind.TUNE``), and the grid of candidates around a value."""
 
     def candidates(self, value: float) -> list[float]:
         """The grid around ``value``, sorted, without repeats."""
@@ -69,90 +63,25 @@ class Group:
     settings: tuple[Setting, ...]
 
 
-_DEG = math.pi / 180.0
-GROUPS: tuple[Group, ...] = (
-    Group(
-        "intermediary_point",
-        ("intermediary_point", "movement"),  # a movement runs between the rests these define
-        (
-            Setting("intermediary_point", "min_dwell"),
-            Setting("intermediary_point", "min_separation"),
-        ),
-    ),
-    Group(
-        "surface_proximity",
-        ("surface_proximity",),
-        tuple(
-            Setting("surface_proximity", k) for k in ("d_max", "behind", "margin", "min_duration")
-        ),
-    ),
-    Group(
-        "speed_below",
-        ("speed_below",),
-        (Setting("speed_below", "threshold"), Setting("speed_below", "min_duration")),
-    ),
-    Group(
-        "constant_speed",
-        ("constant_speed",),
-        (
-            Setting("constant_speed", "tolerance", high=0.9),
-            Setting("constant_speed", "min_duration"),
-        ),
-    ),
-    Group(
-        "constant_angular_velocity",
-        ("constant_angular_velocity",),
-        (
-            Setting("constant_angular_velocity", "axis_tolerance", high=80 * _DEG),
-            Setting("constant_angular_velocity", "rate_tolerance", high=0.9),
-            Setting("constant_angular_velocity", "min_rate"),
-            Setting("constant_angular_velocity", "min_duration"),
-        ),
-    ),
-    Group(
-        "acceleration",
-        ("accelerating", "decelerating"),
-        (Setting("acceleration", "min_acceleration"), Setting("acceleration", "min_duration")),
-    ),
-    Group(
-        "constant_direction",
-        ("constant_direction",),
-        (
-            Setting("constant_direction", "tolerance", high=80 * _DEG),
-            Setting("constant_direction", "min_duration"),
-        ),
-    ),
-    Group(
-        "shaking",
-        ("shaking",),
-        (
-            Setting("shaking", "reversal_angle", low=60 * _DEG, high=175 * _DEG),
-            Setting("shaking", "min_reversals", low=2),
-            Setting("shaking", "min_frequency"),
-            Setting("shaking", "max_frequency"),
-            Setting("shaking", "min_amplitude"),
-            Setting("shaking", "min_duration"),
-        ),
-    ),
-    Group(
-        "orientation_hold",
-        ("orientation_hold",),
-        (
-            Setting("orientation_hold", "tolerance", high=80 * _DEG),
-            Setting("orientation_hold", "min_duration"),
-            Setting("orientation_hold", "min_travel"),
-        ),
-    ),
-    Group(
-        "axis_hold",
-        ("axis_hold",),
-        (
-            Setting("axis_hold", "tolerance", high=80 * _DEG),
-            Setting("axis_hold", "min_duration"),
-            Setting("axis_hold", "min_travel"),
-        ),
-    ),
-)
+def groups() -> tuple[Group, ...]:
+    """The kinds' tune groups (``FeatureKind.TUNE_GROUP``, in the order of each group's first
+    kind), each with its kinds and their settings (``FeatureKind.TUNE``, without repeats)."""
+    kinds: dict[str, list[str]] = {}
+    settings: dict[str, list[Setting]] = {}
+    for name, kind in registry().items():
+        kinds.setdefault(kind.tune_group, []).append(name)
+        own = settings.setdefault(kind.tune_group, [])
+        for s in kind.TUNE:
+            setting = Setting(s.section, s.key, s.low, s.high)
+            if setting not in own:
+                own.append(setting)
+    return tuple(Group(g, tuple(kinds[g]), tuple(settings[g])) for g in kinds if settings[g])
+
+
+def __getattr__(name: str) -> Any:
+    if name == "GROUPS":  # read off the registered kinds when asked for
+        return groups()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _round(value: float) -> float:
@@ -161,8 +90,8 @@ def _round(value: float) -> float:
 
 
 def groups_for(kinds: Sequence[str]) -> list[Group]:
-    """The groups that score any of ``kinds``, in :data:`GROUPS` order."""
-    return [g for g in GROUPS if set(g.kinds) & set(kinds)]
+    """The groups that score any of ``kinds``, in :func:`groups` order."""
+    return [g for g in groups() if set(g.kinds) & set(kinds)]
 
 
 # ----------------------------------------------------------------------------- the task

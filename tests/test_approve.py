@@ -18,13 +18,13 @@ from tacit.core.errors import InputError
 from tacit.core.fileio import read_json, write_json
 from tacit.core.trajectory import Trajectory
 from tacit.features.approve import (
-    TOLERANCES,
     Session,
     apply_decisions,
     counts,
     detection_config,
     key_figures,
     plots_dir_for,
+    tolerances,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -292,7 +292,7 @@ def test_tolerance_change_where_there_is_none():
 
 def test_tolerances_table_matches_the_config():
     config = detection_config({}, {})
-    for settings in TOLERANCES.values():
+    for settings in tolerances().values():
         for s in settings:
             assert isinstance(getattr(getattr(config, s.section), s.key), float)
     config = detection_config(

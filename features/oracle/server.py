@@ -95,7 +95,7 @@ class Oracle:
             raise InputError(f"no demonstration loaded: cannot re-detect ({self.no_demo})", fid)
         with self.lock:
             f = self._feature(fid)
-            settings = approve.TOLERANCES.get(f["kind"], ())
+            settings = approve.tolerances().get(f["kind"], ())
             changes: dict[str, dict[str, float]] = {}
             for s in settings:
                 value = values.get(f"{s.section}.{s.key}")
@@ -144,7 +144,7 @@ class Oracle:
 
 
 def _row(f: dict) -> dict[str, Any]:
-    settings = approve.TOLERANCES.get(f["kind"], ())
+    settings = approve.tolerances().get(f["kind"], ())
     return {
         "id": f["id"],
         "kind": f["kind"],

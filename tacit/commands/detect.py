@@ -13,6 +13,7 @@ from typing import Any
 from tacit.commands._args import add_demo_flags, floats
 from tacit.core import defaults
 from tacit.core.errors import InputError
+from tacit.features.kind import registry
 
 DESCRIPTION = """\
 Detect the implicit task features of one demonstration: intermediary points, surface proximity
@@ -205,22 +206,9 @@ def summary(features, signals, n_surfaces: int, gaps=None) -> str:
         f"{n_surfaces} surface(s); {gap_text}",
         f"{'id':<{w_id}} {'t_start':>{w_t}} {'t_end':>{w_t}} {'score':>6}  figure",
     ]
-    keys = {
-        "intermediary_point": ("position", "m"),
-        "surface_proximity": ("distance", "m"),
-        "speed_below": ("max_speed", "m/s"),
-        "constant_speed": ("speed", "m/s"),
-        "constant_angular_velocity": ("rate", "rad/s"),
-        "accelerating": ("acceleration", "m/s^2"),
-        "decelerating": ("acceleration", "m/s^2"),
-        "constant_direction": ("direction", ""),
-        "shaking": ("frequency", "Hz"),
-        "orientation_hold": ("max_angle", "rad"),
-        "axis_hold": ("direction", ""),
-        "movement": ("peak_speed", "m/s"),
-    }
+    kinds = registry()  # each kind's summary figure, (field, unit)
     for f, start, end in zip(features, starts, ends, strict=True):
-        key, unit = keys[f.kind]
+        key, unit = kinds[f.kind].SUMMARY
         value = f.get(key)
         if isinstance(value, list):
             text = "[" + ", ".join(f"{v:+.3f}" for v in value) + "]"
