@@ -20,7 +20,7 @@ from scipy.optimize import linear_sum_assignment
 
 from tacit.features.detectors.common import interval_iou
 from tacit.features.io import Feature
-from tacit.features.kind import names
+from tacit.features.kind import names, registry
 
 MIN_IOU = 0.5  # [1]
 MAX_POSITION_ERROR = 0.05  # [m] intermediary points
@@ -87,8 +87,8 @@ class KindScore:
         return doc
 
 
-def _position(f: Feature) -> np.ndarray:
-    return np.asarray(f.get("position", [np.nan] * 3), dtype=float).reshape(3)
+def _position(f: Feature, key: str) -> np.ndarray:
+    return np.asarray(f.get(key, [np.nan] * 3), dtype=float).reshape(3)
 
 
 def match_kind(kind: str, truth: Sequence[Feature], detected: Sequence[Feature]) -> KindScore:
@@ -104,9 +104,10 @@ def match_kind(kind: str, truth: Sequence[Feature], detected: Sequence[Feature])
     t_int = np.array([[f.t_start, f.t_end] for f in truth], dtype=float).reshape(-1, 2)
     iou = interval_iou(d_int, t_int)
     ok = iou >= MIN_IOU - 1e-12
-    if kind == "intermediary_point" and len(truth):
-        dp = np.stack([_position(f) for f in detected])
-        tp_ = np.stack([_position(f) for f in truth])
+    point = registry()[kind].POINT if kind in registry() else None
+    if point is not None and len(truth):  # a kind located at a point must be there too
+        dp = np.stack([_position(f, point) for f in detected])
+        tp_ = np.stack([_position(f, point) for f in truth])
         dist = np.linalg.norm(dp[:, None, :] - tp_[None, :, :], axis=-1)
         ok &= dist <= MAX_POSITION_ERROR
     matched_d = np.zeros(len(detected), bool)

@@ -131,7 +131,9 @@ class FeatureKind:
     LONGER: ClassVar[bool] = False
     COLOR: ClassVar[str] = "#7f7f7f"
     PLOT_AXIS: ClassVar[str | None] = None  # "linear" (speed panel), "angular" or None
-    POINT: ClassVar[str | None] = None  # a position field drawn as a marker on the 3D path
+    # a position field locating the feature: drawn as a marker on the 3D path, and a detection
+    # matches a true feature only near its position (``features.evaluate``)
+    POINT: ClassVar[str | None] = None
     SUMMARY: ClassVar[tuple[str, str]] = ("", "")  # (field, unit) tacit detect prints
     TOLERANCES: ClassVar[tuple[Tolerance, ...]] = ()
     TUNE: ClassVar[tuple[Setting, ...]] = ()

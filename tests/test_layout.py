@@ -98,3 +98,55 @@ def test_a_constraint_kind_is_one_module():
         assert cls.kind == name and cls.feature and cls.SCHEMA, name
         for hook in ("from_feature", "rows", "judge"):
             assert hook in vars(cls), f"{name} does not define {hook}"
+
+
+def _string_lists(path: Path, names: set[str]) -> list[str]:
+    """Per-kind tables in ``path`` (literal dicts keyed by three or more of ``names``, tuples,
+    lists or sets of five or more), and comparisons of a kind with one of ``names`` (an if/elif
+    chain over kinds). A task's few relevant kinds are data, not a list of the kinds."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        items, least = [], 5
+        if isinstance(node, ast.Tuple | ast.List | ast.Set):
+            items = node.elts
+        elif isinstance(node, ast.Dict):
+            items, least = [k for k in node.keys if k is not None], 3
+        found = {i.value for i in items if isinstance(i, ast.Constant) and i.value in names}
+        if len(found) >= least:
+            out.append(f"{path.relative_to(ROOT)}:{node.lineno} lists {sorted(found)}")
+        if isinstance(node, ast.Compare) and "kind" in ast.unparse(node.left):
+            for c in node.comparators:
+                if isinstance(c, ast.Constant) and c.value in names:
+                    out.append(f"{path.relative_to(ROOT)}:{node.lineno} compares a kind")
+    return out
+
+
+def test_a_feature_kind_is_one_module():
+    """Every module of features/kinds/ is exactly one feature kind, named after its file and
+    registered by being there; no other module of the code base lists the feature kinds or
+    branches on them (they read the registry, ``features.kind``)."""
+    from tacit.features.kind import FeatureKind, registry
+
+    folder = ROOT / "features" / "kinds"
+    kinds = registry()
+    modules = {p.stem for p in folder.glob("*.py")} - {"__init__"}
+    assert set(kinds) == modules
+    for name, k in kinds.items():
+        module = type(k).__module__
+        assert module == f"tacit.features.kinds.{name}", (name, module)
+        assert k.kind == name and "detect" in dir(type(k)) and "truth" in dir(type(k)), name
+        own = [
+            node
+            for node in ast.parse((folder / f"{name}.py").read_text(encoding="utf-8")).body
+            if isinstance(node, ast.ClassDef)
+        ]
+        assert len(own) == 1, f"{name}.py defines {len(own)} classes"
+        assert issubclass(type(k), FeatureKind)
+    bad = [
+        line
+        for package in ("core", "perception", "features", "robots", "reconstruction", "tacit")
+        for path in sorted((ROOT / package).rglob("*.py"))
+        if folder not in path.parents and "constraints" not in path.parts  # constraint kinds
+        for line in _string_lists(path, set(kinds))
+    ]
+    assert not bad, bad

@@ -1,0 +1,130 @@
+"""The feature-kind protocol: every kind one module of ``features/kinds/``, found by
+registration everywhere a kind is read (schema, detection, truth, approve, plot, tune), and the
+shipped features schema the composition of the kinds' fragments."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tacit.features import approve, plot, truth
+from tacit.features.config import DetectionConfig
+from tacit.features.detect import detect
+from tacit.features.detectors.common import runs
+from tacit.features.io import KINDS, Feature
+from tacit.features.kind import FeatureKind, Setting, registry, run_order, unregister
+from tacit.features.kinds import features_schema
+from tacit.features.nesting import parent_kinds
+from tacit.features.schemas import load_schema, shipped_schema
+from tacit.perception.synthetic import MotionBuilder
+from tacit.perception.synthetic.noise import noise_model, observe
+
+MIN_RISE = 0.05  # [m] the throwaway kind's definition: the object rises this much while moving
+
+
+def rises(t, z, moving) -> list[tuple[float, float, float]]:
+    """(t_start, t_end, rise) of every moving stretch whose net rise is at least MIN_RISE."""
+    start, stop = runs(moving)
+    return [
+        (float(t[a]), float(t[b - 1]), float(z[b - 1] - z[a]))
+        for a, b in zip(start, stop, strict=True)
+        if z[b - 1] - z[a] >= MIN_RISE
+    ]
+
+
+@pytest.fixture
+def lifting():
+    """A kind registered for one test, as a module of features/kinds/ would register it."""
+
+    class Lifting(FeatureKind):
+        kind = "lifting"
+        ORDER = 130
+        SCHEMA = {"required": ["rise"], "properties": {"rise": {"$ref": "#/$defs/positive"}}}
+        PARENTS = ("movement",)
+        COLOR = "#8c6d31"
+        PLOT_AXIS = "linear"
+        SUMMARY = ("rise", "m")
+        TUNE = (Setting("motion", "v_rest"),)  # any setting: the test reads the group
+
+        def detect(self, run):
+            s, v_rest = run.signals, run.config.motion.v_rest
+            moving = (s.speed >= v_rest) & s.valid
+            found = rises(s.t, s.position[:, 2], moving)
+            return [Feature("", self.kind, a, b, 1.0, fields={"rise": r}) for a, b, r in found]
+
+        def truth(self, run):
+            ex, v_rest = run.signals, run.config.motion.v_rest
+            found = rises(ex.t, ex.position[:, 2], ex.speed >= v_rest)
+            return [{"kind": self.kind, "t_start": a, "t_end": b, "rise": r} for a, b, r in found]
+
+        def key_figures(self, feature):
+            return [f"rise {100 * feature.get('rise'):.1f} cm"]
+
+    yield Lifting
+    unregister("lifting")
+
+
+@pytest.fixture(scope="module")
+def lift():
+    """A 20 cm lift between two rests, and the same motion as a tracker records it."""
+    m = MotionBuilder([0.4, -0.2, 0.10])
+    m.dwell(1.0)
+    m.line([0.45, -0.1, 0.30], speed=0.15)
+    m.dwell(1.0)
+    clean = m.build("test")
+    return clean, observe(clean, 60.0, noise_model("default"), np.random.default_rng(0))
+
+
+def test_shipped_features_schema_is_the_composition_of_the_kinds():
+    assert shipped_schema("features") == features_schema()
+    assert load_schema("features") == features_schema()
+    enum = features_schema()["$defs"]["feature"]["properties"]["kind"]["enum"]
+    assert enum == list(KINDS) == list(registry())
+    # every kind with extra fields has its own rule, naming its required fields
+    rules = features_schema()["$defs"]["feature"]["allOf"]
+    consts = [r["if"]["properties"]["kind"]["const"] for r in rules]
+    assert consts == [k for k, v in registry().items() if v.fields]
+
+
+def test_every_kind_owns_its_protocol():
+    kinds = registry()
+    assert len({k.ORDER for k in kinds.values()}) == len(kinds)  # ids order without ties
+    for name, k in kinds.items():
+        assert k.kind == name
+        assert not k.SUMMARY[0] or k.SUMMARY[0] in (*k.fields, "peak_speed", "max_angle")
+        assert set(k.PARENTS) <= set(kinds) and not any(kinds[p].PARENTS for p in k.PARENTS)
+    # the detector's run order puts shaking first and the halts before the movements
+    order = [k.kind for k in run_order()]
+    assert order[0] == "shaking"
+    assert order.index("intermediary_point") < order.index("movement")
+
+
+def test_a_registered_kind_is_picked_up_everywhere(lifting, lift):
+    clean, demo = lift
+    # schema, nesting, plot, tune
+    schema = features_schema()
+    assert "lifting" in schema["$defs"]["feature"]["properties"]["kind"]["enum"]
+    assert {"if": {"required": ["kind"], "properties": {"kind": {"const": "lifting"}}},
+            "then": lifting.SCHEMA} in schema["$defs"]["feature"]["allOf"]  # fmt: skip
+    assert parent_kinds()["lifting"] == ("movement",)
+    assert plot.colors()["lifting"] == "#8c6d31" and "lifting" in plot.axis_kinds("linear")
+    from tacit.tune import groups
+
+    assert [g.kinds for g in groups() if g.name == "lifting"] == [("lifting",)]
+    # detection: one lift of 20 cm, named, ordered and nested like every kind
+    found = [f for f in detect(demo) if f.kind == "lifting"]
+    assert len(found) == 1 and found[0].id == "lifting-1"
+    assert found[0]["rise"] == pytest.approx(0.20, abs=0.01)
+    assert found[0].parent is not None and found[0].parent.startswith("movement-")
+    # truth by the kind's own rule, on the exact motion
+    true = [f for f in truth.label(clean, config=DetectionConfig()) if f["kind"] == "lifting"]
+    # the rise less the creep below v_rest at either end
+    assert len(true) == 1 and true[0]["rise"] == pytest.approx(0.20, abs=0.003)
+    assert abs(true[0]["t_start"] - found[0].t_start) < 0.3
+    # the oracle's summary
+    figures = approve.key_figures(found[0].to_dict())
+    assert figures == f"rise {100 * found[0]['rise']:.1f} cm, score 1.00"
+
+
+def test_unregistered_kind_is_gone_after_the_test():
+    assert "lifting" not in registry()
