@@ -92,3 +92,25 @@ def read_json(path: str | os.PathLike) -> Any:
         return json.loads(text)
     except json.JSONDecodeError as err:
         raise InputError(f"not valid JSON: {err.msg}", f"{path}:{err.lineno}") from err
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """YAML ``text`` as Python values (PyYAML's safe loader: no arbitrary objects); a syntax
+    error is an ``InputError`` naming ``where``, the line and the column."""
+    import yaml
+
+    from tacit.core.errors import InputError
+
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        at = f"{where}:{mark.line + 1}:{mark.column + 1}" if mark else where
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise InputError(f"not valid YAML: {problem}", at) from err
+
+
+def read_yaml(path: str | os.PathLike) -> Any:
+    """Read a YAML file; a missing, unreadable or malformed file is an ``InputError`` naming it
+    (with line and column for a syntax error)."""
+    return parse_yaml(read_text(path), str(path))

@@ -19,6 +19,7 @@ from typing import Any
 
 from tacit.core import defaults
 from tacit.core.errors import InputError
+from tacit.core.fileio import parse_yaml
 
 
 @dataclass(frozen=True)
@@ -178,15 +179,13 @@ class DetectionConfig:
             text = path.read_text(encoding="utf-8")
         except OSError as err:
             raise InputError(f"cannot read config ({err.strerror})", str(path)) from err
-        try:
-            if path.suffix.lower() in (".yaml", ".yml"):
-                import yaml
-
-                data = yaml.safe_load(text) or {}
-            else:
+        if path.suffix.lower() in (".yaml", ".yml"):
+            data = parse_yaml(text, str(path)) or {}
+        else:
+            try:
                 data = tomllib.loads(text)
-        except Exception as err:  # noqa: BLE001 - both parsers' errors become InputError
-            raise InputError(f"not a valid config file ({err})", str(path)) from err
+            except tomllib.TOMLDecodeError as err:
+                raise InputError(f"not a valid config file ({err})", str(path)) from err
         return cls.from_dict(data, str(path))
 
     def with_overrides(self, **overrides: float | None) -> DetectionConfig:

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from tacit.core.errors import InputError
-from tacit.core.fileio import atomic_open, read_json, read_text
+from tacit.core.fileio import atomic_open, read_json, read_yaml
 from tacit.features.constraints import (
     KINDS,
     AngularVelocity,
@@ -220,20 +220,6 @@ def dump_yaml(doc: Any) -> str:
     return yaml.dump(
         doc, Dumper=_yaml_dumper(), sort_keys=False, default_flow_style=False, width=100
     )
-
-
-def read_yaml(path: Path) -> Any:
-    """Parse a YAML file; syntax errors are ``InputError`` naming file, line and column."""
-    import yaml
-
-    text = read_text(path)
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise InputError(f"not valid YAML: {problem}", where) from err
 
 
 # ----- drawing -------------------------------------------------------------------------------

@@ -260,21 +260,18 @@ def read_calibration(path: str | os.PathLike) -> CalibrationFile:
 def _yaml_tree(path: Path):
     """OpenCV's own YAML (``%YAML:1.0``, ``!!opencv-matrix``) through ``cv::FileStorage``;
     other YAML (ROS, Kalibr) through PyYAML."""
-    import yaml
-
-    from tacit.core.fileio import read_text
+    from tacit.core.fileio import parse_yaml, read_text
 
     text = read_text(path)
     if text.lstrip().startswith("%YAML:") or "!!opencv-matrix" in text:
         return _filestorage_tree(path)
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        reason = " ".join(str(err).split())
+        return parse_yaml(text, str(path))
+    except InputError as err:
         try:
             return _filestorage_tree(path)
         except InputError:
-            raise InputError(f"not a readable calibration YAML ({reason})", str(path)) from err
+            raise err from None
 
 
 def _filestorage_tree(path: Path):
@@ -284,8 +281,8 @@ def _filestorage_tree(path: Path):
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
         opened = fs.isOpened()
-    except cv2.error as err:
-        reason = " ".join(str(err).split())[-200:]
+    except (cv2.error, SystemError) as err:  # OpenCV's parse error, raised through its binding
+        reason = " ".join(str(err.__cause__ or err).split())[-200:]
         raise InputError(f"not a readable OpenCV calibration file ({reason})", str(path)) from err
     if not opened:
         raise InputError("not a readable OpenCV calibration file", str(path))

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from tacit.core.errors import InputError
+from tacit.core.fileio import parse_yaml
 from tacit.core.trajectory import Trajectory
 from tacit.perception.synthetic.motion import MotionBuilder, Segment, from_script
 from tacit.perception.synthetic.noise import LEVELS, NoiseModel, noise_model, observe
@@ -63,13 +64,11 @@ def load_script(path: str | Path) -> dict:
         text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise InputError(f"cannot read script ({err.strerror})", str(path)) from err
+    if path.suffix.lower() in (".yaml", ".yml"):
+        return parse_yaml(text, str(path))
     try:
-        if path.suffix.lower() in (".yaml", ".yml"):
-            import yaml
-
-            return yaml.safe_load(text)
         return json.loads(text)
-    except Exception as err:  # noqa: BLE001 - both parsers' errors become InputError
+    except json.JSONDecodeError as err:
         raise InputError(f"not a valid script file ({err})", str(path)) from err
 
 
