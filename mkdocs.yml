@@ -44,6 +44,7 @@ nav:
       - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
       - Viewer: guide/viewer.md
+      - Adding a feature kind or a constraint kind: guide/extending.md
   - Formats and command line: formats.md
   - API reference:
       - tacit (the pipeline): reference/api.md
