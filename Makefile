@@ -1,6 +1,7 @@
 # Two commands on a fresh clone: `make test` and `make demo`.
 # Both create .venv, install the package (editable, with test extras) and the one system
 # library Open3D needs (libusb-1.0-0), then run. A second run reuses the environment.
+# `make test` runs the whole suite, the slow end-to-end tests included, in parallel.
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -9,18 +10,24 @@ STAMP := $(VENV)/.installed
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+# uv (from PyPI, into the venv) installs in a fraction of pip's time and keeps a shared cache;
+# pip does it when uv cannot be had. --native-tls: the system's certificates, as pip uses them.
+$(STAMP): pyproject.toml setup.py
 	@test -x $(PY) || python3 -m venv $(VENV)
 	@echo "tacit: installing Python dependencies into $(VENV) ..."
-	@$(PY) -m pip install -q --upgrade pip >/dev/null
-	@$(PY) -m pip install -q -e '.[test]'
+	@if $(PY) -m pip install -q uv >/dev/null 2>&1; then \
+		$(VENV)/bin/uv pip install -q --native-tls --python $(PY) -e '.[test]'; \
+	else \
+		$(PY) -m pip install -q -e '.[test]'; \
+	fi
 	@$(PY) -c "import open3d" 2>/dev/null || sh scripts/install-system-deps.sh
 	@$(PY) -c "import open3d" || { echo "tacit: open3d still cannot load (see above)"; exit 1; }
 	@touch $(STAMP)
 
+# the tests run on every core (pytest-xdist; -n auto), each test module's fixtures once per worker
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(VENV)/bin/pytest -q
+	$(VENV)/bin/pytest -q -n auto
 
 demo: $(STAMP)
 	$(VENV)/bin/tacit demo --out out/demo
