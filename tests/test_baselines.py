@@ -249,7 +249,7 @@ def test_inputs_times_are_spec_times():
 
 
 def test_the_viewer_draws_every_method_as_its_own_arm_with_a_toggle(robot):
-    from tacit.reconstruction.viewer import build_replay_scene
+    from tacit.reconstruction.viewer import ViewerConfig, build_replay_scene
     from tacit.reconstruction.viewer.page import static_html
 
     spec = hand_spec()
@@ -261,14 +261,29 @@ def test_the_viewer_draws_every_method_as_its_own_arm_with_a_toggle(robot):
     assert recorder.arms == ["optimized", "cloned", "dmp", "keyframes"]
     drawn = set(recorder.paths())
     labels = [label for label, _ in recorder.legend]
+    hidden = "(translucent, hidden: tick to show)"
     for name in ("cloned", "dmp", "keyframes"):
-        label = f"{name} (translucent)"
+        label = f"{name} {hidden}"
         assert label in labels
         arm, path = recorder.toggles[label]
         assert arm == f"/meshcat/{name}" and path == f"/meshcat/task/{name}_path"
         assert any(p.startswith(f"/meshcat/{name}/visuals/") for p in drawn), name
         assert path in drawn
     colours = {label: rgb for label, rgb in recorder.legend}
-    assert len({colours[f"{n} (translucent)"] for n in ("cloned", "dmp", "keyframes")}) == 3
+    assert len({colours[f"{n} {hidden}"] for n in ("cloned", "dmp", "keyframes")}) == 3
+    # the optimised arm is shown; the others start hidden, their boxes unticked, one click away
     page = static_html(recorder)
-    assert page.count('<input type="checkbox" checked data-paths=') == 4
+    assert page.count('<input type="checkbox" checked data-paths=') == 1
+    assert page.count('<input type="checkbox" data-paths=') == 3
+    hide = {
+        c["path"]
+        for c in recorder.commands
+        if c["type"] == "set_property" and c["property"] == "visible" and c["value"] is False
+    }
+    for name in ("cloned", "dmp", "keyframes"):
+        assert set(recorder.toggles[f"{name} {hidden}"]) <= hide, name
+    assert "/meshcat/optimized" not in hide and "/meshcat/task/optimized_path" not in hide
+    # no surfaces: the support the base stands on is drawn, its top at the base's height
+    assert "/meshcat/task/support" in drawn
+    shown = build_replay_scene(robot, replays, spec=spec, config=ViewerConfig(show_ghosts=True))
+    assert static_html(shown.recorder).count('<input type="checkbox" checked data-paths=') == 4

@@ -157,12 +157,40 @@ def test_scene_holds_both_arms_the_object_and_the_task(robot, scene):
     plain = viewer.build_replay_scene(robot, {"optimized": (t, q_opt)}, surfaces=surfaces)
     neutral = viewer._hex(viewer.ViewerConfig().surface_color)
     assert objects(plain)["/meshcat/task/surfaces/table"]["materials"][0]["color"] == neutral
-    # the cloned arm is translucent, the optimised one keeps the meshes' own materials
+    # the cloned arm is translucent, the optimised one solid in its links' colours
     ghost = objects(scene)["/meshcat/cloned/visuals/panda_link3_0"]
     assert ghost["materials"][0]["transparent"] is True
     assert ghost["materials"][0]["opacity"] == pytest.approx(0.35, abs=1e-12)
     solid = objects(scene)["/meshcat/optimized/visuals/panda_link3_0"]
-    assert solid["object"]["type"] == "_meshfile_object" and solid["object"]["format"] == "dae"
+    assert solid["object"]["type"] == "Mesh"
+    assert solid["geometries"][0]["type"] == "BufferGeometry"
+    assert not solid["materials"][0].get("transparent", False)
+
+
+def test_without_surfaces_the_support_is_a_slab_under_the_base(robot, scene):
+    t, q_opt, _, _ = joint_paths(robot)
+    config = viewer.ViewerConfig()
+    plain = viewer.build_replay_scene(robot, {"optimized": (t, q_opt)})
+    box = objects(plain)["/meshcat/task/support"]["geometries"][0]
+    transforms = {
+        c["path"]: np.asarray(c["matrix"], float).reshape(4, 4).T
+        for c in plain.recorder.commands
+        if c["type"] == "set_transform"
+    }
+    centre = transforms["/meshcat/task/support"][:3, 3]
+    base = robot.base.translation
+    # the slab's top face is at the base's height (z = 0.02 m), the base inside it
+    assert centre[2] + box["depth"] / 2 == pytest.approx(base[2], abs=1e-9)
+    assert box["depth"] == pytest.approx(config.support_thickness, abs=1e-12)
+    half = np.array([box["width"], box["height"]]) / 2
+    assert np.all(np.abs(base[:2] - centre[:2]) <= half - config.support_margin + 1e-9)
+    # and it reaches under the whole object path
+    xyz = plain.object_paths["optimized"]
+    assert np.all(np.abs(xyz[:, :2] - centre[:2]) <= half - config.support_margin + 1e-9)
+    labels = [label for label, _ in plain.recorder.legend]
+    assert "support (under the base)" in labels
+    # with the scene's surfaces, those are drawn instead
+    assert "/meshcat/task/support" not in objects(scene)
 
 
 def test_paths_waypoints_and_surfaces_are_where_the_task_says(robot, scene):
@@ -225,11 +253,13 @@ def test_animation_replays_every_sample_at_its_own_time(robot, scene):
     assert scene.fps == pytest.approx(RATE, rel=1e-9)
     duration = max(t[-1], t_cl[-1])
     assert scene.duration == pytest.approx(duration, abs=1e-12)
+    # every link that moves has a clip; link0, fixed to the base, keeps its placement
     n_visual, n_ghost = robot.visual_model.ngeoms, robot.collision_model.ngeoms
-    assert len(clips) == n_visual + n_ghost + 2
     for name, times in {"optimized": t, "cloned": t_cl}.items():
         arm_clips = {p: c for p, c in clips.items() if p.startswith(f"/meshcat/{name}/")}
-        assert len(arm_clips) == (n_visual if name == "optimized" else n_ghost) + 1
+        assert f"/meshcat/{name}/visuals/panda_link0_0" not in arm_clips
+        assert f"/meshcat/{name}/visuals/panda_link1_0" in arm_clips
+        assert len(arm_clips) == (n_visual if name == "optimized" else n_ghost) + 1 - 1
         for path, clip in arm_clips.items():
             assert [tr["name"] for tr in clip["tracks"]] == [".position", ".quaternion"]
             for track in clip["tracks"]:
@@ -299,10 +329,19 @@ def test_page_is_self_contained_and_leaves_no_server(robot, tmp_path):
     assert len(messages) == len(scene.recorder.packed())
     kinds = [m["type"] for m in messages]
     assert kinds.count("set_animation") == 1
-    dae = [m for m in messages if m["type"] == "set_object" and "optimized/visuals" in m["path"]]
-    assert len(dae) == robot.visual_model.ngeoms
-    link0 = Path(robot.visual_model.geometryObjects[0].meshPath).read_text()
-    assert dae[0]["object"]["object"]["data"] == link0, "mesh data is not embedded verbatim"
+    meshes = [m for m in messages if m["type"] == "set_object" and "optimized/visuals" in m["path"]]
+    assert len(meshes) == robot.visual_model.ngeoms
+    # the links' own triangles, decimated (viewer.meshes): within a grid cell of the mesh file
+    geometry = meshes[1]["object"]["geometries"][0]["data"]
+    vertices = np.frombuffer(geometry["attributes"]["position"]["array"].data, "<f4")
+    vertices = vertices.reshape(-1, 3)
+    original = np.asarray(robot.visual_model.geometryObjects[1].geometry.vertices())
+    cell = viewer.ViewerConfig().solid_mesh_cell
+    assert len(vertices) < len(original) / 2
+    nearest = np.min(np.linalg.norm(original[:, None] - vertices[None, ::7], axis=2), axis=0)
+    assert nearest.max() < 2 * cell
+    assert np.all(vertices.min(axis=0) >= original.min(axis=0) - 1e-6)
+    assert np.all(vertices.max(axis=0) <= original.max(axis=0) + 1e-6)
 
 
 def test_bad_replays_are_input_errors(robot, tmp_path):

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from tacit.reconstruction import viewer
+from tacit.reconstruction.viewer.meshes import link_mesh
 from tacit.robots.registry import load_robot
 
 pytestmark = pytest.mark.browser
@@ -157,10 +158,13 @@ def test_browser_scene_holds_the_expected_objects(rendered):
     scene, _, probe = rendered
     nodes = {n["path"]: n for n in probe["nodes"]}
     robot = load_robot("panda")
+    cell = viewer.ViewerConfig().solid_mesh_cell
     for g in robot.visual_model.geometryObjects:
         mesh = nodes.get(f"/meshcat/optimized/visuals/{g.name}/<object>")
         assert mesh is not None, g.name
-        assert mesh["type"] == "Mesh" and mesh["vertices"] > 100, mesh
+        # the browser holds every vertex of the decimated link that the page sent
+        sent = link_mesh(g, cell)
+        assert mesh["type"] == "Mesh" and mesh["vertices"] == len(sent.vertices) > 30, mesh
     for g in robot.collision_model.geometryObjects:
         mesh = nodes.get(f"/meshcat/cloned/visuals/{g.name}/<object>")
         assert mesh is not None and mesh["type"] == "Mesh" and mesh["vertices"] > 10, g.name

@@ -103,14 +103,17 @@ tacitProbe();
 """
 
 
-def _legend_row(label: str, rgb: tuple[float, float, float], paths: list[str] | None) -> str:
+def _legend_row(
+    label: str, rgb: tuple[float, float, float], paths: list[str] | None, shown: bool = True
+) -> str:
     """One legend row: its colour and label; with ``paths``, a checkbox that shows and hides
-    those meshcat nodes (a method's arm and its object path)."""
+    those meshcat nodes (a method's arm and its object path), ticked when they start shown."""
     row = f'<span style="background:#{_hex(rgb):06x}"></span>{html.escape(label)}'
     if not paths:
         return row
     data = html.escape(json.dumps(paths), quote=True)
-    return f'<label><input type="checkbox" checked data-paths="{data}">{row}</label>'
+    checked = " checked" if shown else ""
+    return f'<label><input type="checkbox"{checked} data-paths="{data}">{row}</label>'
 
 
 def static_html(recorder: SceneRecorder, title: str = "tacit replay") -> str:
@@ -121,7 +124,10 @@ def static_html(recorder: SceneRecorder, title: str = "tacit replay") -> str:
         raise RuntimeError(f"{MESHCAT_BUNDLE} cannot be inlined: it contains </script>")
     commands = json.dumps([base64.b64encode(m).decode("ascii") for m in recorder.packed()])
     legend = "<br>".join(
-        [_legend_row(label, rgb, recorder.toggles.get(label)) for label, rgb in recorder.legend]
+        [
+            _legend_row(label, rgb, recorder.toggles.get(label), label not in recorder.hidden)
+            for label, rgb in recorder.legend
+        ]
         + [html.escape(note) for note in recorder.notes]
     )
     return _PAGE.format(

@@ -49,9 +49,20 @@ from scipy.spatial.transform import Rotation
 from tacit.core.errors import InputError
 from tacit.core.pose import check_pose7, make_continuous
 from tacit.features.constraints import KINDS
-from tacit.features.constraints.base import Cone, Drawing, PlaneDrawing
+from tacit.features.constraints.base import Drawing
 from tacit.features.spec import drawable
 from tacit.reconstruction.methods import DEMO_COLOR, Replay, style
+from tacit.reconstruction.viewer.meshes import link_mesh
+from tacit.reconstruction.viewer.shapes import (
+    _draw_cone,
+    _draw_plane,
+    _hex,
+    _line,
+    _plane_frame,
+    _same_plane,
+    _surface_box,
+    _translation,
+)
 
 if TYPE_CHECKING:
     from tacit.core.trajectory import Trajectory
@@ -69,6 +80,9 @@ with warnings.catch_warnings():  # meshcat 0.3 imports pyzmq's deprecated tornad
 KIND_COLORS: dict[str, tuple[float, float, float]] = {k: c.COLOR for k, c in KINDS.items()}
 
 
+STATIC = 1e-9  # [m, 1] a link whose placement entries vary less than this is not animated
+
+
 @dataclass(frozen=True)
 class ViewerConfig:
     """How the replay scene looks (the methods' colours: ``reconstruction.methods.STYLES``)."""
@@ -76,6 +90,13 @@ class ViewerConfig:
     ghost_opacity: float = 0.35  # [1] of the translucent arms
     # meshes of the translucent arms: "collision" (coarse, ~100x smaller page) or "visual"
     ghost_meshes: str = "collision"
+    # [m] grid of the vertex clustering of the solid arm's meshes (``viewer.meshes``); 0 sends
+    # the mesh files verbatim (a Panda's Collada files are 10 MB of text)
+    solid_mesh_cell: float = 0.006
+    ghost_mesh_cell: float = 0.01  # [m] the same for the translucent arms' meshes
+    show_ghosts: bool = False  # the other methods' arms shown at first (else hidden, one click)
+    support_thickness: float = 0.03  # [m] of the slab drawn under the base without surfaces
+    support_margin: float = 0.15  # [m] the slab reaches this far beyond the base and the paths
     object_size: tuple[float, float, float] = (0.05, 0.05, 0.05)  # [m] box held at the grasp
     object_color: tuple[float, float, float] = (0.95, 0.85, 0.20)
     surface_thickness: float = 0.004  # [m] of the box drawn for a plane
@@ -119,6 +140,7 @@ class SceneRecorder:
         # legend label -> the meshcat paths its checkbox shows and hides (a method's arm and
         # its object path)
         self.toggles: dict[str, list[str]] = {}
+        self.hidden: list[str] = []  # legend labels whose nodes start hidden (box unticked)
 
     # the ViewerWindow interface that meshcat.Visualizer and pinocchio use
     def send(self, command: Any) -> None:
@@ -193,18 +215,30 @@ class ReplayScene:
         return static_html(self.recorder)
 
 
-def _hex(rgb: tuple[float, float, float]) -> int:
-    r, g, b = (int(round(255 * float(np.clip(c, 0.0, 1.0)))) for c in rgb)
-    return (r << 16) + (g << 8) + b
+class _SolidVisualizer(MeshcatVisualizer):
+    """Pinocchio's visualizer with each mesh sent decimated, as binary arrays
+    (``viewer.meshes``), in its URDF colour, instead of its file verbatim."""
+
+    cell = 0.006  # [m] set per instance from ``ViewerConfig.solid_mesh_cell``
+
+    def loadMeshFromFile(self, geometry_object):  # noqa: N802 - pinocchio's name
+        mesh = link_mesh(geometry_object, self.cell)
+        return mesh if mesh is not None else super().loadMeshFromFile(geometry_object)
 
 
 class _GhostVisualizer(MeshcatVisualizer):
-    """Pinocchio's visualizer with Collada meshes sent as plain geometry, so that one colour and
-    opacity apply (its own loader keeps the file's materials, which ignore colour overrides)."""
+    """Pinocchio's visualizer with meshes sent as plain geometry (decimated, as the solid arm's,
+    when ``cell`` > 0), so that one colour and opacity apply (its own loader keeps a Collada
+    file's materials, which ignore colour overrides)."""
+
+    cell = 0.01  # [m] set per instance from ``ViewerConfig.ghost_mesh_cell``
 
     def loadMeshFromFile(self, geometry_object):  # noqa: N802 - pinocchio's name
         from pathlib import Path
 
+        mesh = link_mesh(geometry_object, self.cell) if self.cell > 0 else None
+        if mesh is not None:
+            return mesh
         if Path(geometry_object.meshPath).suffix.lower() == ".dae":
             return mg.DaeMeshGeometry.from_file(geometry_object.meshPath)
         return super().loadMeshFromFile(geometry_object)
@@ -245,8 +279,12 @@ def _add_arm(
     geom = robot.visual_model
     if ghost and config.ghost_meshes == "collision" and robot.collision_model is not None:
         geom = robot.collision_model
-    cls = _GhostVisualizer if ghost else MeshcatVisualizer
+    if ghost:
+        cls = _GhostVisualizer
+    else:
+        cls = _SolidVisualizer if config.solid_mesh_cell > 0 else MeshcatVisualizer
     viz = cls(robot.model, None, geom)
+    viz.cell = config.ghost_mesh_cell if ghost else config.solid_mesh_cell
     viz.initViewer(viewer=vis)
     viz.loadViewerModel(
         rootNodeName=name, visual_color=[*color, config.ghost_opacity] if ghost else None
@@ -274,7 +312,8 @@ def _add_arm(
     keys = np.append(t - t[0], duration) * fps  # hold the last pose until the common end
     index = np.append(np.arange(len(t)), len(t) - 1)
     for g, node in enumerate(nodes):
-        anim.clips[node.path] = _clip(keys, placements[index, g], fps)
+        if np.ptp(placements[:, g], axis=0).max() > STATIC:  # a fixed link keeps its placement
+            anim.clips[node.path] = _clip(keys, placements[index, g], fps)
     anim.clips[obj.path] = _clip(keys, object2base[index], fps)
     return object2world
 
@@ -310,11 +349,6 @@ def _clip(keys: np.ndarray, poses: np.ndarray, fps: float) -> AnimationClip:
     return clip
 
 
-def _line(points: np.ndarray, color: tuple[float, float, float]) -> mg.Line:
-    geometry = mg.PointsGeometry(np.asarray(points, dtype=np.float32).T)
-    return mg.Line(geometry, mg.LineBasicMaterial(color=_hex(color)))
-
-
 def _surface_list(surfaces: Any) -> list[dict]:
     if surfaces is None:
         return []
@@ -325,105 +359,6 @@ def _surface_list(surfaces: Any) -> list[dict]:
     if isinstance(surfaces, dict):
         surfaces = surfaces.get("surfaces", [])
     return list(surfaces)
-
-
-def _plane_frame(normal: np.ndarray, axes: Any = None) -> np.ndarray:
-    """(3, 3) rotation whose columns are the in-plane axes u, v and the unit normal."""
-    n = np.asarray(normal, dtype=float)
-    n = n / np.linalg.norm(n)
-    if axes is not None:
-        u = np.asarray(axes[0], dtype=float)
-    else:
-        u = np.cross(n, [0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.cross(n, [0.0, 1.0, 0.0])
-    u = u - n * (u @ n)
-    u = u / np.linalg.norm(u)
-    return np.column_stack([u, np.cross(n, u), n])
-
-
-def _same_plane(normal: np.ndarray, point: np.ndarray, planes: list) -> bool:
-    """Whether a plane (unit normal, point) is one of ``planes`` (within 5 deg and 1 cm)."""
-    return any(
-        abs(n @ normal) > math.cos(math.radians(5)) and abs((point - p) @ n) < 0.01
-        for n, p in planes
-    )
-
-
-def _surface_box(
-    vis: Any,
-    path: str,
-    frame: np.ndarray,
-    center: np.ndarray,
-    size: tuple,
-    config: ViewerConfig,
-    color: tuple[float, float, float],
-) -> None:
-    matrix = np.eye(4)
-    matrix[:3, :3] = frame
-    # the box's top face lies in the plane: the thickness goes to the side behind the normal
-    matrix[:3, 3] = center - frame[:, 2] * config.surface_thickness / 2
-    material = mg.MeshLambertMaterial(color=_hex(color), transparent=True, opacity=0.45)
-    vis[path].set_object(mg.Box([size[0], size[1], config.surface_thickness]), material)
-    vis[path].set_transform(matrix)
-
-
-def _draw_plane(
-    vis: Any,
-    path: str,
-    plane: PlaneDrawing,
-    color: tuple[float, float, float],
-    fallback: np.ndarray | None,
-    config: ViewerConfig,
-) -> None:
-    """A plane of a drawing as a thin box: its extent, else around its points (or ``fallback``
-    (M, 3), what the path does in the interval) plus a margin."""
-    normal = np.asarray(plane.normal, float)
-    point = np.asarray(plane.point, float)
-    frame = _plane_frame(normal, plane.axes)
-    if plane.extent is not None:
-        (u0, u1), (v0, v1) = plane.extent
-        lo, hi = np.array([u0, v0], float), np.array([u1, v1], float)
-    else:
-        if plane.points:
-            pts = np.asarray(plane.points, float)
-        elif fallback is not None and len(fallback):
-            pts = fallback
-        else:
-            pts = point[None]
-        uv = (pts - point) @ frame[:, :2]
-        lo = uv.min(axis=0) - config.surface_margin
-        hi = uv.max(axis=0) + config.surface_margin
-    center = point + frame[:, :2] @ ((lo + hi) / 2)
-    _surface_box(vis, path, frame, center, tuple(hi - lo), config, color)
-
-
-def _draw_cone(node: Any, cone: Cone, apex: np.ndarray, color: tuple) -> None:
-    """A translucent cone of ``cone.half_angle`` about ``cone.direction``, apex at ``apex`` (3,)
-    [m], and a thin arrow along the direction. Meshcat's cylinders lie along their y axis,
-    centred on the origin; a top radius of 0 makes a cone whose apex is at +y."""
-    d = np.asarray(cone.direction, float)
-    d = d / np.linalg.norm(d)
-    frame = _plane_frame(d)  # columns u, v, d
-    length = float(cone.length)
-    radius = length * math.tan(min(float(cone.half_angle), math.radians(80.0)))
-    opening = np.eye(4)  # y -> -d: the apex (+y) at the bottom, the cone opens along d
-    opening[:3, :3] = np.column_stack([frame[:, 0], -d, np.cross(frame[:, 0], -d)])
-    opening[:3, 3] = apex + d * length / 2
-    material = mg.MeshLambertMaterial(color=_hex(color), transparent=True, opacity=0.35)
-    node["cone"].set_object(mg.Cylinder(length, radiusTop=0.0, radiusBottom=radius), material)
-    node["cone"].set_transform(opening)
-    shaft = np.eye(4)  # y -> d
-    shaft[:3, :3] = np.column_stack([frame[:, 0], d, np.cross(frame[:, 0], d)])
-    shaft[:3, 3] = apex + d * 0.6 * length
-    node["arrow"].set_object(
-        mg.Cylinder(1.2 * length, radius=0.002), mg.MeshLambertMaterial(color=_hex(color))
-    )
-    node["arrow"].set_transform(shaft)
-
-
-def _translation(xyz: np.ndarray) -> np.ndarray:
-    matrix = np.eye(4)
-    matrix[:3, 3] = xyz
-    return matrix
 
 
 def _add_task(
@@ -504,6 +439,30 @@ def _add_task(
                 mg.Sphere(config.marker_radius), mg.MeshLambertMaterial(color=_hex(color))
             )
             task[key].set_transform(_translation(np.asarray(ends[key], float)))
+
+
+def _arm_label(name: str, methods: list[str], config: ViewerConfig) -> tuple[str, bool]:
+    """(legend label, shown at first) of a method's arm: the optimised arm (solid) is shown;
+    the others are translucent and, unless ``config.show_ghosts``, hidden until their box is
+    ticked, so that one arm is read at a time."""
+    if not style(name, methods).ghost:
+        return f"{name} (solid)", True
+    if config.show_ghosts:
+        return f"{name} (translucent)", True
+    return f"{name} (translucent, hidden: tick to show)", False
+
+
+def _add_support(vis: Any, robot: Robot, paths: list[np.ndarray], config: ViewerConfig) -> None:
+    """``task/support``: a table slab whose top is at the base's height, under the base and the
+    object paths (``paths``: (N, 3) [m] each) plus ``support_margin``, drawn when the scene has
+    no surfaces: what the arm stands on."""
+    base = robot.base.homogeneous[:3, 3]
+    xy = np.vstack([base[None, :2]] + [np.asarray(p, float)[:, :2] for p in paths if len(p)])
+    lo = xy.min(axis=0) - config.support_margin
+    hi = xy.max(axis=0) + config.support_margin
+    center = np.array([*(lo + hi) / 2, base[2]])
+    _surface_box(vis, "task/support", np.eye(3), center, tuple(hi - lo), config,
+                 config.surface_color, config.support_thickness)  # fmt: skip
 
 
 def placement_notes(robot: Robot) -> list[str]:
@@ -607,20 +566,30 @@ def build_replay_scene(
     scene.object_paths = {name: xyz for name, (_, xyz) in replay_paths.items()}
     constraints, ends = drawable(spec)
     drawings = [c.drawing() for c in constraints]
-    _add_task(vis, drawings, ends, demo, _surface_list(surfaces), replay_paths, methods, config)
+    surface_list = _surface_list(surfaces)
+    _add_task(vis, drawings, ends, demo, surface_list, replay_paths, methods, config)
+    if not surface_list:
+        _add_support(vis, robot, [xyz for _, xyz in replay_paths.values()], config)
     _add_placement(vis, robot, recorder, config)
     _set_camera(vis, config)
     recorder.arms = methods
     recorder.legend = []
     for name in methods:
-        label = f"{name} ({'translucent' if style(name, methods).ghost else 'solid'})"
+        label, shown = _arm_label(name, methods, config)
         recorder.legend.append((label, style(name, methods).color))
-        recorder.toggles[label] = [scene.arms[name], vis["task"][f"{name}_path"].path.lower()]
+        paths = [scene.arms[name], vis["task"][f"{name}_path"].path.lower()]
+        recorder.toggles[label] = paths
+        if not shown:
+            recorder.hidden.append(label)
+            for path in paths:
+                vis[path].set_property("visible", False)
     if demo is not None:
         recorder.legend.append(("demonstration", DEMO_COLOR))
     labels = {d.label: d.color for d in drawings}
     recorder.legend += list(labels.items())
-    if surfaces is not None:
+    if surface_list:
         recorder.legend.append(("surface", config.surface_color))
+    else:
+        recorder.legend.append(("support (under the base)", config.surface_color))
     vis.set_animation(anim, play=True, repetitions=config.repetitions)
     return scene
