@@ -9,8 +9,9 @@ them (``position``, ``surface``/``distance``, ``threshold``/``max_speed``, ``spe
 figures a detector reports. Vectors are plain lists of floats so that a ``Feature`` maps
 one-to-one onto its JSON object.
 
-``write_features`` validates the document against the packaged JSON Schema and writes it
-atomically; ``read_features`` validates what it reads. Ids are stable: ``<kind>-<k>`` with ``k``
+``write_features`` checks the document (``features.schemas.check_features``: the fields the
+packaged JSON Schema requires, in milliseconds) and writes it atomically; ``read_features``
+validates what it reads against the full schema. Ids are stable: ``<kind>-<k>`` with ``k``
 counting that kind's features in time order from 1.
 """
 
@@ -261,6 +262,13 @@ def validate(doc: Any, where: str = "features") -> None:
     validate_features(doc, where)
 
 
+def check(doc: Any, where: str = "features") -> None:
+    """The millisecond check of a document tacit writes (``features.schemas.check_features``)."""
+    from tacit.features.schemas import check_features
+
+    check_features(doc, where)
+
+
 def write_features(
     path: str | os.PathLike,
     features: Sequence[Feature] | FeatureSet,
@@ -268,7 +276,7 @@ def write_features(
     parameters: Mapping[str, Any] | None = None,
     surfaces: Sequence[Any] = (),
 ) -> dict[str, Any]:
-    """Validate and write a features file atomically; returns the document written."""
+    """Check and write a features file atomically; returns the document written."""
     if isinstance(features, FeatureSet):
         fs = features
     else:
@@ -279,7 +287,7 @@ def write_features(
             surfaces=tuple(surface_to_dict(s) for s in surfaces),
         )
     doc = fs.to_dict()
-    validate(doc, str(path))
+    check(doc, str(path))
     write_json(path, doc)
     return doc
 

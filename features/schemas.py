@@ -65,6 +65,84 @@ def _validator(name: str):
 def validate_features(doc: Any, where: str = "features") -> None:
     """Check a features document (docs/formats.md); ``InputError`` at the first offence."""
     _validate("features", doc, where)
+    _features_consistent(doc, where)
+
+
+def check_features(doc: Any, where: str = "features") -> None:
+    """The check of a features document that tacit writes itself: what a reader relies on,
+    in milliseconds where the full schema validation takes about a second on a long demo.
+
+    The top-level fields, every feature's common fields and the fields its kind requires (read
+    off the shipped schema, so that a kind added there is checked here too), their JSON types,
+    finite numbers, then the checks beyond the schema of ``validate_features``. Reading a file
+    (``read_features``) and the tests validate against the full schema."""
+    _check_finite(doc, "$", where)
+    rules = _feature_rules()
+    if not isinstance(doc, dict):
+        raise InputError("expected a JSON object", where)
+    for key in rules["top"]:
+        if key not in doc:
+            raise InputError(f"missing field {key!r}", f"{where}: $")
+    if doc["format"] != rules["format"] or doc["version"] != rules["version"]:
+        raise InputError(
+            f"expected format {rules['format']!r} version {rules['version']}", f"{where}: $"
+        )
+    if not isinstance(doc["features"], list) or not isinstance(doc.get("surfaces", []), list):
+        raise InputError("expected lists of features and surfaces", f"{where}: $")
+    for i, feature in enumerate(doc["features"]):
+        path = f"{where}: $.features[{i}]"
+        if not isinstance(feature, dict):
+            raise InputError("expected an object", path)
+        kind = feature.get("kind")
+        if kind not in rules["kinds"]:
+            raise InputError(f"unknown kind {kind!r}", f"{path}.kind")
+        for key in rules["feature"] + rules["kinds"][kind]:
+            if key not in feature:
+                raise InputError(f"missing field {key!r} for kind {kind!r}", path)
+        _check_types(feature, path)
+    for i, surface in enumerate(doc.get("surfaces", [])):
+        path = f"{where}: $.surfaces[{i}]"
+        if not isinstance(surface, dict) or any(k not in surface for k in rules["surface"]):
+            raise InputError(f"expected an object with {', '.join(rules['surface'])}", path)
+    _features_consistent(doc, where)
+
+
+def _check_types(feature: dict, path: str) -> None:
+    """The JSON types of a feature's common fields."""
+    number = (int, float)
+    if not isinstance(feature["id"], str) or not feature["id"]:
+        raise InputError(f"expected a non-empty string, got {feature['id']!r}", f"{path}.id")
+    for key in ("t_start", "t_end", "score"):
+        value = feature.get(key, 0.0)
+        if isinstance(value, bool) or not isinstance(value, number):
+            raise InputError(f"expected number, got {_show(value)}", f"{path}.{key}")
+    if feature["approved"] not in (True, False, None):
+        raise InputError(f"expected true, false or null, got {feature['approved']!r}", path)
+
+
+@cache
+def _feature_rules() -> dict[str, Any]:
+    """What ``check_features`` checks, read once from the shipped features schema: the
+    required top-level, feature and surface fields, and each kind's required fields."""
+    schema = shipped_schema("features")
+    feature = schema["$defs"]["feature"]
+    kinds: dict[str, list[str]] = {kind: [] for kind in feature["properties"]["kind"]["enum"]}
+    for rule in feature.get("allOf", []):
+        const = rule.get("if", {}).get("properties", {}).get("kind", {}).get("const")
+        if const in kinds:
+            kinds[const] += list(rule.get("then", {}).get("required", []))
+    return {
+        "top": list(schema["required"]),
+        "format": schema["properties"]["format"]["const"],
+        "version": schema["properties"]["version"]["const"],
+        "feature": list(feature["required"]),
+        "kinds": kinds,
+        "surface": list(schema["$defs"]["surface"]["required"]),
+    }
+
+
+def _features_consistent(doc: dict, where: str) -> None:
+    """The checks of a features document beyond the schema (ids, intervals, vectors)."""
     seen: dict[str, int] = {}
     for i, feature in enumerate(doc["features"]):
         path = f"$.features[{i}]"

@@ -276,3 +276,49 @@ def test_shipped_spec_schema_is_the_composition_of_the_kinds():
     assert load_schema("spec") == spec_schema()
     kinds = spec_schema()["$defs"]["constraint"]["properties"]["kind"]["enum"]
     assert kinds == list(KINDS)
+
+
+# ----- the check on write ------------------------------------------------------------------
+BROKEN = [
+    ("a feature without its kind's field", lambda d: d["features"][0].pop("position")),
+    ("an unknown kind", lambda d: d["features"][1].update(kind="speed_abov")),
+    ("a missing common field", lambda d: d["features"][2].pop("approved")),
+    ("a duplicate id", lambda d: d["features"][3].update(id="ip1")),
+    ("an interval that ends before it starts", lambda d: d["features"][4].update(t_end=0.5)),
+    ("a time that is a string", lambda d: d["features"][5].update(t_start="1.0")),
+    ("a score that is a boolean", lambda d: d["features"][6].update(score=True)),
+    ("a NaN", lambda d: d["features"][7].update(t_end=float("nan"))),
+    ("a zero direction", lambda d: d["features"][7].update(direction=[0.0, 0.0, 0.0])),
+    ("a surface without its normal", lambda d: d["surfaces"][0].pop("normal")),
+    ("another format", lambda d: d.update(format="tacit.spec")),
+    ("no features list", lambda d: d.pop("features")),
+]
+
+
+@pytest.mark.parametrize("what,edit", BROKEN, ids=[b[0] for b in BROKEN])
+def test_the_check_on_write_refuses_what_the_schema_refuses(what, edit):
+    from tacit.features.schemas import check_features
+
+    doc = features_doc()
+    check_features(copy.deepcopy(doc), "features.json")  # the valid document passes
+    edit(doc)
+    with pytest.raises(InputError, match=r"^features\.json"):
+        validate_features(copy.deepcopy(doc), "features.json")
+    with pytest.raises(InputError, match=r"^features\.json"):
+        check_features(doc, "features.json")
+
+
+def test_what_detect_writes_passes_the_full_schema(tmp_path):
+    """Every built-in task's features file, written with the check on write, is valid against
+    the full JSON Schema when read back (``read_features`` validates it)."""
+    from tacit.features.detect import detect
+    from tacit.features.io import read_features, write_features
+    from tacit.perception.synthetic import TASKS, simulate
+
+    for task in TASKS:
+        sim = simulate(task, seed=3, rate=30.0)
+        found = detect(sim.demo, sim.surfaces)
+        path = tmp_path / f"{task}.json"
+        doc = write_features(path, found, demo="demo.csv", surfaces=sim.surfaces)
+        validate_features(doc, str(path))
+        assert len(read_features(path)) == len(found), task
