@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from tacit.core.errors import InputError
+from tacit.perception.surfaces.ply import read_ply_points
 
 # suffixes open3d.io.read_point_cloud understands
 CLOUD_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
@@ -20,13 +21,13 @@ CLOUD_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
 def read_cloud(path: str | os.PathLike) -> tuple[np.ndarray, tuple[float, float, float] | None]:
     """Read a point cloud file: ((N, 3) finite points [m], sensor position or None).
 
-    The sensor position comes from an organised PCD's ``VIEWPOINT`` header (an organised cloud
-    comes straight from a depth sensor; PCL stores the sensor pose there, the origin by default).
-    Open3D prints a warning and returns an empty cloud for a file it cannot parse: that, a
-    missing file and a cloud without finite points are ``InputError``s naming the file.
+    A PLY of the common layouts is read with NumPy (``ply.read_ply_points``), every other file
+    with Open3D. The sensor position comes from an organised PCD's ``VIEWPOINT`` header (an
+    organised cloud comes straight from a depth sensor; PCL stores the sensor pose there, the
+    origin by default). Open3D prints a warning and returns an empty cloud for a file it cannot
+    parse: that, a missing file and a cloud without finite points are ``InputError``s naming
+    the file.
     """
-    import open3d as o3d
-
     path = Path(path)
     if not path.is_file():
         raise InputError("scene file not found", str(path))
@@ -37,16 +38,9 @@ def read_cloud(path: str | os.PathLike) -> tuple[np.ndarray, tuple[float, float,
             f"({', '.join(CLOUD_SUFFIXES)}) or a surfaces .json",
             str(path),
         )
-    previous = o3d.utility.get_verbosity_level()
-    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
-    try:
-        with _quiet_stderr():  # the PLY reader prints its complaints from C
-            cloud = o3d.io.read_point_cloud(str(path), remove_nan_points=False)
-    except (RuntimeError, ValueError, UnicodeDecodeError) as err:
-        raise InputError(f"cannot read point cloud ({err})", str(path)) from err
-    finally:
-        o3d.utility.set_verbosity_level(previous)
-    points = np.asarray(cloud.points, dtype=float)
+    points = read_ply_points(path) if suffix == ".ply" else None
+    if points is None:
+        points = _read_with_open3d(path)
     if len(points) == 0:
         raise InputError(
             f"not a readable {suffix[1:].upper()} point cloud, or it holds no points", str(path)
@@ -56,6 +50,22 @@ def read_cloud(path: str | os.PathLike) -> tuple[np.ndarray, tuple[float, float,
         raise InputError("the point cloud holds no finite points", str(path))
     viewpoint = _pcd_viewpoint(path) if suffix == ".pcd" else None
     return points, viewpoint
+
+
+def _read_with_open3d(path: Path) -> np.ndarray:
+    """(N, 3) points of any cloud file Open3D reads (empty when it cannot parse it)."""
+    import open3d as o3d
+
+    previous = o3d.utility.get_verbosity_level()
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    try:
+        with _quiet_stderr():  # the PLY reader prints its complaints from C
+            cloud = o3d.io.read_point_cloud(str(path), remove_nan_points=False)
+    except (RuntimeError, ValueError, UnicodeDecodeError) as err:
+        raise InputError(f"cannot read point cloud ({err})", str(path)) from err
+    finally:
+        o3d.utility.set_verbosity_level(previous)
+    return np.asarray(cloud.points, dtype=float)
 
 
 @contextmanager
