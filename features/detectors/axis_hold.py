@@ -51,6 +51,7 @@ COVERS = 0.5  # [1] ... covering less than this share of it is a fragment of it
 RATE = 20.0  # [Hz] the searches run at most at this rate (holds last 2 s; the rotations are
 # smoothed over at least 0.1 s)
 CHAIN_RATE = 10.0  # [Hz] grid of the longest-first search in chains of pieces
+MANY_SAMPLES = 400_000  # [1] samples one block of batched interval checks holds at most
 
 
 def mean_axes(mean_rotation: np.ndarray, up: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -69,10 +70,16 @@ def mean_axes(mean_rotation: np.ndarray, up: np.ndarray | None) -> tuple[np.ndar
 
 def hold_test(
     rot: np.ndarray, cos_allowed: float, up: np.ndarray | None
-) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[int, int], bool]]:
-    """The criterion on windows (``check``: index blocks (k, L) -> (k,) bool) and on one
-    interval (``ok(i, j)``, inclusive) for rotation matrices ``rot`` (N, 3, 3)."""
+) -> tuple[
+    Callable[[np.ndarray], np.ndarray],
+    Callable[[int, int], bool],
+    Callable[[np.ndarray, np.ndarray], np.ndarray],
+]:
+    """The criterion on windows (``check``: index blocks (k, L) -> (k,) bool), on one
+    interval (``ok(i, j)``, inclusive) and on arrays of intervals (``ok_many(i, j)``: (k,)
+    starts and ends -> (k,) bool) for rotation matrices ``rot`` (N, 3, 3)."""
     csum = np.concatenate([np.zeros((1, 3, 3)), np.cumsum(rot, axis=0)])
+    flat = np.ascontiguousarray(rot.reshape(-1, 9))
 
     def check(block: np.ndarray) -> np.ndarray:
         a, b = block[:, 0], block[:, -1] + 1
@@ -91,7 +98,30 @@ def hold_test(
         direction = direction / max(math.sqrt(direction @ direction), 1e-12)
         return bool(np.all((rot[i : j + 1] @ axis) @ direction >= cos_allowed))
 
-    return check, ok
+    def ok_many(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """``ok`` of every interval [i_k, j_k], in blocks of at most ``MANY_SAMPLES``."""
+        i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+        out = np.empty(len(i), bool)
+        lengths = j - i + 1
+        k = 0
+        while k < len(i):
+            stop = k + max(1, int(np.searchsorted(np.cumsum(lengths[k:]), MANY_SAMPLES)))
+            out[k:stop] = _ok_block(i[k:stop], j[k:stop])
+            k = stop
+        return out
+
+    def _ok_block(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        axis, direction = mean_axes((csum[j + 1] - csum[i]) / (j + 1 - i)[:, None, None], up)
+        lengths = j - i + 1
+        offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        owner = np.repeat(np.arange(len(i)), lengths)
+        samples = np.arange(int(lengths.sum())) - offsets[owner] + i[owner]
+        # direction . (R axis) = <R, direction axis^T>, as one product of flat rows
+        weights = (direction[:, :, None] * axis[:, None, :]).reshape(-1, 9)
+        cos = np.einsum("kn,kn->k", flat[samples], weights[owner])
+        return np.minimum.reduceat(cos, offsets) >= cos_allowed
+
+    return check, ok, ok_many
 
 
 def detect_axis_hold(s: Signals, config: DetectionConfig) -> list[Feature]:
@@ -113,7 +143,7 @@ def detect_axis_hold(s: Signals, config: DetectionConfig) -> list[Feature]:
     out = []
     for prefer in passes:
         bad = np.concatenate([[0], np.cumsum(~free)])
-        check, ok = hold_test(rot, cos_allowed, prefer)
+        check, ok, ok_many = hold_test(rot, cos_allowed, prefer)
 
         def check_free(block: np.ndarray, check=check, bad=bad) -> np.ndarray:
             return (bad[block[:, -1] + 1] == bad[block[:, 0]]) & check(block)
@@ -121,9 +151,18 @@ def detect_axis_hold(s: Signals, config: DetectionConfig) -> list[Feature]:
         def ok_free(i: int, j: int, ok=ok, bad=bad) -> bool:
             return bad[j + 1] == bad[i] and ok(i, j)
 
+        def ok_free_many(i: np.ndarray, j: np.ndarray, ok_many=ok_many, bad=bad) -> np.ndarray:
+            out = bad[j + 1] == bad[i]
+            out[out] = ok_many(i[out], j[out])
+            return out
+
         found = []
         pieces = _longest_in_chains(
-            greedy_intervals(len(t), min_len, check_free, ok_free, free), ok_free, dt, min_len
+            greedy_intervals(len(t), min_len, check_free, ok_free, free),
+            ok_free,
+            ok_free_many,
+            dt,
+            min_len,
         )
         for a, b in pieces:
             duration = t[b] - t[a]
@@ -161,7 +200,11 @@ def detect_axis_hold(s: Signals, config: DetectionConfig) -> list[Feature]:
 
 
 def _longest_in_chains(
-    pieces: list[tuple[int, int]], ok: Callable[[int, int], bool], dt: float, min_len: int
+    pieces: list[tuple[int, int]],
+    ok: Callable[[int, int], bool],
+    ok_many: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    dt: float,
+    min_len: int,
 ) -> list[tuple[int, int]]:
     """Pieces that follow each other without a gap are one held phase cut where the hand
     wavered: they are segmented again longest first (``band.longest_intervals`` on a
@@ -182,6 +225,7 @@ def _longest_in_chains(
             lambda i, j, grid=grid: ok(int(grid[i]), int(grid[j])),
             max(2, int(math.ceil(min_len / step))),
             np.ones(len(grid), bool),
+            lambda i, j, grid=grid: ok_many(grid[i], grid[j]),
         )
         out += [(int(grid[i]), int(grid[j])) for i, j in coarse] or [pieces[k] for k in chain]
     return sorted(out)

@@ -116,13 +116,20 @@ def decimation(dt: float, rate: float) -> int:
 
 
 def longest_intervals(
-    n: int, ok: Callable[[int, int], bool], min_len: int, can_start: np.ndarray
+    n: int,
+    ok: Callable[[int, int], bool],
+    min_len: int,
+    can_start: np.ndarray,
+    ok_many: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> list[tuple[int, int]]:
     """Maximal intervals [i, j] with ``ok(i, j)`` and at least ``min_len`` samples, longest first.
 
     For every start the last end that keeps ``ok`` is found by galloping and bisection; the
     longest such interval is taken, and the parts of the time line left and right of it are
     searched the same way, so a long hold is not cut short by an earlier, shorter one.
+    ``ok_many(i, j)``, the criterion on arrays of intervals ((k,) starts and ends -> (k,) bool),
+    lets every start gallop and bisect in lockstep (``last_ends``): the same probes, the same
+    ends, a NumPy step per probe instead of a Python call per start and probe.
     """
 
     def last_end(i: int, hi: int) -> int:
@@ -141,9 +148,15 @@ def longest_intervals(
         return lo
 
     ends = np.full(n, -1)
-    for i in range(n - min_len + 1):
-        if can_start[i] and ok(i, i + min_len - 1):
-            ends[i] = last_end(i, n - 1)
+    if ok_many is not None:
+        starts = np.flatnonzero(np.asarray(can_start, bool)[: max(n - min_len + 1, 0)])
+        if len(starts):
+            starts = starts[ok_many(starts, starts + min_len - 1)]
+            ends[starts] = last_ends(starts, n - 1, ok_many, min_len)
+    else:
+        for i in range(n - min_len + 1):
+            if can_start[i] and ok(i, i + min_len - 1):
+                ends[i] = last_end(i, n - 1)
 
     def solve(lo: int, hi: int) -> list[tuple[int, int]]:
         best = None
@@ -160,6 +173,42 @@ def longest_intervals(
         return solve(lo, best[0] - 1) + [best] + solve(best[1] + 1, hi)
 
     return solve(0, n - 1)
+
+
+def last_ends(
+    starts: np.ndarray,
+    hi: int,
+    ok_many: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    min_len: int,
+) -> np.ndarray:
+    """(k,) the last end of each start that galloping then bisection reach (``ok`` holds at
+    ``start + min_len - 1``, no end beyond ``hi``): ``longest_intervals``' per-start search, all
+    starts in lockstep."""
+    starts = np.asarray(starts, np.int64)
+    lo = starts + min_len - 1
+    step = np.ones_like(lo)
+    top = lo + step
+    galloping = np.ones(len(starts), bool)
+    while True:
+        act = np.flatnonzero(galloping & (top <= hi))
+        if not len(act):
+            break
+        good = np.asarray(ok_many(starts[act], top[act]), bool)
+        g = act[good]
+        lo[g] = top[g]
+        step[g] *= 2
+        top[g] = lo[g] + step[g]
+        galloping[act[~good]] = False
+    top = np.minimum(top, hi + 1)
+    while True:
+        act = np.flatnonzero(top - lo > 1)
+        if not len(act):
+            break
+        mid = (lo[act] + top[act]) // 2
+        good = np.asarray(ok_many(starts[act], mid), bool)
+        lo[act[good]] = mid[good]
+        top[act[~good]] = mid[~good]
+    return lo
 
 
 def chains(intervals: list[tuple[int, int]], max_gap: int = 1) -> list[list[int]]:
