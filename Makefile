@@ -28,9 +28,16 @@ $(STAMP): pyproject.toml setup.py
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(VENV)/bin/pytest -q -n auto
+	@$(NAMESPACE)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
 
+# mkdocstrings reads the tacit.* tree (scripts/mkdocs_namespace.py) before the MkDocs hook that
+# lays it out has run: on a fresh clone the first build found no tacit.features. Lay it out first.
+NAMESPACE = $(PY) -c 'import sys; sys.path.insert(0, "scripts"); import mkdocs_namespace as m; \
+	m.namespace_tree(m.ROOT / "build" / "namespace")'
+
 docs: $(STAMP)
+	@$(NAMESPACE)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
 
 demo: $(STAMP)
