@@ -1,13 +1,18 @@
 """replay.html cost against the replay length: scene build time, page write time, page size.
 
 Both arms (Panda) replay the same number of samples at 30 Hz; no spec, no demo. Prints a table.
-Run: ``.venv/bin/python benchmarks/viewer.py``.
+With ``--folder DIR`` (a ``tacit demo`` output folder: ``spec.json``, ``demo.csv`` and
+``reconstruction/*.csv``), the page of that run instead: every method's arm, the spec and the
+demo, as ``tacit reconstruct`` writes it (target: carry_glass's under 3 MB).
+Run: ``.venv/bin/python benchmarks/viewer.py [--folder out/demo]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -15,7 +20,34 @@ from tacit.reconstruction.viewer import build_replay_scene, write_replay_html
 from tacit.robots.registry import load_robot
 
 
+def folder_page(folder: Path) -> None:
+    """The page of a ``tacit demo`` folder's reconstruction: build and write time, size."""
+    from tacit.reconstruction.io import read_joint_csv
+
+    robot = load_robot("panda")
+    replays = {}
+    for name in ("optimized", "cloned", "dmp", "keyframes"):
+        path = folder / "reconstruction" / f"{name}.csv"
+        if path.is_file():
+            t, q, _ = read_joint_csv(path)
+            replays[name] = (t, q)
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        page = write_replay_html(out, robot, replays, folder / "spec.json", folder / "demo.csv")
+        write = time.perf_counter() - start
+        size = page.stat().st_size / 1e6
+    print("| folder | arms | build + write [s] | page [MB] |")
+    print("|---|---:|---:|---:|")
+    print(f"| {folder} | {len(replays)} | {write:.2f} | {size:.2f} |")
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folder", type=Path, help="a tacit demo output folder")
+    args = parser.parse_args()
+    if args.folder:
+        folder_page(args.folder)
+        return
     robot = load_robot("panda")
     print("| samples per arm | duration [s] | build [s] | write [s] | page [MB] |")
     print("|---:|---:|---:|---:|---:|")
