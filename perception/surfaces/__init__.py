@@ -4,10 +4,11 @@ Method, in the order ``extract_surfaces`` applies it:
 
 1. drop non-finite points; voxel-downsample (``voxel_size``) so that point counts measure area
    rather than sensor density, and big clouds stay fast;
-2. repeated RANSAC (Open3D ``segment_plane``) on the points not yet explained, repeatably: a
-   seeded subsample, a fixed seed and no early stop (see ``_ransac``), then least-squares
-   refinement on all points. The inlier distance is adaptive by default: a first coarse RANSAC
-   (``coarse_threshold``) on the whole cloud finds the dominant plane, its residuals give a
+2. repeated RANSAC (in NumPy, hypotheses scored as Open3D's ``segment_plane`` scores them) on
+   the points not yet explained, repeatably: a seeded subsample, a fixed seed and no early stop
+   (see ``_ransac``), then least-squares refinement on all points. The inlier distance is
+   adaptive by default: a first coarse RANSAC (``coarse_threshold``) on the whole cloud finds
+   the dominant plane, its residuals give a
    robust noise estimate ``sigma = 1.4826 * MAD``, and the threshold is ``clip(3 sigma, min,
    max)``; each plane's inlier slab then narrows to 3 sigma of its own residuals (a depth
    sensor's noise grows with range), never wider than that threshold;

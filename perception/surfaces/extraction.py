@@ -15,6 +15,8 @@ from tacit.core.errors import InputError
 from tacit.perception.surfaces.facing import face_demo
 from tacit.perception.surfaces.model import Surface, SurfaceConfig
 
+RANSAC_BLOCK = 1_000_000  # [1] point-hypothesis distances evaluated at once
+
 
 @dataclass(frozen=True)
 class _Patch:
@@ -59,10 +61,53 @@ def _voxel_downsample(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.
     return centroids / counts[:, None], counts.astype(np.int64)
 
 
-def _o3d_cloud(points: np.ndarray):
-    import open3d as o3d
+def _hypotheses(sample: np.ndarray, config: SurfaceConfig) -> tuple[np.ndarray, np.ndarray]:
+    """((H, 3) unit normals, (H,) offsets) of ``config.iterations`` planes through
+    ``config.ransac_n`` distinct seeded random points of ``sample`` (degenerate draws have a zero
+    normal)."""
+    rng = np.random.default_rng(config.seed)
+    n, k = len(sample), min(config.ransac_n, len(sample))
+    picks = rng.integers(0, n, (config.iterations, k))
+    for _ in range(100):  # redraw the rows that pick a point twice
+        ordered = np.sort(picks, axis=1)
+        twice = np.flatnonzero((ordered[:, 1:] == ordered[:, :-1]).any(axis=1))
+        if not len(twice):
+            break
+        picks[twice] = rng.integers(0, n, (len(twice), k))
+    chosen = sample[picks]  # (H, k, 3)
+    if k == 3:
+        normals = np.cross(chosen[:, 1] - chosen[:, 0], chosen[:, 2] - chosen[:, 0])
+    else:
+        centred = chosen - chosen.mean(axis=1, keepdims=True)
+        normals = np.linalg.svd(centred)[2][:, 2]
+    norms = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.divide(normals, norms, out=np.zeros_like(normals), where=norms > 1e-12)
+    return normals, -np.einsum("hj,hj->h", normals, chosen[:, 0])
 
-    return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points)))
+
+def _best_plane(sample: np.ndarray, threshold: float, config: SurfaceConfig):
+    """(unit normal (3,), offset) of the RANSAC plane of ``sample``: the hypothesis with the
+    most points within ``threshold`` (then the lowest RMS distance of those), refitted by least
+    squares to them; None when no hypothesis holds 3 points."""
+    normals, offsets = _hypotheses(sample, config)
+    counts = np.zeros(len(normals), np.int64)
+    block = max(1, RANSAC_BLOCK // max(len(sample), 1))
+    for start in range(0, len(normals), block):
+        d = sample @ normals[start : start + block].T
+        d += offsets[start : start + block]
+        np.abs(d, out=d)
+        counts[start : start + block] = np.count_nonzero(d < threshold, axis=0)
+    counts[~normals.any(axis=1)] = 0
+    # ties in the inlier count go to the lowest RMS distance, then to the first drawn
+    tied = np.flatnonzero(counts == counts.max())
+    d = np.abs(sample @ normals[tied].T + offsets[tied])
+    rms = np.sqrt(np.where(d < threshold, d * d, 0.0).sum(axis=0) / max(int(counts.max()), 1))
+    best = int(tied[np.argmin(rms)])
+    if counts[best] < 3:
+        return None
+    inliers = np.abs(sample @ normals[best] + offsets[best]) < threshold
+    centroid, vt = _fit_plane(sample[inliers])
+    return vt[2], -float(vt[2] @ centroid)
 
 
 def _ransac(
@@ -70,29 +115,23 @@ def _ransac(
 ) -> np.ndarray:
     """Indices of the inliers of the best plane of ``points``, repeatably.
 
-    Open3D's ``segment_plane`` finds the hypothesis on at most ``ransac_sample`` points (a seeded
-    subsample). With its default early stop, Open3D 0.20 returned different planes from run to
-    run of the same seeded call (multi-threaded RANSAC), so it runs all iterations
-    (``probability=1.0``) with a fixed seed: the same input then gives the same planes. The
-    hypothesis is then refined on all points: least-squares plane of the inliers, inliers again
-    (three times); with the adaptive threshold, the inlier slab narrows to 3 sigma of this
-    plane's own residuals (robust MAD), so that a near, precise plane does not swallow the
-    bottoms of the objects on it while a far, noisy one keeps its points.
+    The hypothesis is found on at most ``ransac_sample`` points (a seeded subsample): all
+    ``iterations`` seeded hypotheses are scored at once in NumPy (``_best_plane``: most inliers,
+    then the lowest RMS distance, as Open3D's ``segment_plane`` scores them, with no early stop),
+    so the same input gives the same planes. The hypothesis is then refined on all points:
+    least-squares plane of the inliers, inliers again (three times); with the adaptive
+    threshold, the inlier slab narrows to 3 sigma of this plane's own residuals (robust MAD), so
+    that a near, precise plane does not swallow the bottoms of the objects on it while a far,
+    noisy one keeps its points.
     """
-    import open3d as o3d
-
     sample = points
     if len(points) > config.ransac_sample:
         rng = np.random.default_rng(config.seed)
         sample = points[rng.choice(len(points), config.ransac_sample, replace=False)]
-    o3d.utility.random.seed(config.seed)
-    model, _ = _o3d_cloud(sample).segment_plane(
-        distance_threshold=threshold,
-        ransac_n=config.ransac_n,
-        num_iterations=config.iterations,
-        probability=1.0,
-    )
-    normal, offset = np.asarray(model[:3], dtype=float), float(model[3])
+    plane = _best_plane(sample, threshold, config)
+    if plane is None:
+        return np.zeros(0, dtype=np.int64)
+    normal, offset = plane
     scale = np.linalg.norm(normal)
     if not np.isfinite(scale) or scale == 0:
         return np.zeros(0, dtype=np.int64)
