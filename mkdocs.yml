@@ -44,6 +44,7 @@ nav:
       - Reconstruction: guide/reconstruction.md
       - Viewer: guide/viewer.md
   - Formats and command line: formats.md
+  - Speed: speed.md
   - API reference:
       - tacit (the pipeline): reference/api.md
       - Features and the spec: reference/features.md
