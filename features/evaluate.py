@@ -8,6 +8,11 @@ the summed IoU. Truth marked ``"optional": true`` costs nothing when missed; a d
 to it, or lying mostly (more than half its duration) inside an optional true interval of the same
 kind, is neither a true nor a false positive ("ignored"). Every other detection is a false
 positive and every unmatched required truth a false negative. The paper's "accuracy" is recall.
+
+Clock times: a demo stamped with clock times is read from t = 0, and its features file keeps
+the clock time of that 0 (``parameters.reader.time_origin``). ``align_truth`` puts labels on
+the same axis: labels written in clock time (a first time of at least 1e8 s) or with their own
+``time_origin`` are shifted by the difference; labels already from 0 are left as they are.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from tacit.features.detectors.common import interval_iou
-from tacit.features.io import KINDS, Feature
+from tacit.features.io import KINDS, Feature, FeatureSet
 
 MIN_IOU = 0.5  # [1]
 MAX_POSITION_ERROR = 0.05  # [m] intermediary points
@@ -88,6 +93,33 @@ class KindScore:
 
 def _position(f: Feature) -> np.ndarray:
     return np.asarray(f.get("position", [np.nan] * 3), dtype=float).reshape(3)
+
+
+def time_origin(features: FeatureSet) -> float | None:
+    """The clock time [s] of t = 0 a features file records (``parameters.reader``), if any."""
+    reader = (features.parameters or {}).get("reader") or {}
+    value = reader.get("time_origin") if isinstance(reader, dict) else None
+    return None if value is None else float(value)
+
+
+def align_truth(truth: FeatureSet, origin: float | None) -> list[Feature]:
+    """``truth``'s features on the time axis of a demo read from ``origin`` (the clock time
+    of its t = 0, None: not shifted): labels in clock time (the first one at 1e8 s or later)
+    or with their own ``time_origin`` are moved by the difference (module docstring)."""
+    from dataclasses import replace
+
+    from tacit.perception.readers.base import CLOCK_MIN
+
+    features = list(truth.features)
+    own = time_origin(truth)
+    if own is None and features and min(f.t_start for f in features) >= CLOCK_MIN:
+        own = 0.0  # written in clock time
+    if own is None:
+        return features
+    shift = own - (origin or 0.0)
+    if shift == 0.0:
+        return features
+    return [replace(f, t_start=f.t_start + shift, t_end=f.t_end + shift) for f in features]
 
 
 def match_kind(kind: str, truth: Sequence[Feature], detected: Sequence[Feature]) -> KindScore:

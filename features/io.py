@@ -63,8 +63,23 @@ EXTRA_FIELDS: dict[str, tuple[str, ...]] = {
 _COMMON = ("id", "kind", "t_start", "t_end", "approved", "score", "optional")
 
 
+SIGNIFICANT = 10  # digits a written float keeps at least
+RESOLUTION = 1e-9  # [s], [m] and every other SI figure: never coarser than this, at any offset
+
+
+def _digits(value: float) -> int:
+    """Significant digits that keep ``value`` to ``SIGNIFICANT`` digits and to ``RESOLUTION``
+    absolute (a clock time of 1.7e9 s keeps its nanoseconds; 17 digits round-trip exactly)."""
+    if value == 0.0:
+        return SIGNIFICANT
+    magnitude = math.floor(math.log10(abs(value)))
+    return min(17, max(SIGNIFICANT, magnitude - math.floor(math.log10(RESOLUTION)) + 1))
+
+
 def _plain(value: Any) -> Any:
-    """numpy scalars/arrays -> JSON-ready floats and lists (rounded to 1e-9 relative)."""
+    """numpy scalars/arrays -> JSON-ready floats and lists: each float rounded to 10
+    significant digits but never coarser than 1e-9 absolute (``_digits``), so that no time or
+    position loses precision a reader needs, and files stay free of float noise."""
     if isinstance(value, np.ndarray):
         return [_plain(v) for v in value.tolist()]
     if isinstance(value, list | tuple):
@@ -75,7 +90,7 @@ def _plain(value: Any) -> Any:
         return int(value)
     if isinstance(value, float | np.floating):
         value = float(value)
-        return float(f"{value:.10g}") if math.isfinite(value) else value
+        return float(f"{value:.{_digits(value)}g}") if math.isfinite(value) else value
     return value
 
 

@@ -332,19 +332,19 @@ def process_demo(
         record["features"] = len(detection.features)
         record["kinds"] = counts
         if inputs.labels:
-            from tacit.features.evaluate import evaluate
+            from tacit.features.evaluate import align_truth, evaluate, time_origin
             from tacit.features.io import FeatureSet, read_features
 
-            truth = read_features(inputs.labels)
             # the features as written (rounded), exactly what `tacit evaluate` reads back
             written_set = FeatureSet.from_dict(detection.document, str(out / FEATURES))
-            scores = evaluate(truth.features, written_set.features)
+            truth = align_truth(read_features(inputs.labels), time_origin(written_set))
+            scores = evaluate(truth, written_set.features)
             write_json(out / EVALUATION, to_json(scores))
             written.append(out / EVALUATION)
             record["scores"] = {k: s.to_dict(details=False) for k, s in scores.items()}
             if opts.reconstruct:
                 record["reconstruction"] = _reconstruct(
-                    inputs, out, detection.document, truth.features, opts, written
+                    inputs, out, detection.document, truth, opts, written
                 )
         elif opts.reconstruct:
             raise InputError(

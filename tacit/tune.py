@@ -181,8 +181,9 @@ def _load(demo: tuple, scene: tuple | None, labels: tuple, source: str) -> tuple
     and the reader options as JSON)."""
     import json
 
+    from tacit.features.evaluate import align_truth
     from tacit.features.io import read_features
-    from tacit.perception.readers import ReadOptions, read_demo
+    from tacit.perception.readers import ReadOptions, read_recording
 
     surfaces = []
     if scene is not None:
@@ -190,7 +191,9 @@ def _load(demo: tuple, scene: tuple | None, labels: tuple, source: str) -> tuple
 
         surfaces = load_scene(scene[0])
     reader = ReadOptions.from_parameters(json.loads(source) or None, "reader flags")
-    return read_demo(demo[0], reader), surfaces, list(read_features(labels[0]).features)
+    recording = read_recording(demo[0], reader)
+    truth = align_truth(read_features(labels[0]), recording.t_origin)  # clock-time labels
+    return recording.trajectory, surfaces, truth
 
 
 def score_configs(

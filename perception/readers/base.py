@@ -15,6 +15,12 @@ about units and clocks. ``finish`` then applies, in this order:
    "Length Units", an HDF5 ``units`` attribute, metres for ROS by REP 103), else metres; without
    ``--units``, a demo whose positions then span more than ``MAX_SPAN`` (10 m) is refused: it is
    almost certainly in millimetres (or its file states the wrong unit).
+4. clock times: a demo whose first time is at least ``CLOCK_MIN`` (1e8 s, more than three
+   years: no recording lasts that long, UNIX seconds of any date after 1973 do) is read from
+   t = 0 at its first pose, whatever its reader; ``Recording.t_origin`` is the clock time of
+   that 0, and one note says it. A float64 holds UNIX seconds to 0.24 us only, so the
+   shifted times are rounded to the microsecond (the digits below are float noise; integer
+   clocks such as ROS nanoseconds are shifted exactly, before their conversion to seconds).
 """
 
 from __future__ import annotations
@@ -34,6 +40,8 @@ LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}  # [m] per unit
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}  # [s] per unit; and "epoch"
 QUAT_ORDERS = ("xyzw", "wxyz")
 MAX_SPAN = 10.0  # [m] positions spanning more than this without a stated unit are refused
+CLOCK_MIN = 1e8  # [s] a first time at least this large is a clock time (UNIX seconds)
+CLOCK_DIGITS = 6  # shifted float clock times are kept to the microsecond
 
 # ReadOptions field -> its command-line flag (tacit/commands/_args.py adds them)
 FLAGS = {
@@ -107,6 +115,10 @@ class ReadOptions:
         known = {f.name for f in fields(cls)}
         values: dict[str, Any] = {}
         for key, value in data.items():
+            if key == "time_origin":  # what the demo's t = 0 was on its clock: a record
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    raise InputError(f"expected a number, got {value!r}", f"{where}.{key}")
+                continue
             if key not in known:
                 raise InputError(f"unknown reader option {key!r}", f"{where}.{key}")
             if key == "columns":
@@ -256,7 +268,33 @@ def finish_units(
                 "with --units mm (or --units cm; --units m if they really are metres)",
                 traj.source,
             )
+    traj, t_origin = _from_clock(traj, t_origin, notes)
     return Recording(traj, reader, tuple(notes), t_origin, name)
+
+
+def _from_clock(
+    traj: Trajectory, t_origin: float | None, notes: list[str]
+) -> tuple[Trajectory, float | None]:
+    """Step 4 of ``finish``: clock times start at 0; the note giving the clock time of 0."""
+    if t_origin is None and len(traj) and float(traj.t[0]) >= CLOCK_MIN:
+        t_origin = float(traj.t[0])
+        t = traj.t - traj.t[0]
+        rounded = np.round(t, CLOCK_DIGITS)
+        traj = replace(traj, t=rounded if np.all(np.diff(rounded) > 0.0) else t)
+    if t_origin is not None:
+        notes.append(origin_note(t_origin))
+    return traj, t_origin
+
+
+def origin_note(t_origin: float) -> str:
+    """``t = 0 is ... clock time ...`` with the UTC date when the clock is UNIX time."""
+    text = f"clock times: t = 0 is the first pose, at {t_origin:.6f} s of the recording's clock"
+    if t_origin >= CLOCK_MIN:
+        import datetime
+
+        when = datetime.datetime.fromtimestamp(t_origin, tz=datetime.UTC)
+        text += f" ({when.strftime('%Y-%m-%d %H:%M:%S.%f')} UTC as UNIX time)"
+    return text
 
 
 def _length_scale(

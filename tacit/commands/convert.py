@@ -13,7 +13,8 @@ messages, HDF5 (robomimic's data/demo_N/obs/robot0_eef_pos and robot0_eef_quat; 
 dataset path), OptiTrack Motive CSV exports and .npz. Every verb that reads a demonstration
 takes the same sources and flags, so converting first is optional.
 
-Times from an absolute clock (ROS stamps, --time-unit epoch) start at 0 at the first pose.
+Times from an absolute clock (ROS stamps, --time-unit epoch, or any first time of at least
+1e8 s: UNIX seconds) start at 0 at the first pose; a note gives the clock time of that 0.
 Positions are scaled by --units, else by the unit the file states (Motive's Length Units, an
 HDF5 units attribute, metres for ROS); positions spanning more than 10 m without a stated unit
 are refused. Formats, aliases and examples: docs/formats.md.
@@ -55,8 +56,6 @@ def run(args: argparse.Namespace) -> int:
         f"{what}): {traj.duration:.3f} s at {traj.rate:.4g} Hz, positions in "
         f"{recording.units} (written in m)",
     ]
-    if recording.t_origin is not None:
-        lines.append(f"t = 0 is the first pose, at {recording.t_origin:.6f} s of its clock")
     lines.append(f"wrote {out}")
     print("\n".join(lines))
     return 0

@@ -151,14 +151,17 @@ def detect_demo(
     turned to face the demonstration.
     """
     from tacit.api import detect_with_signals
-    from tacit.perception.readers import ReadOptions, read_demo
+    from tacit.perception.readers import ReadOptions, read_recording
 
     reader = reader or ReadOptions()
     out = Path(out)
-    notes: list[str] = []
-    traj = read_demo(demo, reader, notes)
+    recording = read_recording(demo, reader)
+    traj, notes = recording.trajectory, list(recording.notes)
     for text in notes if note is not None else ():
         note(text)
+    recorded = reader.to_parameters()
+    if recording.t_origin is not None:  # clock-time labels are shifted by it (evaluate, tune)
+        recorded["time_origin"] = recording.t_origin
     found, signals, surfaces = detect_with_signals(
         traj,
         scene,
@@ -166,7 +169,7 @@ def detect_demo(
         rate,
         tool_offset,
         infer_surfaces,
-        reader=reader.to_parameters(),
+        reader=recorded,
         demo_ref=os.path.relpath(Path(demo).resolve(), out.resolve().parent),
     )
     document = found.save(out)

@@ -12,7 +12,8 @@ intersection-over-union is at least 0.5 (intermediary points: also within 5 cm);
 one-to-one. Optional truth (near a threshold) costs nothing when missed, and a detection that
 matches it or lies mostly inside it counts neither way. Prints a confusion table per kind (like
 the paper's Tables 1-6) and a summary of TP, FP, FN, precision, recall (the paper's "accuracy")
-and F1; --json prints the same as JSON.
+and F1; --json prints the same as JSON. Labels in clock time (UNIX seconds) are shifted by the
+clock time the features file records for its t = 0 (parameters.reader.time_origin).
 """
 
 
@@ -30,12 +31,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tacit.features.evaluate import evaluate, report, to_json
+    from tacit.features.evaluate import align_truth, evaluate, report, time_origin, to_json
     from tacit.features.io import read_features
 
     truth = read_features(args.truth)
     detected = read_features(args.features)
-    scores = evaluate(truth.features, detected.features)
+    scores = evaluate(align_truth(truth, time_origin(detected)), detected.features)
     if args.json:
         print(json.dumps(to_json(scores), indent=2))
     else:
