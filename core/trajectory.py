@@ -328,10 +328,20 @@ class Kinematics:
 
 
 # ----- CSV ---------------------------------------------------------------------------------
-def read_csv(path: str | os.PathLike) -> Trajectory:
-    """Read a demonstration CSV; every bad input raises ``InputError`` naming file and line."""
+def read_csv(path: str | os.PathLike, notes: list[str] | None = None) -> Trajectory:
+    """Read a demonstration CSV; every bad input raises ``InputError`` naming file and line.
+    ``notes`` hears about rows read as gaps (``from_samples``)."""
+    data, locate = read_csv_columns(path)
+    return from_samples(data[:, 0], data[:, 1:], str(path), locate, notes=notes)
+
+
+def read_csv_columns(
+    path: str | os.PathLike, text: str | None = None
+) -> tuple[np.ndarray, Callable[[int], str]]:
+    """The ``t,x,y,z,qx,qy,qz,qw`` columns of a demonstration CSV (N, 8), not yet validated
+    (empty cells NaN), and ``locate(k)``: ``"demo.csv:12"``, the file line of row k."""
     path = Path(path)
-    text = read_text_file(path)
+    text = read_text_file(path) if text is None else text
     table = read_table(path, delimiter=",", text=text)
     if table.names is None:
         raise InputError("empty file: expected a header row t,x,y,z,qx,qy,qz,qw", f"{path}:1")
@@ -339,7 +349,7 @@ def read_csv(path: str | os.PathLike) -> Trajectory:
     data, lines = table.numbers([names.index(c) for c in COLUMNS], COLUMNS)
     if not len(data):
         raise InputError("fewer than 2 valid frames (no data rows)", str(path))
-    return from_samples(data[:, 0], data[:, 1:], str(path), lambda k: f"{path}:{lines[k]}")
+    return data, lambda k: f"{path}:{lines[k]}"
 
 
 def _header(cells: list[str], path: Path) -> list[str]:
@@ -361,10 +371,12 @@ def from_samples(
     locate: Callable[[int], str],
     t_label: str = "column 't'",
     quat_label: str = "columns 'qx,qy,qz,qw'",
+    notes: list[str] | None = None,
 ) -> Trajectory:
     """Validate raw samples into a ``Trajectory``: the rules of docs/formats.md.
 
-    t: (N,) [s]; pose: (N, 7) ``x y z qx qy qz qw`` (NaN anywhere in a row: a gap, dropped).
+    t: (N,) [s]; pose: (N, 7) ``x y z qx qy qz qw`` (NaN or inf anywhere in a row, or a row cut
+    short: a gap, dropped, and one line appended to ``notes`` with the count and the first).
     ``locate(k)`` names sample k in messages (``"demo.csv:12"``); the labels name the time and
     quaternion fields as the source calls them. Times must be finite and strictly increasing,
     quaternion norms in [0.5, 2] (then normalised and made continuous), at least 2 full poses.
@@ -392,9 +404,29 @@ def from_samples(
     if ok.sum() < 2:
         raise InputError(f"fewer than 2 valid frames ({int(ok.sum())} with a full pose)", source)
     if not ok.all():
+        if notes is not None:
+            notes.append(gap_note(pose, ok, locate))
         t, pose, norm = t[ok], pose[ok], norm[ok]
     quat = make_continuous(pose[:, 3:] / norm[:, None])
     return Trajectory(t, pose[:, :3], quat, source=source)
+
+
+def gap_note(pose: np.ndarray, ok: np.ndarray, locate: Callable[[int], str]) -> str:
+    """``"19 of 969 poses ... read as gaps, the first at demo.csv:45"``: what was dropped."""
+    bad = np.flatnonzero(~ok)
+    values = pose[bad]
+    kinds = [
+        name
+        for name, hit in (
+            ("empty/NaN", np.isnan(values).any()),
+            ("inf", np.isinf(values).any()),
+        )
+        if hit
+    ]
+    return (
+        f"{len(bad)} of {len(ok)} poses have {' or '.join(kinds)} values (a tracking gap, or a "
+        f"row cut short): read as gaps, the first at {locate(int(bad[0]))}"
+    )
 
 
 _CHUNK = 65536  # rows formatted per string operation

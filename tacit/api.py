@@ -52,7 +52,7 @@ def read_demo(source: PathLike, notes: list[str] | None = None, **options: Any) 
     ``options`` are the reader options of ``tacit convert``, by their field names:
     ``columns`` (``"t=stamp,x=px"`` or pairs), ``rate`` [Hz], ``time_unit`` (``s ms us ns
     epoch``), ``quat_order`` (``xyzw``/``wxyz``), ``units`` (``m cm mm``), ``topic``,
-    ``frame``, ``demo_key``, ``rigid_body``."""
+    ``frame``, ``demo_key``, ``rigid_body``, ``up`` (``x y z -x -y -z``: turned to z)."""
     from tacit.perception.readers import ReadOptions
     from tacit.perception.readers import read_demo as read
     from tacit.perception.readers.base import parse_columns

@@ -63,8 +63,11 @@ def test_epoch_timestamps_keep_their_fractions_and_the_table_its_columns(sim, tm
     capsys.readouterr()
     out = tmp_path / "f.json"
     assert main(["detect", str(tmp_path / "epoch.csv"), "--out", str(out)]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert "3 tracking gap(s), longest 1.35 s at t = 1700000006.65 s" in lines[0], lines[0]
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    # clock times are read from 0 (the first pose), with one note giving its clock time
+    assert captured.err.count("clock times: t = 0 is the first pose, at 1700000000.") == 1
+    assert "3 tracking gap(s), longest 1.35 s at t = 6.65 s" in lines[0], lines[0]
     assert "1 over 1 s: features split there" in lines[0]
     header, rows = lines[1], [ln for ln in lines[2:] if not ln.startswith("wrote")]
     assert rows

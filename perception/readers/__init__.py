@@ -22,6 +22,7 @@ from tacit.core.trajectory import Trajectory
 from tacit.perception.readers import hdf5, motive, npz, rosbag, text
 from tacit.perception.readers.base import (
     FLAGS,
+    UNIVERSAL,
     Reader,
     ReadOptions,
     Recording,
@@ -66,7 +67,7 @@ def read_recording(path: str | os.PathLike, options: ReadOptions | None = None) 
     options = options or ReadOptions()
     reader = reader_for(path)
     for name in options.given():
-        if name not in reader.options:
+        if name not in reader.options and name not in UNIVERSAL:
             raise InputError(f"does not apply to {reader.name} ({path})", FLAGS[name])
     result = reader.read(path, options)
     if isinstance(result, Trajectory):

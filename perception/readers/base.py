@@ -10,12 +10,19 @@ about units and clocks. ``finish`` then applies, in this order:
    ``--sample-rate``; ``--time-unit`` (or the source's unit) converts them to seconds; times
    from an absolute clock (ROS stamps, ``epoch``) start at 0 at the first sample;
 2. the rules of docs/formats.md (``core.trajectory.from_samples``): finite, strictly
-   increasing times, quaternion norms in [0.5, 2], gaps dropped, at least 2 poses;
+   increasing times, quaternion norms in [0.5, 2], gaps dropped (one note: how many and the
+   first), at least 2 poses;
 3. length units: ``--units`` (``options.units``), else the unit the source states (Motive's
    "Length Units", an HDF5 ``units`` attribute, metres for ROS by REP 103), else metres; without
    ``--units``, a demo whose positions then span more than ``MAX_SPAN`` (10 m) is refused: it is
    almost certainly in millimetres (or its file states the wrong unit).
-4. clock times: a demo whose first time is at least ``CLOCK_MIN`` (1e8 s, more than three
+4. the up axis: ``--up`` (``options.up``: ``x y z -x -y -z``) names the recording's up axis;
+   every pose is turned (the smallest rotation, half a turn about x for ``-z``) so that it
+   becomes z, tacit's up;
+5. plausibility notes, one line each: positions spanning less than ``MIN_SPAN`` (5 mm, a demo
+   in metres read as millimetres), a sample rate above ``MAX_RATE`` (10 kHz, seconds read as
+   milliseconds) or below ``MIN_RATE`` (1 Hz, milliseconds read as seconds);
+6. clock times: a demo whose first time is at least ``CLOCK_MIN`` (1e8 s, more than three
    years: no recording lasts that long, UNIX seconds of any date after 1973 do) is read from
    t = 0 at its first pose, whatever its reader; ``Recording.t_origin`` is the clock time of
    that 0, and one note says it. A float64 holds UNIX seconds to 0.24 us only, so the
@@ -40,6 +47,9 @@ LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}  # [m] per unit
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}  # [s] per unit; and "epoch"
 QUAT_ORDERS = ("xyzw", "wxyz")
 MAX_SPAN = 10.0  # [m] positions spanning more than this without a stated unit are refused
+MIN_SPAN = 0.005  # [m] a demo spanning less than this gets a note (a unit read wrong?)
+MAX_RATE, MIN_RATE = 1e4, 1.0  # [Hz] a median rate outside gets a note (a time unit wrong?)
+UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
 CLOCK_MIN = 1e8  # [s] a first time at least this large is a clock time (UNIX seconds)
 CLOCK_DIGITS = 6  # shifted float clock times are kept to the microsecond
 
@@ -54,7 +64,9 @@ FLAGS = {
     "frame": "--frame",
     "demo_key": "--demo-key",
     "rigid_body": "--rigid-body",
+    "up": "--up",
 }
+UNIVERSAL = frozenset({"up"})  # applied in the shared finishing step: every reader takes them
 
 
 @dataclass(frozen=True)
@@ -67,7 +79,8 @@ class ReadOptions:
     time_unit: ``s ms us ns epoch``. quat_order: ``xyzw`` or ``wxyz`` where the source does
     not name the components. units: ``m cm mm`` for positions. topic: ROS topic; frame: the
     child frame of a tf message; demo_key: the HDF5 demo group (robomimic ``demo_3``);
-    rigid_body: the Motive rigid body name.
+    rigid_body: the Motive rigid body name. up: the recording's up axis (``x y z -x -y -z``),
+    turned to z.
     """
 
     columns: tuple[tuple[str, str], ...] = ()
@@ -79,8 +92,10 @@ class ReadOptions:
     frame: str | None = None
     demo_key: str | None = None
     rigid_body: str | None = None
+    up: str | None = None
 
     def __post_init__(self) -> None:
+        check_choice(self.up, UP_AXES, "--up")
         check_choice(self.time_unit, (*TIME_UNITS, "epoch"), "--time-unit")
         check_choice(self.quat_order, QUAT_ORDERS, "--quat-order")
         check_choice(self.units, tuple(LENGTH_UNITS), "--units")
@@ -238,7 +253,7 @@ def finish(samples: Samples, options: ReadOptions, source: str, reader: str) -> 
         t, t_origin = to_seconds(samples.t, unit, samples.absolute)
     pose = np.empty((n, 7))
     pose[:, :3], pose[:, 3:] = samples.position, samples.quat
-    traj = from_samples(t, pose, source, samples.locate, samples.t_label, samples.quat_label)
+    traj = from_samples(t, pose, source, samples.locate, samples.t_label, samples.quat_label, notes)
     recording = finish_units(
         traj, samples.units, samples.units_from, options, reader, notes, t_origin
     )
@@ -268,8 +283,53 @@ def finish_units(
                 "with --units mm (or --units cm; --units m if they really are metres)",
                 traj.source,
             )
+    if options.up is not None and options.up != "z":
+        traj = turn_up(traj, options.up)
+    notes.extend(plausibility_notes(traj))
     traj, t_origin = _from_clock(traj, t_origin, notes)
     return Recording(traj, reader, tuple(notes), t_origin, name)
+
+
+def up_rotation(axis: str):
+    """The rotation (scipy ``Rotation``) taking the recording's ``axis`` (``x``..``-z``) to z."""
+    from scipy.spatial.transform import Rotation
+
+    turns = {
+        "z": [0.0, 0.0, 0.0],
+        "-z": [180.0, 0.0, 0.0],
+        "y": [90.0, 0.0, 0.0],
+        "-y": [-90.0, 0.0, 0.0],
+        "x": [0.0, -90.0, 0.0],
+        "-x": [0.0, 90.0, 0.0],
+    }
+    return Rotation.from_rotvec(np.radians(turns[axis]))
+
+
+def turn_up(traj: Trajectory, axis: str) -> Trajectory:
+    """Every pose of ``traj`` turned so that the recording's ``axis`` is z (step 4)."""
+    from tacit.core.pose import make_continuous
+
+    rot = up_rotation(axis)
+    quat = (rot * traj.rotation).as_quat()
+    return replace(traj, position=rot.apply(traj.position), quat=make_continuous(quat))
+
+
+def plausibility_notes(traj: Trajectory) -> list[str]:
+    """Step 5 of ``finish``: a span or a rate no real demonstration has, one line each."""
+    notes = []
+    span = float(np.max(np.ptp(traj.position, axis=0))) if len(traj) else 0.0
+    if span < MIN_SPAN:
+        notes.append(
+            f"positions span only {span * 1e3:.3g} mm: is their unit right? (--units mm on a "
+            "file in metres shrinks it a thousandfold)"
+        )
+    step = float(np.median(np.diff(traj.t))) if len(traj) > 1 else 0.0
+    if step > 0.0 and not (MIN_RATE <= 1.0 / step <= MAX_RATE):
+        notes.append(
+            f"sampled at {1.0 / step:.4g} Hz (median step {step:.3g} s), outside "
+            f"{MIN_RATE:g} Hz .. {MAX_RATE:g} Hz: is the time unit right? (--time-unit s|ms|us|ns)"
+        )
+    return notes
 
 
 def _from_clock(

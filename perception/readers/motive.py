@@ -146,7 +146,14 @@ def _samples(path, text, meta, bodies, first_line, axes, options: ReadOptions) -
             f"Length Units {meta['Length Units']!r}: expected Meters, Centimeters or Millimeters",
             f"{path}:1",
         )
+    notes = []
+    if options.up is None:  # Motive's header does not say which axis is up
+        notes.append(
+            "Motive exports are y-up by default and the file does not say: if this one is, "
+            "give --up y (tacit's world is z up)"
+        )
     return Samples(
+        notes=notes,
         t=t,
         position=pose[:, :3],
         quat=pose[:, 3:],

@@ -32,7 +32,7 @@ import numpy as np
 
 from tacit.core.errors import InputError
 from tacit.core.table import Table, is_number, read_table, read_text_file, split_line
-from tacit.core.trajectory import COLUMNS, Trajectory, read_csv
+from tacit.core.trajectory import COLUMNS, Trajectory, read_csv_columns
 from tacit.perception.readers.base import (
     LENGTH_UNITS,
     ReadOptions,
@@ -162,7 +162,7 @@ class TextReader:
         return path.is_file()
 
     def read(self, path: Path, options: ReadOptions) -> Samples | Trajectory:
-        """Samples; the validated trajectory for a plain contract CSV (``read_csv``)."""
+        """Samples (a plain contract CSV through ``read_csv_columns``)."""
         text = read_text_file(path)
         table = read_table(path, header=None, comment="#", text=text)
         if (
@@ -171,7 +171,8 @@ class TextReader:
             and not options.given()
             and all(c in [n.strip() for n in table.names] for c in COLUMNS)
         ):
-            return read_csv(path)
+            data, locate = read_csv_columns(path, text)
+            return Samples(data[:, 0], data[:, 1:4], data[:, 4:], locate)
         if table.names is None and table.body.strip() == "":
             raise InputError("empty file: expected a header row t,x,y,z,qx,qy,qz,qw", f"{path}:1")
         if table.names is None:

@@ -84,6 +84,12 @@ def add_demo_flags(parser, rate_alias: bool = False) -> None:
         help="quaternion order where the file does not name the components (q0..q3 columns, "
         "headerless files, HDF5 arrays); default xyzw",
     )
+    g.add_argument(
+        "--up",
+        choices=("x", "y", "z", "-x", "-y", "-z"),
+        help="the recording's up axis, turned to z (tacit's up); Motive exports are y-up by "
+        "default (default z)",
+    )
     g.add_argument("--topic", metavar="TOPIC", help="ROS bag: the pose topic")
     g.add_argument("--frame", metavar="CHILD", help="ROS bag tf: the child frame to follow")
     g.add_argument("--demo-key", metavar="KEY", help="HDF5: the demo group (robomimic demo_N)")
@@ -104,6 +110,7 @@ def demo_options(args):
         frame=args.frame,
         demo_key=args.demo_key,
         rigid_body=args.rigid_body,
+        up=args.up,
     )
 
 

@@ -174,7 +174,36 @@ def detect_demo(
     )
     document = found.save(out)
     features = list(found.features)
+    for text in surface_notes(document):
+        notes.append(text)
+        if note is not None:
+            note(text)
     return Detection(features, signals, surfaces, document, traj.gaps(), tuple(notes))
+
+
+def surface_notes(document: dict, max_tilt: float = 45.0) -> list[str]:
+    """One line when every surface the demo touches (a ``surface_proximity`` feature's, or one
+    inferred from the motion) faces away from z by more than ``max_tilt`` [deg]: the recording
+    is probably in a frame whose up axis is another (a y-up Motive export), see ``--up``."""
+    import numpy as np
+
+    used = {f.get("surface") for f in document["features"] if f["kind"] == "surface_proximity"}
+    touched = [
+        s for s in document.get("surfaces", []) if s["id"] in used or s.get("inferred", False)
+    ]
+    if not touched:
+        return []
+    normals = np.array([s["normal"] for s in touched], dtype=float)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    if np.any(np.abs(normals[:, 2]) >= np.cos(np.radians(max_tilt))):
+        return []
+    k = int(np.argmax(np.abs(normals[0])))
+    axis = ("-" if normals[0, k] < 0 else "") + "xyz"[k]
+    ids = ", ".join(s["id"] for s in touched)
+    return [
+        f"the surfaces the demo touches ({ids}) face {axis}, none faces z (tacit's up): if the "
+        f"recording's up axis is {axis}, read it with --up {axis}"
+    ]
 
 
 def summary(features, signals, n_surfaces: int, gaps=None) -> str:
