@@ -455,7 +455,9 @@ def write_csv(traj: Trajectory, path: str | os.PathLike) -> None:
 
 def _read_npz(path: Path) -> Trajectory:
     """A ``.npz`` with arrays t (N,), position (N, 3), quat (N, 4) and optionally valid (N,)."""
+    import tokenize
     import zipfile
+    import zlib
 
     if path.is_file() and not zipfile.is_zipfile(path):
         raise InputError("not a readable .npz file (not a zip archive of arrays)", str(path))
@@ -468,7 +470,9 @@ def _read_npz(path: Path) -> Trajectory:
         raise InputError("file not found", str(path)) from err
     except KeyError as err:
         raise InputError(f"missing array {err}: expected t, position, quat", str(path)) from err
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+    except (OSError, ValueError, EOFError, NotImplementedError, zipfile.BadZipFile) as err:
+        raise InputError(f"not a readable .npz file ({err})", str(path)) from err
+    except (zlib.error, SyntaxError, tokenize.TokenError) as err:  # a damaged member or header
         raise InputError(f"not a readable .npz file ({err})", str(path)) from err
     if len(traj) < 2 or not np.all(np.diff(traj.t) > 0.0):
         raise InputError("array 't': expected at least 2 strictly increasing times", str(path))

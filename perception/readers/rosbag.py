@@ -77,13 +77,24 @@ class RosbagReader:
 
 
 def _bag_errors() -> tuple[type[BaseException], ...]:
+    """What a damaged bag raises inside ``rosbags`` (a truncated or garbled chunk, a malformed
+    sqlite database, a length field gone wild): bad input, never an internal error."""
     from rosbags.highlevel import AnyReaderError
     from rosbags.rosbag1 import ReaderError as Reader1Error
     from rosbags.rosbag2 import ReaderError as Reader2Error
     from rosbags.serde import SerdeError
 
+    try:  # rosbags reads ROS 2 sqlite3 bags with apsw when it is installed
+        from apsw import Error as ApswError
+    except ImportError:  # pragma: no cover - apsw is a dependency of rosbags
+        ApswError = sqlite3.Error  # noqa: N806
     return (
         AnyReaderError,
+        ApswError,
+        AssertionError,
+        OverflowError,
+        MemoryError,
+        NotImplementedError,
         Reader1Error,
         Reader2Error,
         SerdeError,
