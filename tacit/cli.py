@@ -1,6 +1,7 @@
 """The ``tacit`` console script: one verb per module in ``tacit.commands``.
 
-Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 1 internal failure.
+Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 1 internal failure,
+3 an approved constraint missed (outputs written), 4 a batch or tune where a demo failed.
 Set ``TACIT_DEBUG=1`` to see the traceback of an internal failure. Output into a pipe that its
 reader closed (``tacit evaluate --json | head``) stops the verb quietly with 141 (128 + SIGPIPE,
 what a shell reports for a command killed by a broken pipe).
@@ -60,8 +61,10 @@ FORMATS = {
     "view": ("Reconstruction outputs",),
 }
 EXIT_CODES = (
-    "Exit codes: 0 success, 2 bad input (one line on stderr), 1 internal failure, "
-    f"{BROKEN_PIPE} output pipe closed by its reader."
+    "Exit codes: 0 success, 2 bad input (one line on stderr), 1 internal failure, 3 ran and "
+    "wrote its outputs but an approved constraint was missed (reconstruct, demo, batch "
+    "--reconstruct), 4 ran and wrote its summary but at least one demo failed (batch, tune; "
+    f"one line each), 130 interrupted, {BROKEN_PIPE} output pipe closed by its reader."
 )
 
 

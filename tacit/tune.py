@@ -324,11 +324,26 @@ def evaluate_configs(
     per_demo: list[list[dict[str, list[int]]] | None] = [None] * len(demos)
     errors: dict[str, str] = {}
     tasks = [(d, list(configs), list(kinds), dict(source or {})) for d in demos]
-    for i, result, error in run_tasks(client, score_configs, tasks, desc):
-        if error is not None:
+    for i, result, error in run_tasks(client, _score_task, tasks, desc):
+        if error is None and isinstance(result, str):
+            errors[demos[i].name] = result  # the task's own one-line error
+        elif error is not None:  # the worker died, or the cluster went away
             errors[demos[i].name] = _one_line(error)
-        per_demo[i] = result
+        else:
+            per_demo[i] = result
     return per_demo, errors
+
+
+def _score_task(*args: Any) -> list[dict[str, list[int]]] | str:
+    """``score_configs`` as a Dask task: a demo's failure comes back as its one-line error
+    (``batch._one_line``) instead of an exception, so that no worker logs a traceback (as
+    ``tacit batch`` keeps a demo's error in its record)."""
+    from tacit.batch import _one_line
+
+    try:
+        return score_configs(*args)
+    except Exception as err:  # noqa: BLE001 - every failure of one demo is that demo's alone
+        return _one_line(err)
 
 
 def _summed(per_demo: Sequence[list | None], n_configs: int) -> list[dict[str, list[int]]]:
@@ -354,8 +369,8 @@ def tune(
     current = {s: dict(t) for s, t in start.items()}
     # the starting configuration on every demo: a demo that cannot be read is left out
     first, errors = evaluate_configs(client, demos, [current], all_kinds, "tune: start", source)
-    for name, error in errors.items():
-        log(f"left out {name}: {error}")
+    if errors:
+        log(f"left out {len(errors)} demo(s) that failed: {', '.join(errors)} (errors below)")
     usable = [d for d, r in zip(demos, first, strict=True) if r is not None]
     if len(usable) < (2 if holdout > 0 else 1):
         raise InputError(

@@ -142,3 +142,29 @@ def test_bad_tune_arguments_exit_2(labelled, tmp_path):
     code, _, errors = _run(["tune", str(lonely), "--out", str(tmp_path / "c.toml")])
     assert code == 2 and "no demo has a labels.json" in errors
     assert not (tmp_path / "c.toml").exists()
+
+
+def test_a_corrupt_demo_is_one_line_and_exit_4_as_in_batch(labelled, tmp_path, capfd):
+    """The policy of ``tacit batch``: the demo is left out with one line on stderr, no Dask
+    worker traceback, the tuning goes on and writes its file, exit 4."""
+    root = tmp_path / "set"
+    for name in ("checkout_scan_0", "pour_2"):
+        shutil.copytree(labelled / name, root / name)
+    (root / "broken_8").mkdir()
+    (root / "broken_8" / "demo.csv").write_text("t,x,y,z,qx,qy,qz,qw\n0,1,2,3,0,0,0,1\n0.1,1,2\n")
+    shutil.copy(labelled / "pour_2" / "labels.json", root / "broken_8")
+    out = tmp_path / "tuned.toml"
+    argv = ["tune", str(root), "--kinds", "speed_below", "--holdout", "0", "--rounds", "1"]
+    for workers in ("0", "1"):
+        capfd.readouterr()
+        code = main([*argv, "--workers", workers, "--out", str(out)])
+        printed, errors = capfd.readouterr()
+        assert code == 4, errors
+        demo = root / "broken_8" / "demo.csv"
+        assert [ln for ln in errors.splitlines() if "broken_8" in ln] == [
+            f"tacit tune: broken_8: {demo}: fewer than 2 valid frames (1 with a full pose)"
+        ], errors
+        assert "Traceback" not in errors and "Compute Failed" not in errors, errors
+        assert "left out 1 demo(s) that failed: broken_8" in printed
+        assert "2 training demo(s)" in printed and out.is_file()
+        out.unlink()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 
 import numpy as np
@@ -68,6 +69,7 @@ def add_demo_flags(parser, rate_alias: bool = False) -> None:
     g.add_argument(
         *names,
         dest="sample_rate",
+        action=_Once,
         type=float,
         metavar="HZ",
         help="sample rate of a recording without times (replaces its times if it has some)",
@@ -94,6 +96,22 @@ def add_demo_flags(parser, rate_alias: bool = False) -> None:
     g.add_argument("--frame", metavar="CHILD", help="ROS bag tf: the child frame to follow")
     g.add_argument("--demo-key", metavar="KEY", help="HDF5: the demo group (robomimic demo_N)")
     g.add_argument("--rigid-body", metavar="NAME", help="Motive CSV: the rigid body")
+
+
+class _Once(argparse.Action):
+    """A flag whose spellings (``--rate``, ``--sample-rate``) name one value: giving it twice
+    with different values contradicts itself, exit 2 (argparse would keep the last)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        seen = getattr(namespace, f"_{self.dest}_from", None)
+        if seen is not None and getattr(namespace, self.dest) != values:
+            raise argparse.ArgumentError(
+                self,
+                f"{option_string} {values:g} contradicts {seen} "
+                f"{getattr(namespace, self.dest):g}: give one",
+            )
+        setattr(namespace, self.dest, values)
+        setattr(namespace, f"_{self.dest}_from", option_string)
 
 
 def demo_options(args):

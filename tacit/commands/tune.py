@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 DESCRIPTION = """\
 Fit the detector settings a config file can set (thresholds, tolerances, minimum durations of
@@ -18,7 +19,9 @@ demos. Search: coordinate search over a grid (each setting's current value times
 tie keeps the current value. The evaluations run as Dask tasks (--workers / --scheduler as for
 `tacit batch`). Prints every setting that moved and the F1 per kind before and after, on the
 training and on the held-out demos. The settings tuned per kind and the file written:
-docs/formats.md.
+docs/formats.md. A demo that fails (cannot be read, a broken labels.json) is left out with one
+line on stderr (`tacit tune: NAME: ERROR`); the tuning goes on with the others, writes its file
+and exits 4, as `tacit batch` does.
 """
 
 
@@ -57,7 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from tacit.batch import find_demos
+    from tacit.batch import EXIT_FAILED, find_demos
     from tacit.cluster import check_flags, dask_client
     from tacit.commands._args import demo_options
     from tacit.commands.batch import load_config
@@ -109,4 +112,6 @@ def run(args: argparse.Namespace) -> int:
     print(table(result))
     write_config(out, config_toml(result, str(args.dataset), args.seed))
     print(f"wrote {out}")
-    return 0
+    for name, error in result.left_out.items():  # as tacit batch: one line each, exit 4
+        sys.stderr.write(f"tacit tune: {name}: {error}\n")
+    return EXIT_FAILED if result.left_out else 0
