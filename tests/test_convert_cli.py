@@ -135,3 +135,21 @@ def test_every_broken_source_is_exit_2_one_line_nothing_written(tmp_path, capsys
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and str(path) in err and "Traceback" not in err, (name, err)
         assert not out.exists(), name
+
+
+def test_contradicting_rate_flags_are_exit_2_and_help_lists_every_exit_code(tmp_path, capsys):
+    src = write_csv(
+        tmp_path / "m.csv", ["t", "x", "y", "z", "qx", "qy", "qz", "qw"], np.column_stack([T, P, Q])
+    )
+    out = tmp_path / "demo.csv"
+    with pytest.raises(SystemExit) as stop:
+        main(["convert", str(src), "--rate", "30", "--sample-rate", "60", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.count("\n") == 1 and not out.exists()
+    assert "--sample-rate 60 contradicts --rate 30" in err
+    assert main(["convert", str(src), "--rate", "50", "--sample-rate", "50", "--out", str(out)]) == 0
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for code in ("0 success", "2 bad input", "1 internal failure", "3 ran", "4 ran"):
+        assert code in text, code
