@@ -105,3 +105,31 @@ def test_detect_notes_surfaces_facing_another_axis_and_records_up(tmp_path, caps
     doc = json.loads(out.read_text())
     assert doc["parameters"]["reader"] == {"up": "y"}
     assert any(abs(s["normal"][2]) > 0.99 for s in doc["surfaces"])
+
+
+def test_grasp_ee_on_a_tracked_object_warns_once(tmp_path, capsys):
+    from tacit.commands.reconstruct import ee_grasp_warning
+
+    sim = simulate("carry_glass", seed=0, rate=30.0, noise="none")  # the glass' z is up
+    warning = ee_grasp_warning("unused", sim.demo)
+    assert warning and "upward for 100% of the demonstration" in warning
+    assert "default top grasp" in warning and "kinesthetic" in warning
+    flipped = Rotation.from_rotvec([np.pi, 0, 0])  # an end effector pointing down
+    tcp = Trajectory(sim.demo.t, sim.demo.position, (sim.demo.rotation * flipped).as_quat())
+    assert ee_grasp_warning("unused", tcp) is None
+    spec = {
+        "format": "tacit.spec",
+        "version": 1,
+        "duration": 4.0,
+        "start": {"position": [0.4, 0, 0.1], "orientation": [0, 0, 0, 1]},
+        "goal": {"position": [0.5, 0, 0.1], "orientation": [0, 0, 0, 1]},
+        "constraints": [],
+    }
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    # the warning comes before any work: a missing scene then stops the command (exit 2)
+    argv = ["reconstruct", str(tmp_path / "spec.json"), "--grasp", "ee"]
+    argv += ["--scene", str(tmp_path / "none.ply"), "--out", str(tmp_path / "r")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("tacit reconstruct: warning: --grasp ee points the gripper's")
+    assert "of the spec's poses" in err[0] and len(err) == 2

@@ -67,7 +67,9 @@ def register(sub) -> None:
     p.add_argument(
         "--grasp",
         metavar="x,y,z,qx,qy,qz,qw|ee",
-        help="object pose in the ee frame, as tacit reconstruct takes it (default: top grasp)",
+        help="object pose in the ee frame, as tacit reconstruct takes it (default: a top "
+        "grasp, for a tracked object whose z is up, as the built-in tasks are; ee: the "
+        "demonstration is the end effector's own pose, which these are not)",
     )
     p.set_defaults(run=run)
 

@@ -54,8 +54,11 @@ def register(sub) -> None:
     p.add_argument(
         "--grasp",
         metavar="x,y,z,qx,qy,qz,qw|ee",
-        help="object pose in the ee frame (default: a top grasp, the ee z along the object's "
-        "-z); ee: the demonstration is the end effector's own pose (kinesthetic teaching)",
+        help="object pose in the ee frame. Default: a top grasp, the ee z along the object's "
+        "-z: for a tracked object whose z is up (a tagged glass, sponge or bottle). ee: the "
+        "demonstration is the end effector's own pose (kinesthetic teaching, a robot's logged "
+        "TCP), its z the approach axis; for a tracked object it points the gripper up, under "
+        "the object (a warning says so)",
     )
     p.add_argument(
         "--scene",
@@ -115,6 +118,10 @@ def run(args: argparse.Namespace) -> int:
     demo = None if args.demo is None else load_demo(args, args.demo, "reconstruct")
     base = parse_placement(args.base, "auto", "--base")
     grasp = parse_placement(args.grasp, "ee", "--grasp")
+    if isinstance(grasp, str):
+        warning = ee_grasp_warning(args.spec, demo)
+        if warning:
+            sys.stderr.write(f"tacit reconstruct: warning: {warning}\n")
     surfaces = None
     if args.scene is not None:
         from tacit.features.io import surface_to_dict
@@ -147,6 +154,37 @@ def run(args: argparse.Namespace) -> int:
         )
         return EXIT_MISSED
     return 0
+
+
+def ee_grasp_warning(spec_path: str, demo=None, share: float = 0.5) -> str | None:
+    """One line when ``--grasp ee`` turns the gripper's approach axis (the ee z, then the
+    demonstration's own z) upward for more than ``share`` of the demo: a tracked object whose
+    z is up, which takes the default top grasp. Without ``demo``, the spec's start, goal and
+    held orientations are counted instead."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    if demo is not None:
+        quats, what = demo.quat[demo.valid], "of the demonstration"
+    else:
+        from tacit.features.spec import load_spec
+
+        spec = load_spec(spec_path)
+        quats = [spec.start.orientation, spec.goal.orientation]
+        quats += [
+            c.orientation for c in spec.constraints if getattr(c, "orientation", None) is not None
+        ]
+        quats, what = np.asarray(quats, float), "of the spec's poses"
+    if not len(quats):
+        return None
+    up = Rotation.from_quat(quats).as_matrix()[:, 2, 2] > 0.0  # the z axis' world z component
+    if up.mean() <= share:
+        return None
+    return (
+        f"--grasp ee points the gripper's approach axis (ee z) upward for {up.mean():.0%} "
+        f"{what}: ee is for a recording of the end effector's own pose (kinesthetic teaching, "
+        "a robot's logged TCP); a tracked object whose z is up takes the default top grasp"
+    )
 
 
 def parse_placement(text: str | None, word: str, flag: str):
