@@ -147,7 +147,8 @@ def test_contradicting_rate_flags_are_exit_2_and_help_lists_every_exit_code(tmp_
     err = capsys.readouterr().err
     assert stop.value.code == 2 and err.count("\n") == 1 and not out.exists()
     assert "--sample-rate 60 contradicts --rate 30" in err
-    assert main(["convert", str(src), "--rate", "50", "--sample-rate", "50", "--out", str(out)]) == 0
+    same = ["--rate", "50", "--sample-rate", "50"]
+    assert main(["convert", str(src), *same, "--out", str(out)]) == 0
     with pytest.raises(SystemExit):
         main(["--help"])
     text = " ".join(capsys.readouterr().out.split())
