@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from typing import TypeVar
 
 T = TypeVar("T")
@@ -23,3 +24,18 @@ def progress(iterable: Iterable[T], desc: str, total: int | None = None) -> Iter
         dynamic_ncols=True,
         unit="it",
     )
+
+
+@contextmanager
+def quiet() -> Iterator[None]:
+    """No progress bar while inside (``TACIT_QUIET`` set, then restored): the work of one task
+    of a batch, whose own bars would overwrite the batch's."""
+    old = os.environ.get("TACIT_QUIET")
+    os.environ["TACIT_QUIET"] = "1"
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ["TACIT_QUIET"]
+        else:
+            os.environ["TACIT_QUIET"] = old

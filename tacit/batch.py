@@ -14,9 +14,10 @@ output). The outputs are those of the single verbs, through the same functions:
   ``tacit detect DEMO --scene SCENE [--config FILE] --out features.json`` writes;
 - ``evaluation.json`` where ``labels.json`` exists: ``tacit evaluate --json`` of it;
 - with ``reconstruct``: ``approved.json`` (the detections the truth approves,
-  :func:`features.evaluate.truth_oracle`), ``spec.json`` (``compile_file`` + ``save_spec``, as
-  ``tacit compile``) and ``reconstruction/`` (``reconstruct_files``, as ``tacit reconstruct``,
-  without replay.html and plots).
+  :func:`features.evaluate.truth_oracle`, or, with kind rules, those ``tacit approve
+  --accept-kind/--reject-kind`` approves, labels or not), ``spec.json`` (``compile_file`` +
+  ``save_spec``, as ``tacit compile``) and ``reconstruction/`` (``reconstruct_files``, as
+  ``tacit reconstruct``, placed by ``base`` and ``grasp``, without replay.html and plots).
 
 A demo is *current* when its record says ``ok`` and carries the stamp of this run: the SHA-256
 of the demo's input files (bytes and paths), the options (detector configuration, scene name,
@@ -86,6 +87,16 @@ class BatchOptions:
     # every demo is read with them, as `tacit detect` reads it with the same flags
     source: Mapping[str, Any] = field(default_factory=dict)
     infer_surfaces: bool = False  # as `tacit detect --infer-surfaces`
+    # approval by rule (as `tacit approve --accept-kind/--reject-kind`) instead of the truth
+    accept_kinds: tuple[str, ...] | None = None
+    reject_kinds: tuple[str, ...] | None = None
+    base: str | None = None  # as `tacit reconstruct --base`: x,y,z,qx,qy,qz,qw or auto
+    grasp: str | None = None  # as `tacit reconstruct --grasp`: x,y,z,qx,qy,qz,qw or ee
+
+    @property
+    def by_rule(self) -> bool:
+        """Approval by kind rules (no ground truth needed)."""
+        return bool(self.accept_kinds or self.reject_kinds)
 
     def reader(self) -> Any:
         """The ``perception.readers.ReadOptions`` of ``source``."""
@@ -95,7 +106,8 @@ class BatchOptions:
 
     def to_dict(self) -> dict[str, Any]:
         doc = asdict(self)
-        doc["approve_kinds"] = None if self.approve_kinds is None else list(self.approve_kinds)
+        for key in ("approve_kinds", "accept_kinds", "reject_kinds"):
+            doc[key] = None if getattr(self, key) is None else list(getattr(self, key))
         return doc
 
 
@@ -287,6 +299,17 @@ def _one_line(err: BaseException) -> str:
 def process_demo(
     inputs: DemoInputs, out_dir: str, options: Mapping[str, Any], stamp_: str
 ) -> dict[str, Any]:
+    """Everything batch does for one demo (``_process_demo``), without progress bars of its
+    own: the batch's bar (or its line per demo) says how far the batch is."""
+    from tacit.core.progress import quiet
+
+    with quiet():
+        return _process_demo(inputs, out_dir, options, stamp_)
+
+
+def _process_demo(
+    inputs: DemoInputs, out_dir: str, options: Mapping[str, Any], stamp_: str
+) -> dict[str, Any]:
     """Everything batch does for one demo; writes ``out_dir`` and returns the record.
 
     Never raises for a problem of the demo: a failure is the record's ``status: failed`` with a
@@ -346,9 +369,14 @@ def process_demo(
                 record["reconstruction"] = _reconstruct(
                     inputs, out, detection.document, truth, opts, written
                 )
+        elif opts.reconstruct and opts.by_rule:
+            record["reconstruction"] = _reconstruct(
+                inputs, out, detection.document, None, opts, written
+            )
         elif opts.reconstruct:
             raise InputError(
-                f"--reconstruct approves by the ground truth, and this demo has no {LABELS}",
+                f"--reconstruct approves by the ground truth, and this demo has no {LABELS} "
+                "(or approve by rule: --accept-kind/--reject-kind)",
                 inputs.demo,
             )
     except Exception as err:  # noqa: BLE001 - a bad demo never stops the others
@@ -370,19 +398,32 @@ def _reconstruct(
     inputs: DemoInputs,
     out: Path,
     document: Mapping[str, Any],
-    truth: Sequence[Any],
+    truth: Sequence[Any] | None,
     opts: BatchOptions,
     written: list[Path],
 ) -> dict[str, Any]:
-    """approve (by the truth) -> compile -> reconstruct, through the verbs' own functions."""
+    """approve (by the kind rules, else by the truth) -> compile -> reconstruct (placed by
+    ``opts.base`` and ``opts.grasp``), through the verbs' own functions."""
+    from tacit.commands.reconstruct import parse_placement
     from tacit.features.compile import compile_file
-    from tacit.features.evaluate import truth_oracle
     from tacit.features.io import FeatureSet, write_features
     from tacit.features.spec import save_spec
     from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
 
     detected = FeatureSet.from_dict(document, str(out / FEATURES))
-    accept, _ = truth_oracle(truth, detected.features, opts.approve_kinds)
+    if opts.by_rule:
+        from tacit.features.approve import apply_decisions
+
+        decided = apply_decisions(
+            dict(document),
+            accept_kinds=opts.accept_kinds or (),
+            reject_kinds=opts.reject_kinds or (),
+        )
+        accept = [f["id"] for f in decided["features"] if f["approved"] is True]
+    else:
+        from tacit.features.evaluate import truth_oracle
+
+        accept, _ = truth_oracle(truth or [], detected.features, opts.approve_kinds)
     chosen = set(accept)
     approved = [replace(f, approved=f.id in chosen) for f in detected.features]
     write_features(
@@ -405,6 +446,8 @@ def _reconstruct(
         min_rate=20.0,
         demo=read_demo(inputs.demo, opts.reader()),
         demo_reader=dict(opts.source),
+        base=parse_placement(opts.base, "auto", "--base"),
+        grasp=parse_placement(opts.grasp, "ee", "--grasp"),
     )
     written.extend(p for p in map(Path, run.files.values()) if p.is_file())
     optimized = run.metrics["optimized"]
@@ -466,7 +509,6 @@ def run_batch(
 
     start = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     packages = CODE_PACKAGES + (RECONSTRUCTION_PACKAGES if options.reconstruct else ())
     code = code_hash(packages)
     records: list[dict[str, Any] | None] = [None] * len(demos)
@@ -484,16 +526,20 @@ def run_batch(
     tasks = [args for _, args in todo]
     memory: dict[str, float] = {}
     with connect() if connect is not None and todo else nullcontext(client) as client:
+        out.mkdir(parents=True, exist_ok=True)  # once started: a refused start writes nothing
         if log is not None:
             where = "this process" if client is None else "Dask"
             if client is not None:
                 where = f"{len(client.scheduler_info()['workers'])} Dask worker(s)"
             log(f"{len(demos)} demo(s): {reused} current, {len(todo)} to run on {where}")
-        for j, record, error in run_tasks(client, process_demo, tasks, "batch"):
+        lines = log is not None and not _terminal()  # a log or pipe: a line per finished demo
+        for k, (j, record, error) in enumerate(run_tasks(client, process_demo, tasks, "batch")):
             i, (d, folder, _, s) = todo[j]
             if error is not None:  # the task itself died (a worker lost): record it as failed
                 record = _lost(d, folder, s, error)
             records[i] = record
+            if lines:
+                log(_finished(k + 1, len(todo), record))
         if todo:
             memory = worker_memory(client)
     done = [r for r in records if r is not None]
@@ -503,6 +549,23 @@ def run_batch(
     write_results_csv(out / "results.csv", summary["rows"])
     plot_f1(out / "f1.png", summary)
     return BatchResult(done, summary, reused, time.perf_counter() - start)
+
+
+def _terminal() -> bool:
+    """Is stderr, where the batch's bar is drawn, a terminal."""
+    import sys
+
+    return sys.stderr.isatty()
+
+
+def _finished(k: int, n: int, record: Mapping[str, Any]) -> str:
+    """``"3/10 take3: ok, 12 feature(s), 4.2 s"``: one demo done, for a log."""
+    what = "failed" if record.get("status") != "ok" else "ok"
+    if what == "ok" and "features" in record:
+        what += f", {record['features']} feature(s)"
+    seconds = record.get("seconds")
+    timing = "" if seconds is None else f", {seconds:.1f} s"
+    return f"{k}/{n} {record.get('demo')}: {what}{timing}"
 
 
 def _lost(d: DemoInputs, folder: str, stamp_: str, error: BaseException) -> dict[str, Any]:

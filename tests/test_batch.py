@@ -428,3 +428,50 @@ def test_infer_surfaces_as_detect(dataset, tmp_path):
     argv = ["detect", str(data / "wipe" / "demo.csv"), "--infer-surfaces"]
     assert _run(argv + ["--out", str(out / "wipe" / "features.json")])[0] == 0
     assert (out / "wipe" / "features.json").read_bytes() == batch_bytes
+
+
+def test_a_refused_start_writes_nothing_and_a_log_gets_a_line_per_demo(dataset, tmp_path):
+    out = tmp_path / "o"
+    argv = ["batch", str(dataset), "--out", str(out), "--scheduler", "tcp://127.0.0.1:1"]
+    code, _, errors = _run(argv)
+    assert code == 2 and "cannot reach the Dask scheduler" in errors and not out.exists()
+    listing = tmp_path / "two.txt"
+    listing.write_text(f"{dataset / 'checkout_scan_0'}\n{dataset / 'broken'}\n")
+    before = os.environ.get("TACIT_QUIET")
+    code, printed, errors = _run(["batch", str(listing), "--out", str(out), "--workers", "0"])
+    assert code == 4 and os.environ.get("TACIT_QUIET") == before  # quiet only inside a demo
+    lines = [ln for ln in printed.splitlines() if ln.startswith("tacit batch: ") and "/2 " in ln]
+    assert len(lines) == 2, printed  # stdout is not a terminal here: one line per finished demo
+    assert lines[0].startswith("tacit batch: 1/2 checkout_scan_0: ok, ")
+    assert lines[0].endswith(" s") and "feature(s)" in lines[0]
+    assert lines[1].startswith("tacit batch: 2/2 broken: failed")
+
+
+def test_reconstruct_unlabelled_demos_approved_by_rule(dataset, tmp_path):
+    lone = tmp_path / "lone" / "demo.csv"
+    lone.parent.mkdir()
+    shutil.copy(dataset / "checkout_scan_0" / "demo.csv", lone)  # no labels.json beside it
+    listing = tmp_path / "one.txt"
+    listing.write_text(f"{lone.parent}\n")
+    out = tmp_path / "out"
+    argv = ["batch", str(listing), "--out", str(out), "--workers", "0", "--reconstruct"]
+    argv += ["--accept-kind", "intermediary_point", "--base", "0.05,0,0,0,0,0,1"]
+    code, printed, errors = _run(argv)
+    assert code == 0, errors
+    approved = json.loads((out / "lone" / "approved.json").read_text())["features"]
+    assert {f["kind"] for f in approved if f["approved"]} == {"intermediary_point"}
+    assert all(f["approved"] is False for f in approved if f["kind"] != "intermediary_point")
+    metrics = json.loads((out / "lone" / "reconstruction" / "metrics.json").read_text())
+    assert metrics["base"][:3] == pytest.approx([0.05, 0.0, 0.0], abs=1e-12)
+    assert metrics["optimized"]["held"] == metrics["optimized"]["total"] >= 1
+    for flags, message in (
+        (["--accept-kind", "wobble"], "unknown kind 'wobble'"),
+        (["--accept-kind", "shaking", "--reject-kind", "shaking"], "both accepted and rejected"),
+        (["--grasp", "1,2"], "--grasp"),
+        (["--approve-kinds", "shaking", "--accept-kind", "shaking"], "one or the other"),
+    ):
+        code, _, errors = _run(["batch", str(listing), "--out", str(tmp_path / "x"),
+                                "--reconstruct", *flags])  # fmt: skip
+        assert code == 2 and message in errors and not (tmp_path / "x").exists(), flags
+    code, _, errors = _run(["batch", str(listing), "--out", str(tmp_path / "x"), "--base", "auto"])
+    assert code == 2 and "--base only applies with --reconstruct" in errors

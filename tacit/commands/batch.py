@@ -72,6 +72,31 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="KIND",
         help="with --reconstruct: only these kinds may be approved (default every kind)",
     )
+    p.add_argument(
+        "--accept-kind",
+        nargs="+",
+        action="extend",
+        metavar="KIND",
+        help="with --reconstruct: approve by rule, as tacit approve: every detection of these "
+        "kinds (no labels needed; the others stay unapproved)",
+    )
+    p.add_argument(
+        "--reject-kind",
+        nargs="+",
+        action="extend",
+        metavar="KIND",
+        help="with --reconstruct: reject every detection of these kinds, as tacit approve",
+    )
+    p.add_argument(
+        "--base",
+        metavar="x,y,z,qx,qy,qz,qw|auto",
+        help="with --reconstruct: the robot base, as tacit reconstruct takes it",
+    )
+    p.add_argument(
+        "--grasp",
+        metavar="x,y,z,qx,qy,qz,qw|ee",
+        help="with --reconstruct: the object pose in the ee frame, as tacit reconstruct takes it",
+    )
     p.add_argument("--force", action="store_true", help="run every demo, even current ones")
     add_demo_flags(p)
     p.set_defaults(run=run)
@@ -109,15 +134,30 @@ def run(args: argparse.Namespace) -> int:
     from tacit.features.io import KINDS
 
     check_flags(args.workers, args.scheduler)
-    if args.robot and not args.reconstruct:
-        raise InputError("--robot only applies with --reconstruct", "--robot")
-    if args.approve_kinds and not args.reconstruct:
-        raise InputError("--approve-kinds only applies with --reconstruct", "--approve-kinds")
-    unknown = [k for k in args.approve_kinds or () if k not in KINDS]
-    if unknown:
+    for flag in ("robot", "approve_kinds", "accept_kind", "reject_kind", "base", "grasp"):
+        if getattr(args, flag) and not args.reconstruct:
+            name = "--" + flag.replace("_", "-")
+            raise InputError(f"{name} only applies with --reconstruct", name)
+    for flag in ("approve_kinds", "accept_kind", "reject_kind"):
+        unknown = [k for k in getattr(args, flag) or () if k not in KINDS]
+        if unknown:
+            raise InputError(
+                f"unknown kind '{unknown[0]}': expected any of {', '.join(KINDS)}",
+                "--" + flag.replace("_", "-"),
+            )
+    both = set(args.accept_kind or ()) & set(args.reject_kind or ())
+    if both:
+        raise InputError(f"kind {sorted(both)[0]!r} is both accepted and rejected", "--reject-kind")
+    if args.approve_kinds and (args.accept_kind or args.reject_kind):
         raise InputError(
-            f"unknown kind '{unknown[0]}': expected any of {', '.join(KINDS)}", "--approve-kinds"
+            "--approve-kinds limits the truth's approval; --accept-kind/--reject-kind approve "
+            "by rule instead: give one or the other",
+            "--approve-kinds",
         )
+    from tacit.commands.reconstruct import parse_placement
+
+    parse_placement(args.base, "auto", "--base")  # refused before any work
+    parse_placement(args.grasp, "ee", "--grasp")
     robot = args.robot or "panda"
     if args.reconstruct:
         from tacit.robots.registry import known_robots
@@ -139,6 +179,10 @@ def run(args: argparse.Namespace) -> int:
         robot=robot,
         approve_kinds=tuple(args.approve_kinds) if args.approve_kinds else None,
         infer_surfaces=args.infer_surfaces,
+        accept_kinds=tuple(args.accept_kind) if args.accept_kind else None,
+        reject_kinds=tuple(args.reject_kind) if args.reject_kind else None,
+        base=args.base,
+        grasp=args.grasp,
     )
     result = run_batch(
         demos,
