@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -52,6 +53,7 @@ if TYPE_CHECKING:
     from tacit.robots.registry import Robot
 
 TIME_EPS = 1e-9  # [s]
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -337,3 +339,50 @@ def speed_failures(
                 )
             )
     return out
+
+
+# ----- the ends: the full pose where the arm can take it --------------------------------------
+FULL_POSE_JOINTS = 6  # an arm with fewer joints cannot take an arbitrary pose
+_ANCHOR_REFUSAL = (
+    "constraint start (start) cannot be held",
+    "constraint goal (goal) cannot be held",
+)
+
+
+def with_ends(run: Callable[[str], T], ends: str, joints: int) -> tuple[T, str, str | None]:
+    """``run(mode)`` with the start and goal demanding the full pose (``mode`` ``full``) or
+    their position only (``position``), as ``ends`` (``--ends``) chooses: ``full`` or
+    ``position`` as given; ``auto`` the full pose where the arm can hold it, falling back to
+    the position (and the attitude the approved holds there demand) for an arm of fewer than
+    ``FULL_POSE_JOINTS`` joints, or when the full pose is refused at the start or the goal (no
+    IK solution at any tried base, or the relaxed solve gives it up). Returns the result, the
+    mode it ran with and the note that says why it fell back (None: it did not)."""
+    if ends not in ("auto", "full", "position"):
+        raise InputError(f"expected auto, full or position, got {ends!r}", "--ends")
+    if ends != "auto":
+        return run(ends), ends, None
+    if joints < FULL_POSE_JOINTS:
+        why = (
+            f"the arm has {joints} joints (fewer than {FULL_POSE_JOINTS}: not every pose): the "
+            "start and goal demand their position and the attitude the approved holds there "
+            "demand (--ends full demands the whole pose)"
+        )
+        return run("position"), "position", why
+    try:
+        return run("full"), "full", None
+    except InputError as err:
+        if not err.reason.startswith(_ANCHOR_REFUSAL):
+            raise
+        refused = err.reason
+    try:
+        result = run("position")
+    except InputError as err:
+        reason = f"{err.reason} (and with the full pose at the ends: {refused})"
+        raise InputError(reason, err.where) from err
+    which, detail = refused.split(" ", 2)[1], refused.split(": ", 1)[-1]
+    why = (
+        f"the {which} cannot be held with its full demonstrated pose ({detail}): the start and "
+        "goal demand their position and the attitude the approved holds there demand (--ends "
+        "full refuses instead)"
+    )
+    return result, "position", why

@@ -110,6 +110,7 @@ class OptimizerOptions:
     speed_margin: float = 0.9  # [1] fraction of a speed limit the optimiser aims for
     start_tolerance: float = 0.01  # [m] start and goal position
     start_orientation_tolerance: float = math.radians(5.0)  # [rad] start and goal orientation
+    ends: str = "full"  # the start and goal demand the full pose, or "position" (--ends)
     constant_speed_tolerance: float = 0.05  # [1] relative band aimed at (tighter spec bands win)
     shaking_tolerance: float = 0.1  # [1] path error about the sinusoid, fraction of amplitude
     joint_margin: float = 1e-3  # [rad | m] kept from the joint position limits

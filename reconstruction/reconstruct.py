@@ -530,6 +530,7 @@ def reconstruct_files(
     demo_reader: dict | None = None,
     base: pin.SE3 | str | None = None,
     grasp: pin.SE3 | str | None = None,
+    ends: str = "auto",
 ) -> Reconstruction:
     """``tacit reconstruct``: read the files, run :func:`reconstruct_spec`, write the outputs.
 
@@ -549,7 +550,7 @@ def reconstruct_files(
     try:
         run = reconstruct_spec(
             spec, robot, demo, config, surfaces=surfaces, min_rate=min_rate, ee_frame=ee_frame,
-            base=base, grasp=grasp,
+            base=base, grasp=grasp, ends=ends,
         )  # fmt: skip
     except InputError as err:
         if err.where in (None, "<spec>"):
@@ -585,8 +586,14 @@ def reconstruct_spec(
     ee_frame: str | None = None,
     base: pin.SE3 | str | None = None,
     grasp: pin.SE3 | str | None = None,
+    ends: str = "auto",
 ) -> Reconstruction:
     """A spec replayed on a named arm (or a URDF path) placed as asked; writes nothing.
+
+    ``ends`` (``--ends``): what the start and goal demand, ``full`` (the whole pose), ``position``
+    (the position and the attitude the approved holds there demand) or ``auto`` (the full pose
+    where the arm can hold it: ``reconstruction.feasibility.with_ends``); ``metrics.json``'s
+    ``placement`` says which (``ends``) and why it fell back (``ends_note``).
 
     ``min_rate`` [Hz]: refuse knots sparser than this (the command's 20 Hz). ``ee_frame``: the
     robot's end-effector frame (default the registry's, or a URDF's last frame). ``base``:
@@ -621,9 +628,17 @@ def reconstruct_spec(
         arm = robot
     if config.replay_html:
         arm.require_meshes()  # before the solve, not after it
-    run = reconstruct(spec, arm, demo, config, surfaces=surfaces)
+    from tacit.reconstruction.feasibility import with_ends
+
+    def once(mode: str) -> Reconstruction:
+        options = replace(config.optimizer, ends=mode)
+        return reconstruct(spec, arm, demo, replace(config, optimizer=options), surfaces=surfaces)
+
+    run, mode, note = with_ends(once, ends, len(arm.joint_names))
     placement = {
         **run.metrics["placement"],
+        "ends": mode,
+        **({"ends_note": note} if note else {}),
         **({} if base is not None or config.placement else {"base": "default"}),
         "grasp": grasp if isinstance(grasp, str) else ("top" if grasp is None else "given"),
     }

@@ -4,6 +4,12 @@ Not a constraint kind of the spec (they are its ``start`` and ``goal``), but lai
 way: rows at one knot, aimed at ``margin`` of the optimiser's start tolerances (1 cm, 5 deg), a
 slack for the diagnosis, and the figures the judge reports (``position_error`` [m],
 ``orientation_error`` [rad]; they do not count towards ``held``).
+
+What an anchor demands follows the optimiser's ``ends`` (``--ends``): ``full`` (the default)
+the whole demonstrated pose; ``position`` the position only, the orientation there left to the
+approved holds that cover the anchor's time (their own rows demand it), for an arm that cannot
+take the full pose (fewer than 6 joints, or a small arm that reaches the place only otherwise
+turned). The errors are reported either way.
 """
 
 from __future__ import annotations
@@ -29,6 +35,14 @@ if TYPE_CHECKING:
     from tacit.features.constraints.knots import Aims, KnotContext
 
 
+ENDS = ("full", "position")  # what the start and goal demand (module docstring)
+
+
+def full_pose(aims: Aims) -> bool:
+    """Do the anchors demand the whole pose (``aims.ends``, ``full`` when not given)."""
+    return getattr(aims, "ends", "full") == "full"
+
+
 @dataclass(frozen=True)
 class Anchor:
     """``name`` ("start" or "goal"): the object at ``position`` [m], ``orientation`` (qx, qy,
@@ -49,18 +63,19 @@ class Anchor:
         aim = ctx.aim("aim", aims.margin)
         point = ctx.param("position", self.position)
         ctx.within_distance(knot, point, ctx.param("tolerance", aims.start_tolerance), aim, slack)
-        rotation = ctx.param("rotation", Rotation.from_quat(self.orientation).as_matrix())
-        tolerance = ctx.param("rotation_tolerance", aims.start_orientation_tolerance)
-        ctx.within_angle(knot, rotation, tolerance, aim, slack)
+        if full_pose(aims):
+            rotation = ctx.param("rotation", Rotation.from_quat(self.orientation).as_matrix())
+            tolerance = ctx.param("rotation_tolerance", aims.start_orientation_tolerance)
+            ctx.within_angle(knot, rotation, tolerance, aim, slack)
         ctx.end()
 
-    def demands(self, t: float, aims: Aims) -> tuple[Place, Attitude]:
+    def demands(self, t: float, aims: Aims) -> tuple[Place, Attitude] | tuple[Place]:
         """The object at the anchor's pose at time ``t`` [s] (its first or last sample), within
-        the optimiser's start tolerances."""
-        return (
-            Place((t,), (self.position,), aims.start_tolerance),
-            Attitude(t, t, self.orientation, aims.start_orientation_tolerance),
-        )
+        the optimiser's start tolerances (its position only with ``ends`` ``position``)."""
+        place = Place((t,), (self.position,), aims.start_tolerance)
+        if not full_pose(aims):
+            return (place,)
+        return (place, Attitude(t, t, self.orientation, aims.start_orientation_tolerance))
 
     def errors(self, motion: ObjectMotion) -> dict[str, float]:
         """``position_error`` [m] and ``orientation_error`` [rad] at the anchor's sample."""

@@ -71,6 +71,12 @@ def register(sub) -> None:
         "grasp, for a tracked object whose z is up, as the built-in tasks are; ee: the "
         "demonstration is the end effector's own pose, which these are not)",
     )
+    p.add_argument(
+        "--ends",
+        choices=("auto", "full", "position"),
+        help="what the start and goal demand, as tacit reconstruct takes it (default auto: "
+        "the full pose where the arm can hold it)",
+    )
     p.set_defaults(run=run)
 
 
@@ -151,6 +157,8 @@ def run(args: argparse.Namespace) -> int:
 
         parse_placement(args.grasp, "ee", "--grasp")
         placing += ["--grasp", args.grasp]
+    if args.ends is not None:
+        placing += ["--ends", args.ends]
     out = Path(args.out)
     start = time.perf_counter()
     print(f"== simulate {args.task}", flush=True)

@@ -61,6 +61,15 @@ def register(sub) -> None:
         "the object (a warning says so)",
     )
     p.add_argument(
+        "--ends",
+        choices=("auto", "full", "position"),
+        default="auto",
+        help="what the start and goal demand: full, the whole demonstrated pose; position, "
+        "the position and the attitude the approved holds there demand (an arm of fewer than "
+        "6 joints, a small arm); auto (default): full where the arm can hold it, else "
+        "position, with a note",
+    )
+    p.add_argument(
         "--scene",
         metavar="SCENE",
         help="point cloud (PLY/PCD/XYZ), surfaces.json or features.json of the scene: its "
@@ -142,7 +151,11 @@ def run(args: argparse.Namespace) -> int:
         base=base,
         grasp=grasp,
         surfaces=surfaces,
+        ends=args.ends,
     )
+    note = run.metrics.get("placement", {}).get("ends_note")
+    if note:
+        sys.stderr.write(f"tacit reconstruct: note: {note}\n")
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
     missed = run.missed()
