@@ -38,6 +38,7 @@ nav:
   - Tutorial: tutorial.md
   - Guides:
       - Demonstrations and perception: guide/perception.md
+      - What tacit notices in a recording: guide/first-day.md
       - Feature detection: guide/features.md
       - Batch and tune: guide/batch.md
       - The oracle and the task spec: guide/oracle.md
