@@ -393,7 +393,8 @@ def reconstruct_spec(
     ``ends`` (``--ends``): what the start and goal demand, ``full`` (the whole pose), ``position``
     (the position and the attitude the approved holds there demand) or ``auto`` (the full pose
     where the arm can hold it: ``reconstruction.feasibility.with_ends``); ``metrics.json``'s
-    ``placement`` says which (``ends``) and why it fell back (``ends_note``).
+    ``placement`` says when they were by position (``ends``) and why it fell back
+    (``ends_note``).
 
     ``min_rate`` [Hz]: refuse knots sparser than this (the command's 20 Hz). ``ee_frame``: the
     robot's end-effector frame (default the registry's, or a URDF's last frame). ``base``:
@@ -437,7 +438,7 @@ def reconstruct_spec(
     run, mode, note = with_ends(once, ends, len(arm.joint_names))
     placement = {
         **run.metrics["placement"],
-        "ends": mode,
+        **({"ends": mode} if mode != "full" else {}),  # full: as every result was before
         **({"ends_note": note} if note else {}),
         **({} if base is not None or config.placement else {"base": "default"}),
         "grasp": grasp if isinstance(grasp, str) else ("top" if grasp is None else "given"),
