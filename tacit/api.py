@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -96,10 +97,26 @@ def detect(
     ``config``: a ``DetectionConfig`` or its TOML/YAML file (default the documented settings).
     ``rate`` [Hz]: resampling rate (default the demo's own). ``tool_offset``: the reference
     point in the object frame [m]. ``infer_surfaces``: also propose the planes the object slides
-    on."""
-    return detect_with_signals(demo, scene, config, rate, tool_offset, infer_surfaces, notes=notes)[
-        0
-    ]
+    on. A demo read here from a file is recorded in the features (``demo``, and the clock time
+    of its t = 0 as ``parameters.reader.time_origin`` when its times were clock times), so that
+    ``compile_spec`` and ``evaluate`` find it as the command line's files do."""
+    from tacit.core.trajectory import Trajectory
+
+    reader: dict[str, Any] = {}
+    demo_ref = None
+    if not isinstance(demo, Trajectory):
+        from tacit.perception.readers import read_recording
+
+        recording = read_recording(demo)
+        note = _notes_to(notes, "detect")
+        for text in recording.notes:
+            note(text)
+        if recording.t_origin is not None:
+            reader["time_origin"] = recording.t_origin
+        demo, demo_ref = recording.trajectory, str(Path(demo).resolve())
+    return detect_with_signals(
+        demo, scene, config, rate, tool_offset, infer_surfaces, reader, demo_ref, notes
+    )[0]
 
 
 def detect_with_signals(

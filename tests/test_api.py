@@ -153,3 +153,31 @@ def test_reconstruct_takes_poses_as_numbers_and_refuses_words():
         _placement("somewhere", "auto", "base")
     with pytest.raises(tacit.InputError, match="7 numbers"):
         _placement([0, 0, 0], "ee", "grasp")
+
+
+def test_detect_from_a_clock_time_file_records_its_origin(tmp_path):
+    """A demo stamped with UNIX seconds reads from 0, and the features keep the clock time of
+    that 0, as tacit detect's file does (evaluate shifts clock-time labels by it)."""
+    import tacit
+    from tacit.perception.synthetic import simulate
+
+    simulate("carry_glass", seed=2).demo.write(tmp_path / "raw.csv")
+    rows = (tmp_path / "raw.csv").read_text().splitlines()
+    t0 = 1715692366.25
+    zero, clock = [rows[0]], [rows[0]]
+    for row in rows[1:]:  # both to the microsecond, as a logger writes them
+        t, rest = row.split(",", 1)
+        zero.append(f"{float(t):.6f},{rest}")
+        clock.append(f"{float(t) + t0:.6f},{rest}")
+    (tmp_path / "zero.csv").write_text("\n".join(zero) + "\n")
+    shifted = tmp_path / "clock.csv"
+    shifted.write_text("\n".join(clock) + "\n")
+    notes: list[str] = []
+    features = tacit.detect(shifted, notes=notes)
+    assert features.parameters["reader"]["time_origin"] == pytest.approx(t0, abs=1e-6)
+    assert features.demo == str(shifted.resolve())
+    assert any("clock" in n for n in notes), notes
+    same = tacit.detect(tmp_path / "zero.csv")
+    assert [f.id for f in features] == [f.id for f in same]
+    for a, b in zip(features, same, strict=True):
+        assert a.t_start == pytest.approx(b.t_start, abs=1e-5)
