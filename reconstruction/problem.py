@@ -48,10 +48,11 @@ it (batch work, interactive edits); the cache is keyed on what fixes the graph's
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -119,6 +120,9 @@ class OptimizerOptions:
     max_iter: int = 1000  # IPOPT iterations
     tol: float = 1e-6  # IPOPT tolerance
     verbose: bool = False  # IPOPT's own output
+    # IPOPT started from a previous solution and its multipliers (``--warm-start``; the
+    # solver then takes them as given, ``warm_start_init_point``): a solver of its own
+    warm_start: bool = False
 
     def __post_init__(self) -> None:
         if self.knots is not None and self.knots < 3:
@@ -218,6 +222,10 @@ class Problem:
     placement: BaseVariables  # the base: fixed (parameters) or chosen (decision variables)
     source: str = "<spec>"
     objective_function: ca.Function | None = None  # (x, p) -> the objective (tests, diagnosis)
+    # a digest of what fixes the NLP's structure (the solver cache's key): a previous
+    # solution warm-starts this problem only if it was solved with the same
+    structure: str = ""
+    cached: bool = False  # the solver came from the cache (else it was built for this problem)
 
     @property
     def knots(self) -> int:
@@ -339,6 +347,7 @@ def build_problem(
     cache: SolverCache | None = None,
     judge: JudgeConfig | None = None,
     base: BasePlan | None = None,
+    warm_structure: str | None = None,
 ) -> Problem:
     """Lay the spec out over knots and build the NLP; a pure function of its inputs.
 
@@ -358,6 +367,10 @@ def build_problem(
         A base the optimiser chooses (``--base auto``): its x, y, z and yaw become decision
         variables with their rows (``reconstruction.placement.BaseVariables``). None: the
         base is ``robot.base``, a parameter.
+    warm_structure : str, optional
+        The structure digest (``Problem.structure``) of a previous solution: if this problem's
+        is the same, its solver takes a starting point with multipliers as given
+        (``OptimizerOptions.warm_start``, ``reconstruction.resume``); else it is built as usual.
     """
     options = options or OptimizerOptions()
     judge = judge or JudgeConfig()
@@ -457,6 +470,11 @@ def build_problem(
         (options.max_iter, options.tol, options.verbose),
         placement.signature(),
     )
+    structure = hashlib.sha256(repr(signature).encode()).hexdigest()[:16]
+    warm = warm_structure is not None and warm_structure == structure
+    if warm != options.warm_start:
+        options = replace(options, warm_start=warm)
+    signature = (*signature, warm)
 
     def compile_solver() -> tuple[ca.Function, IterationCallback]:
         callback = IterationCallback(x.numel(), g_all.numel(), p_all.numel())
@@ -466,6 +484,7 @@ def build_problem(
         return ca.nlpsol("reconstruction", "ipopt", nlp, solver_options), callback
 
     cache = cache if cache is not None else SolverCache(size=1)
+    misses = cache.misses
     solver, callback = cache.get(signature, compile_solver)
 
     # rows, bounds and owners in the order of the row vector
@@ -513,6 +532,8 @@ def build_problem(
         judge=judge,
         free_knots=free,
         objective_function=ca.Function("objective", [x, p_all], [objective]),
+        structure=structure,
+        cached=cache.misses == misses,
     )
 
 
@@ -585,6 +606,17 @@ def _ipopt_options(options: OptimizerOptions) -> dict:
         "print_level": 5 if options.verbose else 0,
         "sb": "yes",
     }
+    if options.warm_start:  # a previous solution and its multipliers, taken as they are
+        ipopt.update(
+            warm_start_init_point="yes",
+            warm_start_bound_push=1e-9,
+            warm_start_bound_frac=1e-9,
+            warm_start_slack_bound_push=1e-9,
+            warm_start_slack_bound_frac=1e-9,
+            warm_start_mult_bound_push=1e-9,
+            mu_strategy="monotone",  # the adaptive rule forgets the small start
+            mu_init=1e-5,
+        )
     return {"ipopt": ipopt, "print_time": bool(options.verbose), "expand": True}
 
 

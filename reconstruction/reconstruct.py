@@ -56,7 +56,9 @@ from tacit.reconstruction.problem import (
     joint_limits,
     knot_times,
 )
+from tacit.reconstruction.resume import STATE_FILE, applies, read_state, write_state
 from tacit.reconstruction.solve import Result, solve
+from tacit.reconstruction.timing import Stopwatch
 from tacit.reconstruction.warm_start import (
     anchor_path,
     first_pose,
@@ -93,6 +95,9 @@ class ReconstructionConfig:
     baselines: tuple[str, ...] | None = None
     # name -> that baseline's own settings (e.g. "dmp": DMPConfig(...)); defaults otherwise
     baseline_configs: Mapping[str, Any] = field(default_factory=dict)
+    # a previous run's output folder: its solution and multipliers (solver_state.npz) start
+    # IPOPT when the structure is the same (reconstruction.resume; --warm-start)
+    warm_start_from: Path | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,6 +115,8 @@ class Reconstruction:
     demo: Trajectory | None = None  # the demonstration, in spec time (t = 0 at its start)
     surfaces: Any = None  # the scene's surfaces (surfaces.json entries), drawn by replay.html
     config: ReconstructionConfig | None = None  # the settings it ran with (what save writes)
+    timings: Stopwatch = field(default_factory=Stopwatch)  # wall time of each part [s]
+    notes: tuple[str, ...] = ()  # one line each the command prints (a warm start not used)
 
     @property
     def held(self) -> bool:
@@ -124,7 +131,7 @@ class Reconstruction:
         ``files`` naming what was written."""
         config = self.config or ReconstructionConfig()
         out = Path(out_dir)
-        with staged_folder(out) as stage:  # all the outputs, or none of them
+        with self.timings.part("outputs"), staged_folder(out) as stage:  # all, or none
             _write_outputs(stage, self, self.robot, self.spec, self.demo, self.surfaces, config)
             names = sorted(p.name for p in stage.iterdir())
         return replace(self, files={name: out / name for name in names})
@@ -263,6 +270,10 @@ def reconstruct(
 
     config = config or ReconstructionConfig()
     options, judge = config.optimizer, config.judge
+    watch = Stopwatch()
+    previous = None
+    if config.warm_start_from is not None:
+        previous = read_state(config.warm_start_from)
     names = selected_baselines(config.baselines, demo is not None)
     reference = None
     if demo is not None:
@@ -272,40 +283,53 @@ def reconstruct(
     plan = None
     if config.placement is not None:
         guide = reference if reference is not None else anchor_path(spec, knot_times(spec, options))
-        plan = plan_base(
-            spec, robot, guide, surfaces, options, judge, config.placement, config.ik_seed
-        )
+        with watch.part("base search"):
+            plan = plan_base(
+                spec, robot, guide, surfaces, options, judge, config.placement, config.ik_seed
+            )
         robot = robot.placed(base=plan.pose)
     else:
         raise_failures(reach_failures(spec, robot, options, judge), hint=PLACE_HINT)
     # the search's base is a parameter like a given one; with ``optimise`` the NLP moves it
     chosen = plan if plan is not None and plan.optimise else None
-    problem = build_problem(spec, robot, options, reference, cache, judge, base=chosen)
-    q_start = None if plan is None or chosen is not None else plan.q_start
-    seeds = None if plan is None or chosen is not None else plan.joint_path(problem.t)
-    # a chosen base: the warm start follows the orientations the base's IK trial held (along
-    # the smoothed demonstration, or without one along the spec's anchor path)
-    guide = reference
-    if plan is not None:
-        guide = plan.followed_path(
-            reference if reference is not None else anchor_path(spec, problem.t)
-        )
-    q_init = warm_start(problem, spec, robot, guide, config, q_start, seeds)
+    with watch.part("build"):
+        problem = build_problem(
+            spec, robot, options, reference, cache, judge, base=chosen,
+            warm_structure=None if previous is None else previous.structure,
+        )  # fmt: skip
+    watch.notes["build"] = "solver cached" if problem.cached else "solver built"
+    start, notes = None, []
+    if previous is not None:
+        why = applies(previous, problem)
+        if why is None:
+            start = previous.start()
+        else:
+            notes.append(f"--warm-start {config.warm_start_from}: not used, {why}")
+    with watch.part("warm start"):
+        q_init = _initial_joints(problem, spec, robot, reference, plan, chosen, config)
     velocity = joint_limits(robot, options)[2]
     raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
-    result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()
+    with watch.part("solve"):
+        result = solve(problem, q_init, config.show_progress, start).raise_for_status()
+    if start is not None:
+        watch.notes["solve"] = "from the previous solution"
     if chosen is not None:  # where the optimiser put it
         robot = robot.placed(base=problem.base_pose(result.x))
     # every baseline stands on the optimised replay's base: the comparison stays fair
-    baselines = replay_baselines(names, spec, robot, problem.t, demo, reference, config, q_start)
+    q_start = None if plan is None or chosen is not None else plan.q_start
+    with watch.part("baselines"):
+        baselines = replay_baselines(
+            names, spec, robot, problem.t, demo, reference, config, q_start
+        )
     cloned = baselines.pop("cloned", None)
 
     others = {name: Replay(b.t, b.q, b.solve_time) for name, b in baselines.items()}
     run = Reconstruction(
         spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
-        config=config,
+        config=config, timings=watch, notes=tuple(notes),
     )  # fmt: skip
-    metrics = metrics_document(robot, spec, run.replays(), config.judge)
+    with watch.part("metrics"):
+        metrics = metrics_document(robot, spec, run.replays(), config.judge)
     metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
     metrics["optimized"]["solver"] = {
         "status": result.status,
@@ -313,8 +337,23 @@ def reconstruct(
         "phases": result.phases,
         "knots": problem.knots,
         "max_slack": result.max_slack,
+        "warm_start": "previous solution" if start is not None else "inverse kinematics",
     }
     return replace(run, metrics=metrics)
+
+
+def _initial_joints(problem, spec, robot, reference, plan, chosen, config) -> np.ndarray:
+    """The warm start's joints (``reconstruction.warm_start``); for a base the search chose,
+    seeded by its IK trial and following the orientations it held (along the smoothed
+    demonstration, or without one along the spec's anchor path)."""
+    q_start = None if plan is None or chosen is not None else plan.q_start
+    seeds = None if plan is None or chosen is not None else plan.joint_path(problem.t)
+    guide = reference
+    if plan is not None:
+        guide = plan.followed_path(
+            reference if reference is not None else anchor_path(spec, problem.t)
+        )
+    return warm_start(problem, spec, robot, guide, config, q_start, seeds)
 
 
 def reconstruct_files(
@@ -446,6 +485,8 @@ def _write_outputs(
 
     for name, replay in run.replays().items():  # optimized.csv, cloned.csv, ...
         write_joint_csv(out / f"{name}.csv", replay.t, replay.q, arm.joint_names)
+    if run.result.lam_g is not None:  # what --warm-start of a later run starts from
+        write_state(out / STATE_FILE, run.result.problem.structure, run.result)
     write_metrics(out / "metrics.json", run.metrics)
     if config.replay_html:
         from tacit.reconstruction.viewer import write_replay_html

@@ -80,6 +80,8 @@ class Result:
     slacks: dict[str, float]
     verdicts: tuple[ConstraintVerdict, ...]
     phases: int = 1  # 2 when the first (hard) solve failed and the slacks were freed
+    lam_x: np.ndarray | None = None  # (nx,) IPOPT's bound multipliers at the solution
+    lam_g: np.ndarray | None = None  # (ng,) its row multipliers (with x: a warm start)
 
     @property
     def max_slack(self) -> float:
@@ -139,9 +141,16 @@ class Result:
         return self
 
 
-def solve(problem: Problem, q_init: np.ndarray, show_progress: bool = True) -> Result:
+def solve(
+    problem: Problem,
+    q_init: np.ndarray,
+    show_progress: bool = True,
+    start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> Result:
     """Solve ``problem`` from joint positions ``q_init`` (K, nq); never raises on non-convergence
-    (call ``Result.raise_for_status``).
+    (call ``Result.raise_for_status``). ``start``: a previous solution ``(x, lam_x, lam_g)`` of
+    the same structure (``reconstruction.resume``), IPOPT's starting point and multipliers
+    instead (for a problem built with ``OptimizerOptions.warm_start``).
 
     Two phases. First the slacks are fixed at zero: every task constraint is hard (at its
     margin), so the solution holds it however the smoothness would trade against an L1 penalty.
@@ -149,12 +158,13 @@ def solve(problem: Problem, q_init: np.ndarray, show_progress: bool = True) -> R
     ``problem.slack_max`` and the problem solved again from the same warm start: the constraints
     whose errors then exceed their tolerances are the ones that cannot be held.
     """
-    x0 = problem.initial_guess(q_init)
-    first = _run(problem, x0, problem.x_lb, problem.x_ub, show_progress, "optimising")
+    x0 = problem.initial_guess(q_init) if start is None else np.asarray(start[0], float)
+    lam = None if start is None else (start[1], start[2])
+    first = _run(problem, x0, problem.x_lb, problem.x_ub, show_progress, "optimising", lam)
     if first.success:  # every row held at its aim: relaxing cannot do better
         return first
     x_lb, x_ub = problem.relaxed_bounds()
-    second = _run(problem, x0, x_lb, x_ub, show_progress, "diagnosing")
+    second = _run(problem, x0, x_lb, x_ub, show_progress, "diagnosing", lam)
     return replace(
         second,
         solve_time=first.solve_time + second.solve_time,
@@ -170,6 +180,7 @@ def _run(
     x_ub: np.ndarray,
     show_progress: bool,
     what: str,
+    lam: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Result:
     callback = problem.callback
     bar = None
@@ -185,11 +196,12 @@ def _run(
             disable=None,  # only on a terminal, never flooding logs
         )
         callback.bar = bar
+    warm = {} if lam is None else {"lam_x0": lam[0], "lam_g0": lam[1]}
     start = time.perf_counter()
     try:
         out = problem.solver(
             x0=np.clip(x0, x_lb, x_ub), p=problem.p, lbx=x_lb, ubx=x_ub, lbg=problem.g_lb,
-            ubg=problem.g_ub,
+            ubg=problem.g_ub, **warm,
         )  # fmt: skip
     except RuntimeError as err:
         raise SolverError(f"IPOPT raised: {err}") from err
@@ -218,4 +230,6 @@ def _run(
         objective=float(out["f"]),
         slacks=slacks,
         verdicts=problem.verdicts(x),
+        lam_x=np.asarray(out["lam_x"], float).reshape(-1),
+        lam_g=np.asarray(out["lam_g"], float).reshape(-1),
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from tacit.commands._args import add_demo_flags
@@ -84,11 +85,30 @@ def register(sub) -> None:
     p.add_argument("--no-html", action="store_true", help="do not write replay.html")
     p.add_argument("--no-plots", action="store_true", help="do not write speed.png, errors.png")
     p.add_argument("--verbose", action="store_true", help="show IPOPT's own output")
+    p.add_argument(
+        "--warm-start",
+        type=Path,
+        metavar="PREVIOUS_DIR",
+        help="start IPOPT from the solution and multipliers a previous run wrote into its --out "
+        "folder (solver_state.npz), when the problem's structure is the same (a moved "
+        "waypoint, a changed tolerance); otherwise a one-line note and the usual start",
+    )
     add_demo_flags(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from tacit.reconstruction.timing import process_age
+
+    started = process_age()
+    begin = time.perf_counter()
+    code, run = _run(args)
+    total = time.perf_counter() - begin + (started or 0.0)
+    print(run.timings.line(total, started))
+    return code
+
+
+def _run(args: argparse.Namespace):
     from tacit.commands._args import demo_options, load_demo
     from tacit.core.errors import InputError
     from tacit.reconstruction.problem import OptimizerOptions
@@ -108,6 +128,7 @@ def run(args: argparse.Namespace) -> int:
         replay_html=not args.no_html,
         plots=not args.no_plots,
         baselines=baselines,
+        warm_start_from=args.warm_start,
     )
     options = demo_options(args)
     if args.demo is None and options.given():
@@ -138,6 +159,8 @@ def run(args: argparse.Namespace) -> int:
     )
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
+    for note in run.notes:
+        sys.stderr.write(f"tacit reconstruct: {note}\n")
     missed = run.missed()
     if missed:
         sys.stderr.write(
@@ -145,8 +168,8 @@ def run(args: argparse.Namespace) -> int:
             f"constraint(s) by the independent check: {'; '.join(missed)} "
             f"(see {args.out}/metrics.json)\n"
         )
-        return EXIT_MISSED
-    return 0
+        return EXIT_MISSED, run
+    return 0, run
 
 
 def parse_placement(text: str | None, word: str, flag: str):
