@@ -117,6 +117,7 @@ class Reconstruction:
     config: ReconstructionConfig | None = None  # the settings it ran with (what save writes)
     timings: Stopwatch = field(default_factory=Stopwatch)  # wall time of each part [s]
     notes: tuple[str, ...] = ()  # one line each the command prints (a warm start not used)
+    placed: str | None = None  # where a chosen base stands and on what (BasePlan.summary)
 
     @property
     def held(self) -> bool:
@@ -327,6 +328,7 @@ def reconstruct(
     run = Reconstruction(
         spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
         config=config, timings=watch, notes=tuple(notes),
+        placed=None if plan is None else plan.summary(),
     )  # fmt: skip
     with watch.part("metrics"):
         metrics = metrics_document(robot, spec, run.replays(), config.judge)

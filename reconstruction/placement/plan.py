@@ -43,16 +43,20 @@ class PlacementConfig:
 @dataclass(frozen=True)
 class Support:
     """The plane the base stands on: unit ``normal`` (3,), a ``point`` (3,) [m] on it, and
-    ``what`` it is (for metrics.json and messages)."""
+    ``what`` it is (for metrics.json and messages); ``floor`` [m]: the lowest the base may
+    stand, the plane's lowest height under the task (a tilted table falls away from the task,
+    and a base there would stand below the surface the task touches)."""
 
     normal: np.ndarray
     point: np.ndarray
     what: str
+    floor: float = -math.inf
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """The plane's z [m] at world (x, y) (its normal is near z: never vertical)."""
+        """The base's z [m] at world (x, y): the plane's (its normal is near z: never vertical),
+        at least ``floor``."""
         n, p = self.normal, self.point
-        return p[2] - (n[0] * (x - p[0]) + n[1] * (y - p[1])) / n[2]
+        return np.maximum(p[2] - (n[0] * (x - p[0]) + n[1] * (y - p[1])) / n[2], self.floor)
 
 
 def base_pose(x: float, y: float, z: float, yaw: float) -> pin.SE3:
@@ -125,6 +129,15 @@ class BasePlan:
     @property
     def pose(self) -> pin.SE3:
         return base_pose(*self.guess)
+
+    def summary(self) -> str:
+        """One line: where the base stands and on what."""
+        x, y, z, yaw = (float(v) for v in self.guess)
+        on = self.describe()["stands_on"]
+        return (
+            f"base at x {x:.3f} m, y {y:.3f} m, z {z:.3f} m, yaw {math.degrees(yaw):.1f} deg, "
+            f"standing on {on}"
+        )
 
     def describe(self) -> dict[str, Any]:
         """The rule as applied, for ``metrics.json`` (``placement``)."""

@@ -4,7 +4,7 @@ stands on (the rule's "standing on the lowest support surface known")."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -59,9 +59,17 @@ def _planes(spec: TaskSpec, surfaces: Any) -> list[tuple[np.ndarray, np.ndarray,
 
 
 def support_of(
-    spec: TaskSpec, surfaces: Any, points: np.ndarray, config: PlacementConfig
+    spec: TaskSpec,
+    surfaces: Any,
+    points: np.ndarray,
+    config: PlacementConfig,
+    rests: np.ndarray | None = None,
 ) -> Support | None:
-    """The lowest support surface known below ``points`` (M, 3) [m] (see the module rule)."""
+    """The lowest support surface known below ``points`` (M, 3) [m] (see the package rule),
+    never lower than that surface lies under the task (``Support.floor``). Without one, and
+    with ``rests`` (R, 3) [m] (where the object rests: the task's start and goal), the level
+    of the lowest rest: the object stands on something there, and a base below it would stand
+    inside that table. None when neither is known."""
     lowest = float(points[:, 2].min())
     centre = points.mean(axis=0)
     best = None
@@ -72,8 +80,19 @@ def support_of(
         support = Support(n, point, what)
         at = float(support.height(centre[0], centre[1]))
         if at <= lowest + config.support_slack and (best is None or at < best[0]):
-            best = (at, support)
-    return None if best is None else best[1]
+            under = support.height(points[:, 0], points[:, 1])  # the plane under the task
+            best = (at, replace(support, floor=float(np.min(under))))
+    if best is not None:
+        return best[1]
+    if rests is None or not len(rests):
+        return None
+    z = float(np.min(np.asarray(rests, float)[:, 2]))
+    return Support(
+        np.array([0.0, 0.0, 1.0]),
+        np.array([float(centre[0]), float(centre[1]), z]),
+        f"the level the object rests on at its start or goal (z = {z:.3g} m; no surface "
+        "known, --scene gives the table itself)",
+    )
 
 
 def path_points(guide: Trajectory, rate: float) -> np.ndarray:

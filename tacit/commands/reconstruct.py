@@ -157,6 +157,8 @@ def _run(args: argparse.Namespace):
         grasp=grasp,
         surfaces=surfaces,
     )
+    if run.placed is not None:
+        print(run.placed)
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
     for note in run.notes:
