@@ -14,9 +14,25 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+_inside = [0]  # verbs run inside another (tacit demo's steps): the process is not theirs
+
+
+@contextmanager
+def inside_another_verb():
+    """While a verb runs as a step of another (``tacit demo``), its line leaves out the
+    process's start, which belongs to the outer verb."""
+    _inside[0] += 1
+    try:
+        yield
+    finally:
+        _inside[0] -= 1
+
 
 def process_age() -> float | None:
-    """Seconds since this process started [s] (Linux ``/proc``), or None where unknown."""
+    """Seconds since this process started [s] (Linux ``/proc``), or None where unknown or
+    inside another verb (:func:`inside_another_verb`)."""
+    if _inside[0]:
+        return None
     try:
         with open("/proc/self/stat", encoding="ascii") as f:
             fields = f.read().rsplit(")", 1)[1].split()

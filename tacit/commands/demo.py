@@ -90,11 +90,13 @@ class _StepFailed(Exception):
         self.code = code
 
 
-def _step(title: str, argv: list[str]) -> None:
+def _step(title: str, argv: list[str], watch) -> None:
     from tacit.cli import main
+    from tacit.reconstruction.timing import inside_another_verb
 
     print(f"\n== {title}: tacit {' '.join(argv)}", flush=True)
-    code = main(argv)
+    with watch.part(title), inside_another_verb():
+        code = main(argv)
     if code:
         raise _StepFailed(code)
 
@@ -149,15 +151,20 @@ def run(args: argparse.Namespace) -> int:
 
         parse_placement(args.grasp, "ee", "--grasp")
         placing += ["--grasp", args.grasp]
+    from tacit.reconstruction.timing import Stopwatch, process_age
+
+    started = process_age()
+    watch = Stopwatch()
     out = Path(args.out)
     start = time.perf_counter()
     print(f"== simulate {args.task}", flush=True)
-    print(write_simulation(task, out, args.seed, args.rate, args.noise, False, move=move))
+    with watch.part("simulate"):
+        print(write_simulation(task, out, args.seed, args.rate, args.noise, False, move=move))
     demo, labels = str(out / "demo.csv"), out / "labels.json"
     features, approved, spec = out / "features.json", out / "approved.json", out / "spec.json"
     try:
-        _step("detect", ["detect", demo, "--scene", str(out / "scene.ply"),
-                         "--out", str(features), "--plot", str(out / "features.png")])  # fmt: skip
+        _step("detect", ["detect", demo, "--scene", str(out / "scene.ply"), "--out",
+                         str(features), "--plot", str(out / "features.png")], watch)  # fmt: skip
         accept, reject = oracle(features, labels, relevant)
         print(
             f"\n== oracle: the ground truth approves {len(accept)} feature(s) of kinds "
@@ -168,16 +175,17 @@ def run(args: argparse.Namespace) -> int:
             argv += ["--accept", *accept]
         if reject:
             argv += ["--reject", *reject]
-        _step("approve", argv)
-        _step("compile", ["compile", str(approved), "--out", str(spec)])
+        _step("approve", argv, watch)
+        _step("compile", ["compile", str(approved), "--out", str(spec)], watch)
         _step("reconstruct", ["reconstruct", str(spec), "--demo", demo, "--robot", args.robot,
                               "--scene", str(features), *placing,
                               "--baselines", args.baselines,
-                              "--out", str(out / "reconstruction")])  # fmt: skip
+                              "--out", str(out / "reconstruction")], watch)  # fmt: skip
     except _StepFailed as failed:
         return failed.code
     print(
         f"\ntacit demo: done in {time.perf_counter() - start:.1f} s; results in {out}/",
         file=sys.stderr,
     )
+    print(watch.line(time.perf_counter() - start + (started or 0.0), started))
     return 0
