@@ -43,6 +43,7 @@ nav:
       - The oracle and the task spec: guide/oracle.md
       - Reconstruction: guide/reconstruction.md
       - Viewer: guide/viewer.md
+      - The time a user waits: walltime.md
   - Formats and command line: formats.md
   - API reference:
       - tacit (the pipeline): reference/api.md
