@@ -11,8 +11,11 @@ Rule (``PlacementConfig``; docs/formats.md, "Base placement")
   or of the scene (``--scene``) whose normal is within ``support_tilt`` of the world z, that
   lies below the demonstration (its lowest point at most ``support_slack`` above it), the
   lowest of those at the task; the base's origin on that plane (its height follows a tilted
-  plane). Without one: at or below the demonstration's lowest point (and not more than the
-  arm's reach below it).
+  plane), never lower than the plane lies under the task (``Support.floor``). Without one:
+  level with the lowest place the object rests at (the spec's start or goal): it stands on
+  something there, and a base lower would stand inside that table. Without even that (no
+  rests given): at or below the demonstration's lowest point, not more than the arm's reach
+  below it.
 - **The whole task reachable with margin**: every place the task holds the object to (start,
   goal, waypoints, surface paths; ``Constraint.demands``) within ``reach_margin`` of the arm's
   reach from its shoulder (``robots.reach``), and so is the replay at every knot.
