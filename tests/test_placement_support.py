@@ -1,9 +1,10 @@
 """What a chosen base (``--base auto``) stands on when the scene is unknown, or tilted.
 
-Without a scene or a surface contact, the base stands at the level where the object rests (the
-task's start and goal), never below it: a base at the shoulder-level guess stood inside the
-table the glass rests on. On a tilted table the base stands no lower than the table lies under
-the task. The command says where the base stands and on what, in one line.
+Without a scene or a surface contact, the base stands level with the demonstration's lowest
+point, where the object rests on or passes over what it touches, never below it: a base at the
+shoulder-level guess stood inside the table the glass rests on. On a tilted table the base
+stands no lower than the table lies under the task. The command says where the base stands and
+on what, in one line.
 """
 
 from __future__ import annotations
@@ -21,14 +22,13 @@ from tacit.reconstruction.problem import OptimizerOptions
 from tacit.reconstruction.reconstruct import demo_in_spec_time, smoothed_reference
 
 
-def test_without_a_surface_the_base_stands_level_with_the_lowest_rest(elsewhere):  # noqa: F811
+def test_without_a_surface_the_base_stands_level_with_the_lowest_point(elsewhere):  # noqa: F811
     _, spec, _ = elsewhere
     points = np.array([[0.4, 0.0, 0.30], [0.5, 0.1, 0.05], [0.6, 0.0, 0.20]])
-    rests = np.array([[0.4, 0.0, 0.12], [0.6, 0.0, 0.10]])
     bare = replace(spec, constraints=())
-    support = support_of(bare, None, points, PlacementConfig(), rests)
-    assert support is not None and "rests on" in support.what
-    np.testing.assert_allclose(support.height(np.array([3.0, -2.0]), np.zeros(2)), 0.10)
+    support = support_of(bare, None, points, PlacementConfig(), level=True)
+    assert support is not None and "lowest point" in support.what
+    np.testing.assert_allclose(support.height(np.array([3.0, -2.0]), np.zeros(2)), 0.05)
     assert support_of(bare, None, points, PlacementConfig()) is None
 
 
@@ -48,13 +48,14 @@ def test_a_tilted_table_keeps_the_base_no_lower_than_under_the_task(elsewhere): 
     assert near == pytest.approx(math.tan(tilt) * 0.05, abs=1e-9)  # on the plane itself
 
 
-def test_the_moved_glass_without_a_scene_stands_on_its_rest_level(robot, elsewhere):  # noqa: F811
-    demo, spec, _ = elsewhere
+def test_the_moved_glass_without_a_scene_stands_on_the_table_level(robot, elsewhere):  # noqa: F811
+    demo, spec, surfaces = elsewhere
     reference = smoothed_reference(demo_in_spec_time(demo))
     plan = plan_base(spec, robot, reference, None, OptimizerOptions(), JudgeConfig())
-    rest = min(spec.start.position[2], spec.goal.position[2])
-    assert plan.guess[2] == pytest.approx(rest, abs=1e-9)  # not inside the table below it
-    assert plan.guess[2] >= rest - 1e-9
+    table = next(s for s in surfaces if s["id"] == "table")["point"][2]  # [m] the glass's table
+    lowest = float(np.nanmin(reference.position[:, 2]))
+    assert plan.guess[2] == pytest.approx(lowest, abs=0.01)  # the glass's lowest point ...
+    assert table - 1e-9 <= plan.guess[2] <= table + 0.15  # ... over the table, not inside it
     line = plan.summary()
-    assert line.startswith("base at x ") and "standing on the level the object rests on" in line
+    assert line.startswith("base at x ") and "the demonstration's lowest point" in line
     assert f"z {plan.guess[2]:.3f} m" in line

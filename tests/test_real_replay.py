@@ -38,6 +38,10 @@ def test_a_pouring_demo_from_a_sawyer_is_held_on_a_panda_with_the_base_chosen(tm
     base = np.asarray(metrics["base"])
     np.testing.assert_allclose(base[3:5], 0.0, atol=1e-9)  # upright: a turn about z only
     traj = Trajectory.read(demo)
-    assert base[2] <= traj.position[:, 2].min() + 1e-6  # at or below the lowest point
+    # level with the lowest point the command knows (the spec's: no --demo here), which the
+    # raw demonstration undercuts by its noise only; the table (z = -0.2 m) is below both
+    lowest = traj.position[:, 2].min()
+    assert lowest - 1e-6 <= base[2] <= lowest + 0.005
+    assert base[2] > -0.2
     horizontal = np.linalg.norm(traj.position[:, :2] - base[:2], axis=1)
     assert horizontal.min() >= 0.15 - 1e-3  # [m] clear of the demonstrated path

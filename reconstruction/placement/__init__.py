@@ -12,10 +12,8 @@ Rule (``PlacementConfig``; docs/formats.md, "Base placement")
   lies below the demonstration (its lowest point at most ``support_slack`` above it), the
   lowest of those at the task; the base's origin on that plane (its height follows a tilted
   plane), never lower than the plane lies under the task (``Support.floor``). Without one:
-  level with the lowest place the object rests at (the spec's start or goal): it stands on
-  something there, and a base lower would stand inside that table. Without even that (no
-  rests given): at or below the demonstration's lowest point, not more than the arm's reach
-  below it.
+  level with the demonstration's lowest point (the object rests on or passes over whatever it
+  touches there, and a base lower would stand inside that table).
 - **The whole task reachable with margin**: every place the task holds the object to (start,
   goal, waypoints, surface paths; ``Constraint.demands``) within ``reach_margin`` of the arm's
   reach from its shoulder (``robots.reach``), and so is the replay at every knot.

@@ -63,13 +63,12 @@ def support_of(
     surfaces: Any,
     points: np.ndarray,
     config: PlacementConfig,
-    rests: np.ndarray | None = None,
+    level: bool = False,
 ) -> Support | None:
     """The lowest support surface known below ``points`` (M, 3) [m] (see the package rule),
-    never lower than that surface lies under the task (``Support.floor``). Without one, and
-    with ``rests`` (R, 3) [m] (where the object rests: the task's start and goal), the level
-    of the lowest rest: the object stands on something there, and a base below it would stand
-    inside that table. None when neither is known."""
+    never lower than that surface lies under the task (``Support.floor``). Without one: with
+    ``level``, the level of the lowest point (the object rests on or passes over whatever it
+    touches there, so a base lower would stand inside that table), else None."""
     lowest = float(points[:, 2].min())
     centre = points.mean(axis=0)
     best = None
@@ -84,13 +83,12 @@ def support_of(
             best = (at, replace(support, floor=float(np.min(under))))
     if best is not None:
         return best[1]
-    if rests is None or not len(rests):
+    if not level:
         return None
-    z = float(np.min(np.asarray(rests, float)[:, 2]))
     return Support(
         np.array([0.0, 0.0, 1.0]),
-        np.array([float(centre[0]), float(centre[1]), z]),
-        f"the level the object rests on at its start or goal (z = {z:.3g} m; no surface "
+        np.array([float(centre[0]), float(centre[1]), lowest]),
+        f"the level of the demonstration's lowest point (z = {lowest:.3g} m; no surface "
         "known, --scene gives the table itself)",
     )
 
