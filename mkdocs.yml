@@ -38,12 +38,14 @@ nav:
   - Tutorial: tutorial.md
   - Guides:
       - Demonstrations and perception: guide/perception.md
+      - What tacit notices in a recording: guide/first-day.md
       - Feature detection: guide/features.md
       - Batch and tune: guide/batch.md
       - The oracle and the task spec: guide/oracle.md
       - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
       - Viewer: guide/viewer.md
+      - The time a user waits: walltime.md
   - Formats and command line: formats.md
   - Speed: speed.md
   - API reference:

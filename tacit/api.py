@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -52,7 +53,7 @@ def read_demo(source: PathLike, notes: list[str] | None = None, **options: Any) 
     ``options`` are the reader options of ``tacit convert``, by their field names:
     ``columns`` (``"t=stamp,x=px"`` or pairs), ``rate`` [Hz], ``time_unit`` (``s ms us ns
     epoch``), ``quat_order`` (``xyzw``/``wxyz``), ``units`` (``m cm mm``), ``topic``,
-    ``frame``, ``demo_key``, ``rigid_body``."""
+    ``frame``, ``demo_key``, ``rigid_body``, ``up`` (``x y z -x -y -z``: turned to z)."""
     from tacit.perception.readers import ReadOptions
     from tacit.perception.readers import read_demo as read
     from tacit.perception.readers.base import parse_columns
@@ -96,10 +97,26 @@ def detect(
     ``config``: a ``DetectionConfig`` or its TOML/YAML file (default the documented settings).
     ``rate`` [Hz]: resampling rate (default the demo's own). ``tool_offset``: the reference
     point in the object frame [m]. ``infer_surfaces``: also propose the planes the object slides
-    on."""
-    return detect_with_signals(demo, scene, config, rate, tool_offset, infer_surfaces, notes=notes)[
-        0
-    ]
+    on. A demo read here from a file is recorded in the features (``demo``, and the clock time
+    of its t = 0 as ``parameters.reader.time_origin`` when its times were clock times), so that
+    ``compile_spec`` and ``evaluate`` find it as the command line's files do."""
+    from tacit.core.trajectory import Trajectory
+
+    reader: dict[str, Any] = {}
+    demo_ref = None
+    if not isinstance(demo, Trajectory):
+        from tacit.perception.readers import read_recording
+
+        recording = read_recording(demo)
+        note = _notes_to(notes, "detect")
+        for text in recording.notes:
+            note(text)
+        if recording.t_origin is not None:
+            reader["time_origin"] = recording.t_origin
+        demo, demo_ref = recording.trajectory, str(Path(demo).resolve())
+    return detect_with_signals(
+        demo, scene, config, rate, tool_offset, infer_surfaces, reader, demo_ref, notes
+    )[0]
 
 
 def detect_with_signals(
