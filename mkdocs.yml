@@ -38,14 +38,17 @@ nav:
   - Tutorial: tutorial.md
   - Guides:
       - Demonstrations and perception: guide/perception.md
+      - What tacit notices in a recording: guide/first-day.md
       - Feature detection: guide/features.md
       - Batch and tune: guide/batch.md
       - The oracle and the task spec: guide/oracle.md
       - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
       - Viewer: guide/viewer.md
+      - The time a user waits: walltime.md
       - Adding a feature kind or a constraint kind: guide/extending.md
   - Formats and command line: formats.md
+  - Speed: speed.md
   - API reference:
       - tacit (the pipeline): reference/api.md
       - Features and the spec: reference/features.md

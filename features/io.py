@@ -10,8 +10,9 @@ contract names them (``position``, ``surface``/``distance``, ``threshold``/``max
 figures a detector reports. Vectors are plain lists of floats so that a ``Feature`` maps
 one-to-one onto its JSON object.
 
-``write_features`` validates the document against the packaged JSON Schema and writes it
-atomically; ``read_features`` validates what it reads. Ids are stable: ``<kind>-<k>`` with ``k``
+``write_features`` checks the document (``features.schemas.check_features``: the fields the
+packaged JSON Schema requires, in milliseconds) and writes it atomically; ``read_features``
+validates what it reads against the full schema. Ids are stable: ``<kind>-<k>`` with ``k``
 counting that kind's features in time order from 1.
 """
 
@@ -47,8 +48,23 @@ def __getattr__(name: str) -> Any:
 _COMMON = ("id", "kind", "t_start", "t_end", "approved", "score", "optional", "parent")
 
 
+SIGNIFICANT = 10  # digits a written float keeps at least
+RESOLUTION = 1e-9  # [s], [m] and every other SI figure: never coarser than this, at any offset
+
+
+def _digits(value: float) -> int:
+    """Significant digits that keep ``value`` to ``SIGNIFICANT`` digits and to ``RESOLUTION``
+    absolute (a clock time of 1.7e9 s keeps its nanoseconds; 17 digits round-trip exactly)."""
+    if value == 0.0:
+        return SIGNIFICANT
+    magnitude = math.floor(math.log10(abs(value)))
+    return min(17, max(SIGNIFICANT, magnitude - math.floor(math.log10(RESOLUTION)) + 1))
+
+
 def _plain(value: Any) -> Any:
-    """numpy scalars/arrays -> JSON-ready floats and lists (rounded to 1e-9 relative)."""
+    """numpy scalars/arrays -> JSON-ready floats and lists: each float rounded to 10
+    significant digits but never coarser than 1e-9 absolute (``_digits``), so that no time or
+    position loses precision a reader needs, and files stay free of float noise."""
     if isinstance(value, np.ndarray):
         return [_plain(v) for v in value.tolist()]
     if isinstance(value, list | tuple):
@@ -59,7 +75,7 @@ def _plain(value: Any) -> Any:
         return int(value)
     if isinstance(value, float | np.floating):
         value = float(value)
-        return float(f"{value:.10g}") if math.isfinite(value) else value
+        return float(f"{value:.{_digits(value)}g}") if math.isfinite(value) else value
     return value
 
 
@@ -249,6 +265,13 @@ def validate(doc: Any, where: str = "features") -> None:
     validate_features(doc, where)
 
 
+def check(doc: Any, where: str = "features") -> None:
+    """The millisecond check of a document tacit writes (``features.schemas.check_features``)."""
+    from tacit.features.schemas import check_features
+
+    check_features(doc, where)
+
+
 def write_features(
     path: str | os.PathLike,
     features: Sequence[Feature] | FeatureSet,
@@ -256,7 +279,7 @@ def write_features(
     parameters: Mapping[str, Any] | None = None,
     surfaces: Sequence[Any] = (),
 ) -> dict[str, Any]:
-    """Validate and write a features file atomically; returns the document written."""
+    """Check and write a features file atomically; returns the document written."""
     if isinstance(features, FeatureSet):
         fs = features
     else:
@@ -267,7 +290,7 @@ def write_features(
             surfaces=tuple(surface_to_dict(s) for s in surfaces),
         )
     doc = fs.to_dict()
-    validate(doc, str(path))
+    check(doc, str(path))
     write_json(path, doc)
     return doc
 

@@ -119,7 +119,7 @@ def plan_base(
     places = places_of(spec, aims, judge)
     path = path_points(guide, config.path_rate)
     everything = np.concatenate([places.points, path])
-    support = support_of(spec, surfaces, everything, config)
+    support = support_of(spec, surfaces, everything, config, level=True)
     lowest = float(everything[:, 2].min())
     z_range = (lowest - reach.radius, lowest)
     grasp = float(np.linalg.norm(robot.grasp.translation))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from tacit.commands._args import add_demo_flags
@@ -54,8 +55,20 @@ def register(sub) -> None:
     p.add_argument(
         "--grasp",
         metavar="x,y,z,qx,qy,qz,qw|ee",
-        help="object pose in the ee frame (default: a top grasp, the ee z along the object's "
-        "-z); ee: the demonstration is the end effector's own pose (kinesthetic teaching)",
+        help="object pose in the ee frame. Default: a top grasp, the ee z along the object's "
+        "-z: for a tracked object whose z is up (a tagged glass, sponge or bottle). ee: the "
+        "demonstration is the end effector's own pose (kinesthetic teaching, a robot's logged "
+        "TCP), its z the approach axis; for a tracked object it points the gripper up, under "
+        "the object (a warning says so)",
+    )
+    p.add_argument(
+        "--ends",
+        choices=("auto", "full", "position"),
+        default="auto",
+        help="what the start and goal demand: full, the whole demonstrated pose; position, "
+        "the position and the attitude the approved holds there demand (an arm of fewer than "
+        "6 joints, a small arm); auto (default): full where the arm can hold it, else "
+        "position, with a note",
     )
     p.add_argument(
         "--scene",
@@ -84,11 +97,30 @@ def register(sub) -> None:
     p.add_argument("--no-html", action="store_true", help="do not write replay.html")
     p.add_argument("--no-plots", action="store_true", help="do not write speed.png, errors.png")
     p.add_argument("--verbose", action="store_true", help="show IPOPT's own output")
+    p.add_argument(
+        "--warm-start",
+        type=Path,
+        metavar="PREVIOUS_DIR",
+        help="start IPOPT from the solution and multipliers a previous run wrote into its --out "
+        "folder (solver_state.npz), when the problem's structure is the same (a moved "
+        "waypoint, a changed tolerance); otherwise a one-line note and the usual start",
+    )
     add_demo_flags(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from tacit.reconstruction.timing import process_age
+
+    started = process_age()
+    begin = time.perf_counter()
+    code, run = _run(args)
+    total = time.perf_counter() - begin + (started or 0.0)
+    print(run.timings.line(total, started))
+    return code
+
+
+def _run(args: argparse.Namespace):
     from tacit.commands._args import demo_options, load_demo
     from tacit.core.errors import InputError
     from tacit.reconstruction.problem import OptimizerOptions
@@ -108,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
         replay_html=not args.no_html,
         plots=not args.no_plots,
         baselines=baselines,
+        warm_start_from=args.warm_start,
     )
     options = demo_options(args)
     if args.demo is None and options.given():
@@ -115,6 +148,10 @@ def run(args: argparse.Namespace) -> int:
     demo = None if args.demo is None else load_demo(args, args.demo, "reconstruct")
     base = parse_placement(args.base, "auto", "--base")
     grasp = parse_placement(args.grasp, "ee", "--grasp")
+    if isinstance(grasp, str):
+        warning = ee_grasp_warning(args.spec, demo)
+        if warning:
+            sys.stderr.write(f"tacit reconstruct: warning: {warning}\n")
     surfaces = None
     if args.scene is not None:
         from tacit.features.io import surface_to_dict
@@ -135,9 +172,17 @@ def run(args: argparse.Namespace) -> int:
         base=base,
         grasp=grasp,
         surfaces=surfaces,
+        ends=args.ends,
     )
+    note = run.metrics.get("placement", {}).get("ends_note")
+    if note:
+        sys.stderr.write(f"tacit reconstruct: note: {note}\n")
+    if run.placed is not None:
+        print(run.placed)
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
+    for note in run.notes:
+        sys.stderr.write(f"tacit reconstruct: {note}\n")
     missed = run.missed()
     if missed:
         sys.stderr.write(
@@ -145,8 +190,39 @@ def run(args: argparse.Namespace) -> int:
             f"constraint(s) by the independent check: {'; '.join(missed)} "
             f"(see {args.out}/metrics.json)\n"
         )
-        return EXIT_MISSED
-    return 0
+        return EXIT_MISSED, run
+    return 0, run
+
+
+def ee_grasp_warning(spec_path: str, demo=None, share: float = 0.5) -> str | None:
+    """One line when ``--grasp ee`` turns the gripper's approach axis (the ee z, then the
+    demonstration's own z) upward for more than ``share`` of the demo: a tracked object whose
+    z is up, which takes the default top grasp. Without ``demo``, the spec's start, goal and
+    held orientations are counted instead."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    if demo is not None:
+        quats, what = demo.quat[demo.valid], "of the demonstration"
+    else:
+        from tacit.features.spec import load_spec
+
+        spec = load_spec(spec_path)
+        quats = [spec.start.orientation, spec.goal.orientation]
+        quats += [
+            c.orientation for c in spec.constraints if getattr(c, "orientation", None) is not None
+        ]
+        quats, what = np.asarray(quats, float), "of the spec's poses"
+    if not len(quats):
+        return None
+    up = Rotation.from_quat(quats).as_matrix()[:, 2, 2] > 0.0  # the z axis' world z component
+    if up.mean() <= share:
+        return None
+    return (
+        f"--grasp ee points the gripper's approach axis (ee z) upward for {up.mean():.0%} "
+        f"{what}: ee is for a recording of the end effector's own pose (kinesthetic teaching, "
+        "a robot's logged TCP); a tracked object whose z is up takes the default top grasp"
+    )
 
 
 def parse_placement(text: str | None, word: str, flag: str):
