@@ -102,9 +102,10 @@ def test_a_constraint_kind_is_one_module():
 
 def _string_lists(path: Path, names: set[str]) -> list[str]:
     """Per-kind tables in ``path`` (literal dicts keyed by three or more of ``names``, tuples,
-    lists or sets of five or more), and comparisons of a kind with one of ``names`` (an if/elif
-    chain over kinds). A task's few relevant kinds are data, not a list of the kinds."""
-    out = []
+    lists or sets of five or more) and branches over kinds (a kind compared with two or more of
+    ``names`` in one file: an if/elif chain). A task's few relevant kinds are data, and picking
+    the features of one kind is a use of that kind, not a list of the kinds."""
+    out, compared = [], set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         items, least = [], 5
         if isinstance(node, ast.Tuple | ast.List | ast.Set):
@@ -115,9 +116,13 @@ def _string_lists(path: Path, names: set[str]) -> list[str]:
         if len(found) >= least:
             out.append(f"{path.relative_to(ROOT)}:{node.lineno} lists {sorted(found)}")
         if isinstance(node, ast.Compare) and "kind" in ast.unparse(node.left):
-            for c in node.comparators:
-                if isinstance(c, ast.Constant) and c.value in names:
-                    out.append(f"{path.relative_to(ROOT)}:{node.lineno} compares a kind")
+            compared |= {
+                c.value
+                for c in node.comparators
+                if isinstance(c, ast.Constant) and c.value in names
+            }
+    if len(compared) >= 2:
+        out.append(f"{path.relative_to(ROOT)} branches on the kinds {sorted(compared)}")
     return out
 
 
