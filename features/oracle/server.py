@@ -37,6 +37,7 @@ import numpy as np
 from tacit.core.errors import InputError
 from tacit.core.fileio import write_json
 from tacit.features import approve
+from tacit.features.kind import registry
 from tacit.features.schemas import validate_features
 
 PATH_POINTS = 3000  # the 3D path is thinned to at most this many points
@@ -65,6 +66,7 @@ class Oracle:
             features = [_row(f) for f in self.doc["features"]]
         out: dict[str, Any] = {
             "features": features,
+            "colors": {name: kind.COLOR for name, kind in registry().items()},
             "out": str(self.out),
             "surfaces": self.doc.get("surfaces", []),
             "demo": self.doc.get("demo"),

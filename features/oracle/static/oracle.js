@@ -2,12 +2,7 @@
 // series its definition measures (fetched when opened), accept/reject, tolerance, Save.
 "use strict";
 const TOKEN = new URLSearchParams(location.search).get("token") || "";
-const COLORS = {
-  movement: "#4c72b0", intermediary_point: "#d62728", surface_proximity: "#8c564b",
-  speed_below: "#1f77b4", constant_speed: "#2ca02c", constant_angular_velocity: "#9467bd",
-  accelerating: "#ff7f0e", decelerating: "#bcbd22", constant_direction: "#17becf",
-  shaking: "#e377c2", orientation_hold: "#7f7f7f", axis_hold: "#393b79",
-};
+let COLORS = {};            // kind -> colour, each kind's own (the state's "colors")
 let state = null;
 const decisions = {};       // id -> true | false | null, what Save writes
 const expanded = new Set(); // phases whose details are unfolded
@@ -252,6 +247,7 @@ function load() {
     for (const f of doc.features) if (!(f.id in decisions)) decisions[f.id] = f.approved;
     for (const id of Object.keys(decisions)) if (!(id in doc.byId)) delete decisions[id];
     state = doc;
+    COLORS = doc.colors || {};
     document.getElementById("notice").textContent = doc.path ? "" :
       `No demonstration${doc.no_demo ? ` (${doc.no_demo})` : ""}: the timeline alone; pass --demo for the path and the series.`;
     drawTimeline(); drawList(); summary(); draw3d();
