@@ -318,9 +318,28 @@ def comparison_table(document: dict, methods: tuple[str, ...] | None = None) -> 
             lambda d: "n/a" if d["solve_time"] is None else f"{d['solve_time']:.3g}",
         ),
     ]
+    if any(document[m].get("collisions") for m in present):
+        summary += [
+            ("samples in collision", lambda d: _collision_cell(d, "samples")),
+            ("min clearance [m]", lambda d: _collision_cell(d, "min_clearance")),
+        ]
     for label, fmt in summary:
         rows.append([label, "", "", "", ""] + [fmt(document[m]) for m in present])
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(line.rstrip() for line in lines)
+
+
+def _collision_cell(entry: dict, what: str) -> str:
+    """A method's collision figure for the table: the samples in collision (of how many, and
+    the deepest pair) or the minimum clearance [m]."""
+    c = entry.get("collisions")
+    if not c:
+        return "n/a"
+    if what == "min_clearance":
+        return _number(c["min_clearance"])
+    if not c["samples"]:
+        return f"0/{c['of']}"
+    w = c["worst"]
+    return f"{c['samples']}/{c['of']} {w['link']}:{w['obstacle']}"

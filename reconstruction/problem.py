@@ -77,6 +77,7 @@ if TYPE_CHECKING:
     import pinocchio as pin
 
     from tacit.core.trajectory import Trajectory
+    from tacit.reconstruction.collision.rows import CollisionRows
     from tacit.reconstruction.placement import BasePlan
     from tacit.robots.registry import Robot
 
@@ -347,6 +348,7 @@ def build_problem(
     cache: SolverCache | None = None,
     judge: JudgeConfig | None = None,
     base: BasePlan | None = None,
+    collision: CollisionRows | None = None,
 ) -> Problem:
     """Lay the spec out over knots and build the NLP; a pure function of its inputs.
 
@@ -366,6 +368,9 @@ def build_problem(
         A base the optimiser chooses (``--base auto``): its x, y, z and yaw become decision
         variables with their rows (``reconstruction.placement.BaseVariables``). None: the
         base is ``robot.base``, a parameter.
+    collision : reconstruction.collision.rows.CollisionRows, optional
+        The arm's spheres clear of the world and of itself: hard rows on the joint knots, the
+        entries it has laid out (part of the structure). None: no collision rows.
     """
     options = options or OptimizerOptions()
     judge = judge or JudgeConfig()
@@ -398,6 +403,8 @@ def build_problem(
         c.rows(ctx)
         ctx.slack()  # every constraint has one, used or not
         ctx.end()
+    if collision is not None:  # hard rows of their own kind, on the joint knots
+        collision.rows(ctx, x_q, placement.position, placement.rotation)
 
     # --- joint limits ----------------------------------------------------------------------
     q_lo, q_hi, v_max, a_max = joint_limits(robot, options)
@@ -464,6 +471,7 @@ def build_problem(
         options.rest_at_ends,
         (options.max_iter, options.tol, options.verbose),
         placement.signature(),
+        None if collision is None else collision.signature(),
     )
 
     def compile_solver() -> tuple[ca.Function, IterationCallback]:

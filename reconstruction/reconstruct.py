@@ -42,6 +42,7 @@ from tacit.core.fileio import staged_folder
 from tacit.core.trajectory import Trajectory
 from tacit.features.constraints.base import JudgeConfig
 from tacit.features.spec import TaskSpec
+from tacit.reconstruction.collision.rows import CollisionSettings
 from tacit.reconstruction.feasibility import (
     conflict_failures,
     raise_failures,
@@ -89,6 +90,12 @@ class ReconstructionConfig:
     baselines: tuple[str, ...] | None = None
     # name -> that baseline's own settings (e.g. "dmp": DMPConfig(...)); defaults otherwise
     baseline_configs: Mapping[str, Any] = field(default_factory=dict)
+    # the collision rows and the judge's margins (--clearance, --contact-clearance,
+    # --no-collisions); the carried object (--object: ("box", (sx, sy, sz)) or ("cylinder",
+    # (r, l)) [m]), None: none
+    collisions: CollisionSettings = field(default_factory=CollisionSettings)
+    carried: tuple[str, Any] | None = None
+    judge_collisions: bool = True  # the coal judge's entries in metrics.json
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,12 +113,20 @@ class Reconstruction:
     demo: Trajectory | None = None  # the demonstration, in spec time (t = 0 at its start)
     surfaces: Any = None  # the scene's surfaces (surfaces.json entries), drawn by replay.html
     config: ReconstructionConfig | None = None  # the settings it ran with (what save writes)
+    world: Any = None  # the obstacles (reconstruction.collision.world.World), drawn by replay.html
 
     @property
     def held(self) -> bool:
         """Whether the optimised replay holds every approved constraint by the independent
-        check (``tacit reconstruct`` exits 0 then, 3 otherwise)."""
-        return not self.missed()
+        check and the collision judge finds it clear (``tacit reconstruct`` exits 0 then, 3
+        otherwise)."""
+        return not self.missed() and self.collides() is None
+
+    def collides(self, method: str = "optimized") -> str | None:
+        """What the collision judge found of ``method`` when it collides, else None."""
+        from tacit.reconstruction.collision.pipeline import collision_line
+
+        return collision_line(self.metrics.get(method, {}).get("collisions"))
 
     def save(self, out_dir: str | os.PathLike) -> Reconstruction:
         """Write what ``tacit reconstruct`` writes into ``out_dir`` (``optimized.csv``, one
@@ -442,13 +457,17 @@ def reconstruct(
     config: ReconstructionConfig | None = None,
     cache: SolverCache | None = None,
     surfaces: Any = None,
+    world: Any = None,
 ) -> Reconstruction:
     """Optimise and replay the baselines (cloning with a demo by default), then judge every
     method; writes nothing.
 
     ``demo``: the raw demonstration (object2world, any time origin). ``cache``: compiled solvers
     to reuse (see :class:`reconstruction.problem.SolverCache`). ``surfaces``: the scene's (for
-    the plane a chosen base stands on). The robot stands at ``robot.base``, or where
+    the plane a chosen base stands on). ``world``: the obstacles
+    (``reconstruction.collision.world.World``; under a chosen base also the plane it stands
+    on), kept clear of by the collision rows and judged by coal. The robot stands at
+    ``robot.base``, or where
     ``config.placement`` chooses (``reconstruction.placement``); the returned
     ``Reconstruction.robot`` is placed where the replays were computed, the clone's too.
 
@@ -480,20 +499,36 @@ def reconstruct(
         raise_failures(reach_failures(spec, robot, options, judge), hint=PLACE_HINT)
     # the search's base is a parameter like a given one; with ``optimise`` the NLP moves it
     chosen = plan if plan is not None and plan.optimise else None
-    problem = build_problem(spec, robot, options, reference, cache, judge, base=chosen)
+    world = _collision_world(spec, robot, world, plan is not None, config)
+    knots = _Knots(knot_times(spec, options), options)
     q_start = None if plan is None or chosen is not None else plan.q_start
-    seeds = None if plan is None or chosen is not None else plan.joint_path(problem.t)
+    seeds = None if plan is None or chosen is not None else plan.joint_path(knots.t)
     # a chosen base: the warm start follows the orientations the base's IK trial held (along
     # the smoothed demonstration, or without one along the spec's anchor path)
     guide = reference
     if plan is not None:
         guide = plan.followed_path(
-            reference if reference is not None else anchor_path(spec, problem.t)
+            reference if reference is not None else anchor_path(spec, knots.t)
         )
-    q_init = warm_start(problem, spec, robot, guide, config, q_start, seeds)
+    q_init = warm_start(knots, spec, robot, guide, config, q_start, seeds)
     velocity = joint_limits(robot, options)[2]
-    raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
-    result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()
+    raise_failures(speed_failures(spec, robot, knots.t, q_init, judge, velocity))
+    rows = _collision_rows(spec, robot, world, knots.t, q_init, config)
+
+    def build(collision):
+        return build_problem(spec, robot, options, reference, cache, judge, chosen, collision)
+
+    problem = build(rows)
+    result = solve(problem, q_init, show_progress=config.show_progress)
+    generation = None
+    if rows is not None and result.success:
+        from tacit.reconstruction.collision.pipeline import generate
+
+        result, generation = generate(
+            rows, build, lambda p, q: solve(p, q, show_progress=config.show_progress), result
+        )
+        problem = result.problem
+    result = result.raise_for_status()
     if chosen is not None:  # where the optimiser put it
         robot = robot.placed(base=problem.base_pose(result.x))
     # every baseline stands on the optimised replay's base: the comparison stays fair
@@ -503,9 +538,10 @@ def reconstruct(
     others = {name: Replay(b.t, b.q, b.solve_time) for name, b in baselines.items()}
     run = Reconstruction(
         spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
-        config=config,
+        config=config, world=world,
     )  # fmt: skip
     metrics = metrics_document(robot, spec, run.replays(), config.judge)
+    _collision_metrics(metrics, run, generation)
     metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
     metrics["optimized"]["solver"] = {
         "status": result.status,
@@ -515,6 +551,68 @@ def reconstruct(
         "max_slack": result.max_slack,
     }
     return replace(run, metrics=metrics)
+
+
+@dataclass(frozen=True)
+class _Knots:
+    """The knots a warm start is laid on, before the problem is built (its rows depend on the
+    warm start: the collision rows are laid out there)."""
+
+    t: np.ndarray
+    options: OptimizerOptions
+
+    @property
+    def knots(self) -> int:
+        return len(self.t)
+
+
+def _collision_world(spec, robot, world, chosen_base: bool, config: ReconstructionConfig):
+    """The run's obstacles, refused (``InputError``) when a place or the base is inside one."""
+    from tacit.reconstruction.collision.pipeline import feasibility_failures, run_world
+
+    world = run_world(world, robot, chosen_base)
+    failures = feasibility_failures(spec, robot, world)
+    if failures:
+        more = f" (and {len(failures) - 1} more)" if len(failures) > 1 else ""
+        raise InputError(failures[0] + more, "--scene")
+    return world
+
+
+def _collision_rows(spec, robot, world, t, q_init, config: ReconstructionConfig):
+    """The collision rows laid out at the warm start, or None (``--no-collisions``, or an arm
+    without collision meshes)."""
+    if not config.collisions.rows or robot._missing_meshes or not robot.collision_model.ngeoms:
+        return None
+    from tacit.reconstruction.collision.exempt import Exemptions
+    from tacit.reconstruction.collision.rows import collision_rows
+
+    exemptions = Exemptions.of(spec, world, robot.base.translation)
+    return collision_rows(robot, world, exemptions, config.collisions, t, q_init, config.carried)
+
+
+def _collision_metrics(metrics: dict, run: Reconstruction, generation: dict | None) -> None:
+    """The judge's ``collisions`` entry per method, the world and the rows' figures."""
+    config = run.config or ReconstructionConfig()
+    world = run.world
+    metrics["world"] = {
+        "obstacles": world.to_list() if world is not None else [],
+        "clearance": config.collisions.clearance,
+        "contact_clearance": config.collisions.contact_clearance,
+        "rows": config.collisions.rows,
+        "object": None if config.carried is None else {
+            "shape": config.carried[0], "size": [float(v) for v in config.carried[1]]},
+    }  # fmt: skip
+    if generation is not None:
+        metrics["optimized"]["collision_rows"] = generation
+    if not config.judge_collisions or run.robot._missing_meshes:
+        return
+    from tacit.reconstruction.collision.pipeline import judge_methods
+
+    entries = judge_methods(
+        run.robot, world, run.spec, run.replays(), config.carried, config.collisions
+    )
+    for name, entry in entries.items():
+        metrics[name]["collisions"] = entry
 
 
 def reconstruct_files(
@@ -530,6 +628,7 @@ def reconstruct_files(
     demo_reader: dict | None = None,
     base: pin.SE3 | str | None = None,
     grasp: pin.SE3 | str | None = None,
+    world: Any = None,
 ) -> Reconstruction:
     """``tacit reconstruct``: read the files, run :func:`reconstruct_spec`, write the outputs.
 
@@ -549,7 +648,7 @@ def reconstruct_files(
     try:
         run = reconstruct_spec(
             spec, robot, demo, config, surfaces=surfaces, min_rate=min_rate, ee_frame=ee_frame,
-            base=base, grasp=grasp,
+            base=base, grasp=grasp, world=world,
         )  # fmt: skip
     except InputError as err:
         if err.where in (None, "<spec>"):
@@ -585,6 +684,7 @@ def reconstruct_spec(
     ee_frame: str | None = None,
     base: pin.SE3 | str | None = None,
     grasp: pin.SE3 | str | None = None,
+    world: Any = None,
 ) -> Reconstruction:
     """A spec replayed on a named arm (or a URDF path) placed as asked; writes nothing.
 
@@ -621,7 +721,7 @@ def reconstruct_spec(
         arm = robot
     if config.replay_html:
         arm.require_meshes()  # before the solve, not after it
-    run = reconstruct(spec, arm, demo, config, surfaces=surfaces)
+    run = reconstruct(spec, arm, demo, config, surfaces=surfaces, world=world)
     placement = {
         **run.metrics["placement"],
         **({} if base is not None or config.placement else {"base": "default"}),
@@ -657,6 +757,8 @@ def _write_outputs(
             spec=spec,
             demo=None if demo is None else demo_in_spec_time(demo),
             surfaces=surfaces,
+            obstacles=run.metrics.get("world", {}).get("obstacles"),
+            collisions={m: run.metrics[m].get("collisions") for m in run.replays()},
         )
     if config.plots:
         from tacit.reconstruction.plots import plot_reconstruction

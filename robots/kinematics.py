@@ -258,6 +258,17 @@ class SymbolicKinematics:
             pose = _compose(pose, _se3(offset))
         return pose[1], pose[0]
 
+    def joint_points(self, points: list[tuple[int, np.ndarray]]) -> ca.Function:
+        """``q -> (3, S)``: points given as ``(joint index, (3,) position in that joint's frame
+        [m])`` in the base frame (base2world not applied), e.g. the centres of collision
+        spheres."""
+        columns = []
+        for joint, point in points:
+            rot, trans = self._joint2base[int(joint)]
+            columns.append(ca.mtimes(rot, ca.DM(np.asarray(point, float))) + trans)
+        out = ca.horzcat(*columns) if columns else ca.SX.zeros(3, 0)
+        return ca.Function("joint_points", [self.q], [out], ["q"], ["points"])
+
     def _jacobian_sx(self, p: ca.SX, rot: ca.SX) -> ca.SX:
         """LOCAL_WORLD_ALIGNED Jacobian (6, nv): ``dp/dv`` and ``vee(dR/dv_k R^T)``."""
         jp = ca.mtimes(ca.jacobian(p, self.q), self._dq_dv)

@@ -138,6 +138,8 @@ def write_replay_html(
     demo: Any = None,
     surfaces: Any = None,
     config: ViewerConfig | None = None,
+    obstacles: list[dict] | None = None,
+    collisions: Mapping[str, dict] | None = None,
 ) -> Path:
     """Write ``<out_dir>/replay.html``: every method's replay, the demo path, the constraints'
     drawings and the surfaces, animated at real timing, in one self-contained page.
@@ -145,7 +147,7 @@ def write_replay_html(
     Arguments as in :func:`reconstruction.viewer.scene.build_replay_scene`. Returns the path of
     the page. Starts no server and no process.
     """
-    scene = build_replay_scene(robot, replays, spec, demo, surfaces, config)
+    scene = build_replay_scene(robot, replays, spec, demo, surfaces, config, obstacles, collisions)
     out = Path(out_dir) / "replay.html"
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_open(out, "w", encoding="utf-8") as f:  # the page says charset utf-8

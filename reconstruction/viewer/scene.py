@@ -568,6 +568,8 @@ def build_replay_scene(
     demo: Trajectory | str | os.PathLike | None = None,
     surfaces: Any = None,
     config: ViewerConfig | None = None,
+    obstacles: list[dict] | None = None,
+    collisions: Mapping[str, dict] | None = None,
 ) -> ReplayScene:
     """Build the replay scene in memory (no server, no browser).
 
@@ -576,7 +578,7 @@ def build_replay_scene(
     [s], q (N, nq) [rad])``), in display order; the animation runs at the first one's rate.
     spec: the task spec (``TaskSpec``, its dict, or its path). demo: the demonstration
     (``Trajectory`` or path, world frame). surfaces: ``surfaces.json`` content, its list, or its
-    path.
+    path. obstacles, collisions: the world and each method's collisions (:func:`add_obstacles`).
     """
     config = config or ViewerConfig()
     if robot.visual_model is None:
@@ -608,6 +610,8 @@ def build_replay_scene(
     constraints, ends = drawable(spec)
     drawings = [c.drawing() for c in constraints]
     _add_task(vis, drawings, ends, demo, _surface_list(surfaces), replay_paths, methods, config)
+    if obstacles:
+        add_obstacles(vis, obstacles, collisions, replay_paths)
     _add_placement(vis, robot, recorder, config)
     _set_camera(vis, config)
     recorder.arms = methods
@@ -624,3 +628,57 @@ def build_replay_scene(
         recorder.legend.append(("surface", config.surface_color))
     vis.set_animation(anim, play=True, repetitions=config.repetitions)
     return scene
+
+
+# ----- obstacles (collisions) -----------------------------------------------------------------
+OBSTACLE_COLOR = (0.55, 0.35, 0.30)
+COLLISION_COLOR = (0.90, 0.10, 0.10)
+
+
+def add_obstacles(
+    vis: Any,
+    obstacles: list[dict],
+    collisions: Mapping[str, dict] | None = None,
+    paths: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+) -> None:
+    """Draw the world's obstacles (``tacit.scene`` entries, ``metrics.json``'s ``world``) under
+    ``task/obstacles/<id>``, and per method a red marker on its object path at the time of its
+    deepest collision (``collisions``: method -> its ``collisions`` entry; ``paths``: method ->
+    (t (N,) [s], object positions (N, 3) [m])) under ``task/collisions/<method>``."""
+    for o in obstacles:
+        node = vis["task"]["obstacles"][str(o["id"])]
+        opacity = 0.25 if o.get("role") == "support" else 0.6
+        material = mg.MeshLambertMaterial(color=_hex(OBSTACLE_COLOR), transparent=True,
+                                          opacity=opacity)  # fmt: skip
+        shape = o["shape"]
+        if shape == "plane":
+            frame = _plane_frame(np.asarray(o["normal"], float))
+            matrix = np.eye(4)
+            matrix[:3, :3] = frame
+            matrix[:3, 3] = np.asarray(o["point"], float) - frame[:, 2] * 0.0025
+            node.set_object(mg.Box([2.0, 2.0, 0.005]), material)
+            node.set_transform(matrix)
+            continue
+        matrix = pose_matrix(o["pose"], f"obstacle {o['id']}")
+        if shape == "box":
+            node.set_object(mg.Box(list(o["size"])), material)
+        elif shape == "sphere":
+            node.set_object(mg.Sphere(float(o["radius"])), material)
+        elif shape == "cylinder":  # meshcat's cylinder runs along its y axis
+            matrix = matrix @ np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])
+            node.set_object(mg.Cylinder(float(o["length"]), float(o["radius"])), material)
+        else:
+            from scipy.spatial import ConvexHull
+
+            points = np.asarray(o["vertices"], float)
+            hull = ConvexHull(points)
+            node.set_object(mg.TriangularMeshGeometry(points, hull.simplices), material)
+        node.set_transform(matrix)
+    for name, entry in (collisions or {}).items():
+        if not entry or not entry.get("samples") or paths is None or name not in paths:
+            continue
+        t, xyz = paths[name]
+        k = int(np.argmin(np.abs(np.asarray(t) - entry["worst"]["t"])))
+        node = vis["task"]["collisions"][name]
+        node.set_object(mg.Sphere(0.02), mg.MeshLambertMaterial(color=_hex(COLLISION_COLOR)))
+        node.set_transform(_translation(np.asarray(xyz[k], float)))

@@ -60,8 +60,34 @@ def register(sub) -> None:
     p.add_argument(
         "--scene",
         metavar="SCENE",
-        help="point cloud (PLY/PCD/XYZ), surfaces.json or features.json of the scene: its "
-        "surfaces are drawn in replay.html, and --base auto stands on the lowest table in it",
+        action="append",
+        help="point cloud (PLY/PCD/XYZ), surfaces.json, features.json or a tacit.scene file of "
+        "primitives; repeatable: its surfaces are drawn in replay.html, --base auto stands on "
+        "the lowest table in it, and its obstacles (each surface a slab, a cloud's clusters "
+        "boxes, the primitives) are kept clear of and judged (docs/formats.md, Collisions)",
+    )
+    p.add_argument(
+        "--object",
+        metavar="box:sx,sy,sz|cylinder:r,l",
+        help="the carried object [m], hanging below the object frame (the tag on top): "
+        "carried as part of the arm, kept clear and judged",
+    )
+    p.add_argument(
+        "--clearance",
+        type=float,
+        default=0.01,
+        help="distance [m] every link keeps from obstacles and from the other links (default 0.01)",
+    )
+    p.add_argument(
+        "--contact-clearance",
+        type=float,
+        default=0.0,
+        help="distance [m] the gripper keeps from an approved contact's surface (default 0)",
+    )
+    p.add_argument(
+        "--no-collisions",
+        action="store_true",
+        help="no collision rows in the optimiser (the judge still reports collisions)",
     )
     knots = p.add_mutually_exclusive_group()
     knots.add_argument("--knots", type=int, help="number of knots K (default: from --rate)")
@@ -108,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
         replay_html=not args.no_html,
         plots=not args.no_plots,
         baselines=baselines,
+        collisions=collision_settings(args),
+        carried=None if args.object is None else parse_object(args.object),
     )
     options = demo_options(args)
     if args.demo is None and options.given():
@@ -115,13 +143,10 @@ def run(args: argparse.Namespace) -> int:
     demo = None if args.demo is None else load_demo(args, args.demo, "reconstruct")
     base = parse_placement(args.base, "auto", "--base")
     grasp = parse_placement(args.grasp, "ee", "--grasp")
-    surfaces = None
-    if args.scene is not None:
-        from tacit.features.io import surface_to_dict
-        from tacit.perception.surfaces import load_scene
-
+    surfaces, world = None, None
+    if args.scene:
         positions = None if demo is None else demo.position[demo.valid]
-        surfaces = [surface_to_dict(s) for s in load_scene(args.scene, demo=positions)]
+        surfaces, world = load_scenes(args.scene, positions)
     run = reconstruct_files(
         args.spec,
         args.out,
@@ -135,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
         base=base,
         grasp=grasp,
         surfaces=surfaces,
+        world=world,
     )
     print(run.table())
     print(f"wrote {', '.join(sorted(run.files))} to {args.out}/")
@@ -145,8 +171,50 @@ def run(args: argparse.Namespace) -> int:
             f"constraint(s) by the independent check: {'; '.join(missed)} "
             f"(see {args.out}/metrics.json)\n"
         )
+    collides = run.collides()
+    if collides:
+        sys.stderr.write(
+            f"tacit reconstruct: the optimised replay collides by the independent check: "
+            f"{collides} (see {args.out}/metrics.json)\n"
+        )
+    if missed or collides:
         return EXIT_MISSED
     return 0
+
+
+def collision_settings(args: argparse.Namespace):
+    from tacit.core.errors import InputError
+    from tacit.reconstruction.collision.rows import CollisionSettings
+
+    for flag, value in (("--clearance", args.clearance),
+                        ("--contact-clearance", args.contact_clearance)):  # fmt: skip
+        if not value >= 0:
+            raise InputError(f"expected a distance >= 0 [m], got {value:g}", flag)
+    return CollisionSettings(
+        clearance=args.clearance,
+        contact_clearance=args.contact_clearance,
+        rows=not args.no_collisions,
+    )
+
+
+def parse_object(text: str):
+    from tacit.reconstruction.collision.arm import parse_object as parse
+
+    return parse(text)
+
+
+def load_scenes(paths: list[Path], positions):
+    """Surfaces (``surfaces.json`` entries) and obstacles (a ``World``) of every ``--scene``."""
+    from tacit.features.io import surface_to_dict
+    from tacit.perception.obstacles import scene_obstacles
+    from tacit.reconstruction.collision.world import World
+
+    surfaces, world = [], World()
+    for path in paths:
+        obstacles, found = scene_obstacles(path, demo=positions)
+        surfaces += [surface_to_dict(s) for s in found]
+        world = world.with_obstacles(obstacles)
+    return surfaces or None, world
 
 
 def parse_placement(text: str | None, word: str, flag: str):

@@ -1,0 +1,297 @@
+"""The collision rows of the optimiser: the arm's spheres clear of the obstacles and of itself.
+
+One kind of rows of its own (``CollisionRows.rows`` on the ``KnotContext``, as every constraint
+kind writes its own), hard like the joint limits: at the knots it covers, for every sphere
+``(c_s(q_k), r_s)`` of a part (``collision.spheres``; the base link's do not move and are left
+to the feasibility check) and every obstacle ``o`` of the world,
+``sd_o(c_s) - r_s >= margin`` (``clearance``, or ``contact_clearance`` for the gripper near an
+approved contact's support, ``collision.exempt``), and for every pair of spheres on parts that
+can collide (``collision.arm.self_pairs``) ``|c_i - c_j|^2 >= (r_i + r_j + clearance)^2``.
+
+Signed distances: planes and spheres exactly; boxes and cylinders by their exact signed
+distance made smooth by conservative bounds (``|x|`` by ``sqrt(x^2 + e^2) - e``, the inside's
+max by log-sum-exp less its excess, ``min(m, 0)`` by ``m - softplus(m)``, each never above the
+exact value); meshes by the largest face-plane distance of their convex hull (log-sum-exp).
+
+Which rows: a row for every sphere at every knot is too many. :meth:`CollisionRows.select` lays
+out only the (sphere, obstacle, knot) and (sphere, sphere, knot) entries within ``broad`` of
+contact at a motion (the warm start), ``broad`` grown per knot by how far the sphere travels to
+its neighbouring knots (a thin obstacle cannot slip between two knots unseen at that motion),
+and of each part's spheres only those within ``band`` of the part's nearest one to that
+obstacle at that knot (the spheres behind them cannot touch first by much).
+After a solve, :meth:`CollisionRows.missing` finds the entries that the solution brings within
+their margin without a row; ``reconstruction.reconstruct`` adds them and solves again from that
+solution (constraint generation), at most ``rounds`` times.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from tacit.reconstruction.collision.arm import joint_placements
+
+if TYPE_CHECKING:
+    from tacit.features.constraints.knots import KnotContext
+    from tacit.reconstruction.collision.arm import Part
+    from tacit.reconstruction.collision.exempt import Exemptions
+    from tacit.reconstruction.collision.world import Obstacle, World
+    from tacit.robots.registry import Robot
+
+SMOOTH = 1e-4  # [m] e of the smooth |x|
+SHARP = 400.0  # [1/m] k of the log-sum-exp and the softplus
+
+
+@dataclass(frozen=True)
+class CollisionSettings:
+    """What ``--clearance``, ``--contact-clearance`` and ``--no-collisions`` set."""
+
+    clearance: float = 0.01  # [m] every link from every obstacle and from the other links
+    contact_clearance: float = 0.0  # [m] the gripper from an approved contact's support
+    rows: bool = True  # False: no collision rows (the judge still reports)
+    broad: float = 0.03  # [m] entries nearer than this at the warm start get a row
+    band: float = 0.004  # [m] ... when within this of their part's nearest sphere there
+    rounds: int = 3  # [1] re-solves with the rows a solution was missing
+    tolerance: float = 1e-3  # [m] an entry this far inside its margin is missing
+
+
+@dataclass(frozen=True)
+class ArmSpheres:
+    """Every moving sphere of the arm: its part, its joint, its centre in that joint's frame."""
+
+    part: np.ndarray  # (S,) part index
+    joint: np.ndarray  # (S,) joint index
+    centre: np.ndarray  # (S, 3) [m] in the joint frame
+    radius: np.ndarray  # (S,) [m]
+
+    @classmethod
+    def of(cls, parts: list[Part], spheres: list[np.ndarray]) -> ArmSpheres:
+        rows = []
+        for i, (p, s) in enumerate(zip(parts, spheres, strict=True)):
+            if p.role == "base":
+                continue
+            centre = s[:, :3] @ p.placement[:3, :3].T + p.placement[:3, 3]
+            rows += [(i, p.joint, *c, r) for c, r in zip(centre, s[:, 3], strict=True)]
+        arr = np.asarray(rows, float).reshape(-1, 6)
+        return cls(arr[:, 0].astype(int), arr[:, 1].astype(int), arr[:, 2:5], arr[:, 5])
+
+    def world_centres(self, robot: Robot, q: np.ndarray) -> np.ndarray:
+        """Centres (K, S, 3) [m] in the world along ``q`` (K, nq) (Pinocchio)."""
+        joints = joint_placements(robot, q)[:, self.joint]  # (K, S, 4, 4)
+        local = np.einsum("ksij,sj->ksi", joints[..., :3, :3], self.centre) + joints[..., :3, 3]
+        base = robot.base.homogeneous
+        return local @ base[:3, :3].T + base[:3, 3]
+
+    def base_function(self, kin) -> ca.Function:
+        """``q -> (3, S)`` the centres in the base frame (CasADi, SX)."""
+        return kin.joint_points(list(zip(self.joint.tolist(), self.centre, strict=True)))
+
+
+@dataclass
+class CollisionRows:
+    """The collision rows of one problem (see the module docstring)."""
+
+    robot: Robot
+    world: World
+    exemptions: Exemptions
+    parts: list[Part]
+    spheres: ArmSpheres
+    pairs: list[tuple[int, int]]
+    settings: CollisionSettings
+    t: np.ndarray
+    object_position: np.ndarray  # (K, 3) [m] of the motion the exemptions were judged on
+    obstacle_rows: dict[tuple[int, int], set[int]] = field(default_factory=dict)  # (s, o) -> k
+    self_rows: dict[tuple[int, int], set[int]] = field(default_factory=dict)  # (s1, s2) -> k
+
+    kind = "collision"
+
+    # ----- selection ----------------------------------------------------------------------
+    def margins(self) -> np.ndarray:
+        """(S, O, K) [m] the margin of every sphere from every obstacle at every knot; NaN
+        where the pair is exempt."""
+        s_count, k_count = len(self.spheres.radius), len(self.t)
+        out = np.full((s_count, len(self.world), k_count), np.nan)
+        for o, obstacle in enumerate(self.world):
+            for i, part in enumerate(self.parts):
+                mine = self.spheres.part == i
+                if not mine.any():
+                    continue
+                exempt = self.exemptions.exempt(part, obstacle, self.t, self.object_position)
+                margin = self.exemptions.margin(part, obstacle, self.t, self.settings.clearance,
+                                                self.settings.contact_clearance)  # fmt: skip
+                out[mine, o] = np.where(exempt, np.nan, margin)[None]
+        return out
+
+    def _near(
+        self, q: np.ndarray, slack: np.ndarray | float, band: float | None = None
+    ) -> tuple[dict, dict]:
+        """Entries within ``slack`` (broadcast (S, K) or a number) [m] of their margin at ``q``;
+        with ``band`` [m], of a part's spheres only those within ``band`` of its nearest to the
+        obstacle at that knot (the others are behind them)."""
+        centres = self.spheres.world_centres(self.robot, q)  # (K, S, 3)
+        radius = self.spheres.radius
+        margins = self.margins()
+        obstacles: dict[tuple[int, int], set[int]] = {}
+        for o, obstacle in enumerate(self.world):
+            d = obstacle.distance(centres.reshape(-1, 3)).reshape(len(self.t), -1).T  # (S, K)
+            gap = d - radius[:, None] - margins[:, o]
+            near = gap < slack
+            if band is not None:  # only the spheres of a part nearest the obstacle there
+                for i in np.unique(self.spheres.part):
+                    mine = self.spheres.part == i
+                    lowest = np.nanmin(np.where(mine[:, None], gap, np.inf), axis=0)  # (K,)
+                    near[mine] &= gap[mine] <= lowest[None] + band
+            for s, k in zip(*np.nonzero(near), strict=True):
+                obstacles.setdefault((int(s), o), set()).add(int(k))
+        selves: dict[tuple[int, int], set[int]] = {}
+        for i, j in self.pairs:
+            si, sj = np.flatnonzero(self.spheres.part == i), np.flatnonzero(self.spheres.part == j)
+            if len(si) == 0 or len(sj) == 0:
+                continue
+            diff = centres[:, si, None, :] - centres[:, None, sj, :]  # (K, a, b, 3)
+            gap = np.linalg.norm(diff, axis=-1) - radius[si][None, :, None] - radius[sj][None, None]
+            gap = gap - self.settings.clearance
+            slack_here = slack if np.isscalar(slack) else np.minimum(
+                slack[si].T[:, :, None], slack[sj].T[:, None, :])  # fmt: skip
+            for k, a, b in zip(*np.nonzero(gap < slack_here), strict=True):
+                selves.setdefault((int(si[a]), int(sj[b])), set()).add(int(k))
+        return obstacles, selves
+
+    def select(self, q: np.ndarray) -> None:
+        """Lay out the entries within ``broad`` (plus each sphere's travel) of contact at ``q``."""
+        centres = self.spheres.world_centres(self.robot, q)  # (K, S, 3)
+        step = np.linalg.norm(np.diff(centres, axis=0), axis=-1)  # (K-1, S)
+        travel = np.maximum(np.r_[step[:1], step], np.r_[step, step[-1:]]).T  # (S, K)
+        obstacles, selves = self._near(q, self.settings.broad + travel, self.settings.band)
+        self._merge(obstacles, selves)
+
+    def missing(self, q: np.ndarray) -> int:
+        """Add the entries ``q`` brings inside their margin that have no row; how many."""
+        obstacles, selves = self._near(q, -self.settings.tolerance)
+        added = 0
+        for key, ks in obstacles.items():
+            added += len(ks - self.obstacle_rows.get(key, set()))
+        for key, ks in selves.items():
+            added += len(ks - self.self_rows.get(key, set()))
+        if added:  # keep everything near the new solution, too
+            self._merge(*self._near(q, self.settings.broad, self.settings.band))
+            self._merge(obstacles, selves)
+        return added
+
+    def _merge(self, obstacles: dict, selves: dict) -> None:
+        for key, ks in obstacles.items():
+            self.obstacle_rows.setdefault(key, set()).update(ks)
+        for key, ks in selves.items():
+            self.self_rows.setdefault(key, set()).update(ks)
+
+    @property
+    def count(self) -> int:
+        return sum(map(len, self.obstacle_rows.values())) + sum(map(len, self.self_rows.values()))
+
+    def signature(self) -> tuple:
+        """What fixes the rows' structure (the entries laid out)."""
+        return (
+            tuple(sorted((k, tuple(sorted(v))) for k, v in self.obstacle_rows.items())),
+            tuple(sorted((k, tuple(sorted(v))) for k, v in self.self_rows.items())),
+            len(self.spheres.radius),
+        )
+
+    # ----- the rows ------------------------------------------------------------------------
+    def rows(self, ctx: KnotContext, q: ca.MX, base_position: ca.MX, base_rotation: ca.MX) -> None:
+        """Write the rows into ``ctx``: ``q`` (nq, K) the joint knots, the base placement."""
+        if not self.count:
+            return
+        s_count, k_count = len(self.spheres.radius), len(self.t)
+        f = self.spheres.base_function(self.robot.kinematics).map(k_count)
+        base = f(q)  # (3, S K): column k S + s
+        world = ca.mtimes(base_rotation, base) + ca.repmat(base_position, 1, s_count * k_count)
+        margins = self.margins()
+        radius = self.spheres.radius
+        for (s, o), ks in sorted(self.obstacle_rows.items()):
+            knots = sorted(ks)
+            centre = world[:, [k * s_count + s for k in knots]]
+            d = signed_distance(self.world.obstacles[o], centre) - radius[s]
+            margin = np.nan_to_num(margins[s, o, knots], nan=-np.inf)
+            ctx.between(d, margin, np.inf)
+        for (a, b), ks in sorted(self.self_rows.items()):
+            knots = sorted(ks)
+            diff = (
+                world[:, [k * s_count + a for k in knots]]
+                - world[:, [k * s_count + b for k in knots]]
+            )
+            reach = radius[a] + radius[b] + self.settings.clearance
+            ctx.between(ca.sum1(diff**2), reach**2, np.inf)
+
+
+# ----- smooth conservative signed distances --------------------------------------------------
+def _abs(x):
+    return ca.sqrt(x**2 + SMOOTH**2) - SMOOTH
+
+
+def _rounded(qs: list) -> ca.MX:
+    """Signed distance from the per-axis excesses ``qs`` (each (1, n)) of a box-like shape."""
+    outside = ca.sqrt(sum(ca.fmax(qi, 0.0) ** 2 for qi in qs) + SMOOTH**2) - SMOOTH
+    m = _lse(ca.vertcat(*qs))
+    z = SHARP * m
+    softplus = (ca.fmax(z, 0.0) + ca.log(1 + ca.exp(-ca.fabs(z)))) / SHARP  # >= max(m, 0)
+    return outside + m - softplus  # the inside term: <= min(m, 0)
+
+
+def _lse(values: ca.MX) -> ca.MX:
+    """Column-wise log-sum-exp less its largest excess (1, n): never above the column's max.
+    Shifted by the max for range (the value, and so its derivative, does not depend on it)."""
+    top = values[0, :]
+    for i in range(1, values.shape[0]):
+        top = ca.fmax(top, values[i, :])
+    shifted = values - ca.repmat(top, values.shape[0], 1)
+    spread = ca.log(ca.sum1(ca.exp(SHARP * shifted))) / SHARP
+    return top + spread - math.log(values.shape[0]) / SHARP
+
+
+def signed_distance(obstacle: Obstacle, centre: ca.MX) -> ca.MX:
+    """A smooth lower bound (1, n) of the signed distance of the points ``centre`` (3, n)."""
+    n = centre.shape[1]
+    if obstacle.shape == "plane":
+        normal = ca.DM(np.asarray(obstacle.normal, float)).T
+        return ca.mtimes(normal, centre) - float(np.dot(obstacle.normal, obstacle.point))
+    rot, trans = obstacle.pose[:3, :3], obstacle.pose[:3, 3]
+    x = ca.mtimes(ca.DM(rot.T), centre - ca.repmat(ca.DM(trans), 1, n))
+    if obstacle.shape == "sphere":
+        return ca.sqrt(ca.sum1(x**2) + SMOOTH**2) - SMOOTH - obstacle.radius
+    if obstacle.shape == "box":
+        half = 0.5 * np.asarray(obstacle.size, float)
+        return _rounded([_abs(x[i, :]) - half[i] for i in range(3)])
+    if obstacle.shape == "cylinder":
+        radial = ca.sqrt(x[0, :] ** 2 + x[1, :] ** 2 + SMOOTH**2) - SMOOTH - obstacle.radius
+        return _rounded([radial, _abs(x[2, :]) - 0.5 * obstacle.length])
+    planes = obstacle.hull_planes()
+    values = ca.mtimes(ca.DM(planes[:, :3]), x) + ca.repmat(ca.DM(planes[:, 3]), 1, n)
+    return _lse(values)
+
+
+def collision_rows(
+    robot: Robot,
+    world: World,
+    exemptions: Exemptions,
+    settings: CollisionSettings,
+    t: np.ndarray,
+    q: np.ndarray,
+    carried: tuple[str, np.ndarray] | None = None,
+) -> CollisionRows:
+    """The collision rows of ``robot`` in ``world`` laid out at the motion ``q`` (K, nq) at
+    the knots ``t`` (the warm start)."""
+    from tacit.reconstruction.collision.arm import arm_parts, self_pairs
+    from tacit.reconstruction.collision.spheres import part_spheres
+
+    parts = arm_parts(robot, carried)
+    spheres = ArmSpheres.of(parts, part_spheres(parts))
+    rows = CollisionRows(
+        robot, world, exemptions, parts, spheres, self_pairs(robot, parts), settings,
+        np.asarray(t, float), robot.object_placements(q)[:, :3, 3],
+    )  # fmt: skip
+    rows.select(q)
+    return rows

@@ -1,0 +1,217 @@
+"""Collisions: the scene file, obstacles from a cloud, the arm's shapes and spheres, the smooth
+signed distances of the rows, the exemptions and the coal judge."""
+
+from __future__ import annotations
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from tacit.core.errors import InputError
+from tacit.reconstruction.collision.world import Obstacle, World, read_scene_file
+
+
+@pytest.fixture(scope="module")
+def parts(robot):
+    from tacit.reconstruction.collision.arm import arm_parts
+
+    return arm_parts(robot)
+
+
+@pytest.fixture(scope="module")
+def spheres(parts, tmp_path_factory):
+    """Every part's sphere set, fitted once for the module (into a private cache)."""
+    import os
+
+    from tacit.reconstruction.collision.spheres import part_spheres
+
+    old = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(tmp_path_factory.mktemp("cache"))
+    try:
+        return part_spheres(parts)
+    finally:
+        if old is None:
+            os.environ.pop("XDG_CACHE_HOME")
+        else:
+            os.environ["XDG_CACHE_HOME"] = old
+
+
+def _scene(tmp_path, obstacles):
+    path = tmp_path / "scene.json"
+    path.write_text(json.dumps({"format": "tacit.scene", "version": 1, "obstacles": obstacles}))
+    return path
+
+
+def test_scene_file_reads_every_shape(tmp_path):
+    (tmp_path / "part.stl").write_text(
+        "solid t\n" + "".join(
+            f"facet normal 0 0 0\nouter loop\nvertex {a}\nvertex {b}\nvertex {c}\nendloop\n"
+            "endfacet\n"
+            for a, b, c in [("0 0 0", "1 0 0", "0 1 0"), ("0 0 0", "0 1 0", "0 0 1"),
+                            ("0 0 0", "0 0 1", "1 0 0"), ("1 0 0", "0 1 0", "0 0 1")]
+        ) + "endsolid t\n"
+    )  # fmt: skip
+    path = _scene(tmp_path, [
+        {"id": "b", "shape": "box", "size": [0.2, 0.4, 0.1], "pose": [0.5, 0, 0.05, 0, 0, 0, 1]},
+        {"id": "s", "shape": "sphere", "radius": 0.1, "pose": [0, 0.5, 0.3, 0, 0, 0, 1]},
+        {"id": "c", "shape": "cylinder", "radius": 0.05, "length": 0.4,
+         "pose": [0, -0.5, 0.2, 0, 0, 0, 1]},
+        {"id": "floor", "shape": "plane", "normal": [0, 0, 2], "point": [0, 0, -0.1]},
+        {"id": "m", "shape": "mesh", "path": "part.stl", "pose": [1, 1, 0, 0, 0, 0, 1]},
+    ])  # fmt: skip
+    world = {o.id: o for o in read_scene_file(path)}
+    assert world["b"].distance(np.array([[0.5, 0.0, 0.2]]))[0] == pytest.approx(0.1, abs=1e-12)
+    assert world["b"].distance(np.array([[0.5, 0.0, 0.05]]))[0] == pytest.approx(-0.05, abs=1e-12)
+    assert world["s"].distance(np.array([[0, 0.5, 0.6]]))[0] == pytest.approx(0.2, abs=1e-12)
+    assert world["c"].distance(np.array([[0.15, -0.5, 0.2]]))[0] == pytest.approx(0.1, abs=1e-12)
+    assert world["floor"].distance(np.array([[3, 3, 0.0]]))[0] == pytest.approx(0.1, abs=1e-12)
+    assert world["floor"].role == "support" and world["b"].role == "obstacle"
+    assert world["m"].distance(np.array([[1.1, 1.1, 0.1]]))[0] < 0  # inside the tetrahedron
+
+
+@pytest.mark.parametrize(
+    ("entry", "where"),
+    [
+        ({"id": "b", "shape": "box", "size": [0.2, -1, 0.1], "pose": [0, 0, 0, 0, 0, 0, 1]},
+         "obstacles[0].size"),
+        ({"id": "b", "shape": "cone", "pose": [0, 0, 0, 0, 0, 0, 1]}, "obstacles[0].shape"),
+        ({"id": "m", "shape": "mesh", "path": "none.stl", "pose": [0, 0, 0, 0, 0, 0, 1]},
+         "obstacles[0].path"),
+        ({"id": "s", "shape": "sphere", "radius": 0.1, "pose": [0, 0, 0]}, "obstacles[0].pose"),
+    ],
+)  # fmt: skip
+def test_bad_scene_file_names_the_json_path(tmp_path, entry, where):
+    path = _scene(tmp_path, [entry])
+    with pytest.raises(InputError) as err:
+        read_scene_file(path)
+    assert err.value.where == f"{path}: {where}"
+
+
+def test_smooth_signed_distances_are_conservative_and_close():
+    """The rows' distances never exceed the exact ones and are within their smoothing bound
+    ((ln 3 + ln 2) / 400 m, 4.5 mm) of them."""
+    from tacit.reconstruction.collision.rows import signed_distance
+
+    rot = np.eye(4)
+    rot[:3, :3] = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    rot[:3, 3] = [0.4, 0.1, 0.2]
+    shapes = [
+        Obstacle("b", "box", pose=rot, size=np.array([0.2, 0.3, 0.1])),
+        Obstacle("c", "cylinder", pose=rot, radius=0.05, length=0.3),
+        Obstacle("s", "sphere", pose=rot, radius=0.1),
+        Obstacle("p", "plane", normal=np.array([0, 0.6, 0.8]), point=np.array([0, 0, 0.1])),
+    ]
+    points = np.random.default_rng(0).uniform([0.1, -0.3, -0.1], [0.7, 0.5, 0.5], (400, 3))
+    x = ca.MX.sym("x", 3, len(points))
+    for o in shapes:
+        f = ca.Function("d", [x], [signed_distance(o, x)])
+        smooth = np.asarray(f(points.T)).ravel()
+        exact = o.distance(points)
+        assert np.all(smooth <= exact + 1e-9), o.id
+        assert np.max(exact - smooth) < (np.log(3) + np.log(2)) / 400 + 1e-4, o.id
+
+
+def test_panda_pairs_come_from_its_srdf(robot, parts):
+    from tacit.reconstruction.collision.arm import self_pairs, srdf_path
+
+    assert srdf_path(robot).name == "panda.srdf"
+    pairs = self_pairs(robot, parts)
+    links = {frozenset((parts[i].link, parts[j].link)) for i, j in pairs}
+    assert len(pairs) == 44
+    assert frozenset(("panda_link1", "panda_link2")) not in links  # adjacent
+    assert frozenset(("panda_link1", "panda_hand")) in links
+
+
+def test_spheres_cover_every_hull_and_the_gripper_tightly(parts, spheres):
+    from scipy.spatial import ConvexHull
+
+    from tacit.reconstruction.collision.spheres import sphere_excess
+
+    for part, s in zip(parts, spheres, strict=True):
+        hull = ConvexHull(part.hull)
+        corners = part.hull[hull.vertices]
+        d = np.linalg.norm(corners[:, None] - s[None, :, :3], axis=-1) - s[None, :, 3]
+        assert d.min(axis=1).max() <= 1e-9, part.name  # every hull vertex inside a sphere
+        excess = sphere_excess(part.hull, s)
+        if part.role == "gripper":
+            assert excess < 0.008, part.name
+        assert excess < 0.02, part.name
+
+
+def _judge(robot, world, spec_dict=None):
+    from tacit.features.spec import TaskSpec
+    from tacit.reconstruction.collision.judge import collision_judge
+
+    spec = TaskSpec.from_dict(spec_dict or _spec())
+    return collision_judge(robot, world, spec)
+
+
+def _spec(duration=2.0):
+    start = {"position": [0.5, 0.0, 0.3], "orientation": [0, 0, 0, 1]}
+    return {"format": "tacit.spec", "version": 1, "duration": duration, "start": start,
+            "goal": start, "constraints": []}  # fmt: skip
+
+
+def test_judge_finds_the_hand_in_a_box_and_measures_the_gap(robot):
+    """Home configuration held still: a box around the hand collides; moved 5 cm below the
+    lowest point of the arm's hulls (the base's) the clearance is that gap, by coal."""
+    from tacit.reconstruction.collision.judge import collision_judge  # noqa: F401
+
+    t = np.linspace(0, 2.0, 11)
+    q = np.tile(robot.q_home, (len(t), 1))
+    hand = robot.frame_placements(robot.q_home[None], "panda_hand")[0][:3, 3]
+    box = np.eye(4)
+    box[:3, 3] = hand
+    judge = _judge(robot, World((Obstacle("box1", "box", pose=box, size=np.full(3, 0.05)),)))
+    entry = judge.judge(t, q)
+    assert entry["samples"] == entry["of"] == 201
+    assert entry["worst"]["obstacle"] == "box1"
+    assert entry["worst"]["link"] in ("panda_hand", "panda_link7")
+    assert entry["min_clearance"] < -0.01
+    lowest = min(
+        (p[:3, :3] @ part.hull.T).T[:, 2].min() + p[2, 3]
+        for part, p in zip(judge.parts, judge.placements(robot.q_home[None])[0], strict=True)
+    )
+    floor = Obstacle("floor", "plane", normal=np.array([0, 0, 1.0]),
+                     point=np.array([0, 0, lowest - 0.05]), role="obstacle")  # fmt: skip
+    clear = _judge(robot, World((floor,))).judge(t, q)
+    assert clear["samples"] == 0
+    assert clear["min_clearance"] == pytest.approx(0.05, abs=1e-4)
+
+
+def test_object_resting_on_its_support_is_exempt(robot):
+    from tacit.features.spec import TaskSpec
+    from tacit.reconstruction.collision.arm import Part
+    from tacit.reconstruction.collision.exempt import Exemptions
+
+    table = Obstacle("table", "plane", normal=np.array([0, 0, 1.0]), point=np.zeros(3),
+                     role="support")  # fmt: skip
+    box = Obstacle("box", "box", pose=np.eye(4), size=np.ones(3))
+    ex = Exemptions.of(TaskSpec.from_dict(_spec()), World((table, box)), np.zeros(3))
+    obj = Part("object", "object", 7, np.eye(4), np.zeros((4, 3)), "object")
+    base = Part("base", "panda_link0", 0, np.eye(4), np.zeros((4, 3)), "base")
+    t = np.array([0.0, 1.0, 2.0])
+    p = np.array([[0.5, 0, 0.3], [0.5, 0, 0.5], [0.5, 0, 0.3]])
+    assert ex.exempt(obj, table, t, p).tolist() == [True, False, True]
+    assert not ex.exempt(obj, box, t, p).any()
+    assert ex.exempt(base, table, t, p).all()
+
+
+def test_cloud_obstacles_find_the_box_on_the_table():
+    from tacit.perception.obstacles import cloud_obstacles
+    from tacit.perception.synthetic.scene import Scene, table
+
+    centre, size = np.array([0.5, 0.2, 0.06]), np.array([0.1, 0.08, 0.12])
+    scene = Scene([table()], [(centre, size)])
+    points = scene.point_cloud(np.random.default_rng(0))
+    surfaces = scene.surfaces()
+    demo = np.array([[0.4, -0.2, 0.05], [0.6, -0.2, 0.2]])
+    found = cloud_obstacles(points, surfaces, demo)
+    slabs = [o for o in found if o.role == "support"]
+    boxes = [o for o in found if o.shape == "box" and o.role == "obstacle"]
+    assert len(slabs) == 1 and slabs[0].distance(np.array([[0.5, 0, 0.01]]))[0] > 0
+    assert len(boxes) == 1
+    assert np.linalg.norm(boxes[0].pose[:3, 3] - np.r_[centre[:2], 0.06]) < 0.02
+    assert boxes[0].distance(centre[None])[0] < -0.03
