@@ -50,6 +50,7 @@ class SyntheticDemo:
     segments: tuple[Segment, ...]
     scene: Scene
     scene_points: np.ndarray
+    obstacles: tuple[dict, ...] = ()  # the true obstacles, tacit.scene entries (scene.json)
 
     @property
     def surfaces(self) -> list[dict]:
@@ -92,8 +93,9 @@ def simulate(
     demo = Trajectory(demo.t, demo.position, demo.quat, source=f"synthetic:{name}:{noise}")
     points = scene.point_cloud(rng, sigma=0.0 if noise == "none" else 0.002)
     return SyntheticDemo(
-        name, seed, rate, noise, clean, demo, tuple(builder.segments), scene, points
-    )
+        name, seed, rate, noise, clean, demo, tuple(builder.segments), scene, points,
+        tuple(scene.obstacles()),
+    )  # fmt: skip
 
 
 def moved(sim: SyntheticDemo, world2frame: np.ndarray) -> SyntheticDemo:
@@ -134,4 +136,17 @@ def moved(sim: SyntheticDemo, world2frame: np.ndarray) -> SyntheticDemo:
         demo=move(sim.demo),
         scene=Scene(planes),
         scene_points=sim.scene_points @ rot.T + shift,
+        obstacles=tuple(_moved_obstacle(o, transform) for o in sim.obstacles),
     )
+
+
+def _moved_obstacle(entry: dict, transform: np.ndarray) -> dict:
+    """A ``tacit.scene`` box entry moved by ``transform`` (4, 4)."""
+    from scipy.spatial.transform import Rotation
+
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_quat(entry["pose"][3:]).as_matrix()
+    pose[:3, 3] = entry["pose"][:3]
+    pose = transform @ pose
+    quat = Rotation.from_matrix(pose[:3, :3]).as_quat()
+    return {**entry, "pose": [*map(float, pose[:3, 3]), *map(float, quat)]}

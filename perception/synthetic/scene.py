@@ -15,6 +15,7 @@ import numpy as np
 
 TABLE_X = (0.15, 0.85)  # [m] table top extent in the world
 TABLE_Y = (-0.45, 0.45)  # [m]
+SLAB = 0.05  # [m] depth of a surface's slab in the scene file
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,35 @@ class Scene:
     boxes: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (centre, size)
     box_rotation: np.ndarray | None = None
     box_pivot: np.ndarray | None = None
+    # obstacles in the way of the task, (id, centre, size) [m], axis-aligned, seen on all faces
+    blocks: list[tuple[str, np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    def obstacles(self) -> list[dict]:
+        """The true obstacles as ``tacit.scene`` entries: each plane a slab (a support) under
+        its rectangle, the clutter boxes and the blocks."""
+        from scipy.spatial.transform import Rotation
+
+        out = []
+        for p in self.planes:
+            frame = np.stack([p.axes[0], p.axes[1], p.normal], axis=1)
+            if np.linalg.det(frame) < 0:
+                frame[:, 1] *= -1
+            centre = p.point - 0.5 * SLAB * p.normal
+            quat = Rotation.from_matrix(frame).as_quat()
+            out.append({"id": p.id, "shape": "box", "role": "support",
+                        "size": [2 * p.half[0], 2 * p.half[1], SLAB],
+                        "pose": [*map(float, centre), *map(float, quat)]})  # fmt: skip
+        rot = np.eye(3) if self.box_rotation is None else np.asarray(self.box_rotation, float)
+        pivot = np.zeros(3) if self.box_pivot is None else np.asarray(self.box_pivot, float)
+        quat = Rotation.from_matrix(rot).as_quat()
+        for i, (centre, size) in enumerate(self.boxes):
+            c = rot @ (np.asarray(centre, float) - pivot) + pivot
+            out.append({"id": f"clutter-{i}", "shape": "box", "size": [float(v) for v in size],
+                        "pose": [*map(float, c), *map(float, quat)]})  # fmt: skip
+        for ident, centre, size in self.blocks:
+            out.append({"id": ident, "shape": "box", "size": [float(v) for v in size],
+                        "pose": [*map(float, centre), 0.0, 0.0, 0.0, 1.0]})  # fmt: skip
+        return out
 
     def surfaces(self, counts: list[int] | None = None) -> list[dict]:
         """True surfaces in the docs/formats.md format, largest (by area) first."""
@@ -134,6 +164,8 @@ class Scene:
                 pivot = np.zeros(3) if self.box_pivot is None else np.asarray(self.box_pivot)
                 pts = (pts - pivot) @ np.asarray(self.box_rotation).T + pivot
             parts.append(pts)
+        for _, centre, size in self.blocks:
+            parts.append(box_points(rng, centre, size, sigma, bottom=True))
         pts = np.concatenate(parts)
         n_out = len(pts) // 100
         lo, hi = np.array([0.1, -0.5, -0.05]), np.array([0.9, 0.5, 0.7])
@@ -141,13 +173,14 @@ class Scene:
         return np.concatenate([pts, outliers])
 
 
-def box_points(rng, centre, size, sigma, density=20000.0) -> np.ndarray:
-    """Points on the top and the four sides of a box standing on the table."""
+def box_points(rng, centre, size, sigma, density=20000.0, bottom=False) -> np.ndarray:
+    """Points on the top and the four sides of a box standing on the table (and its bottom,
+    for a box that does not stand on it: a shelf)."""
     c, s = np.asarray(centre, float), np.asarray(size, float)
     faces = []
     for axis in range(3):
         for sign in (-1.0, 1.0):
-            if axis == 2 and sign < 0:
+            if axis == 2 and sign < 0 and not bottom:
                 continue  # the bottom face touches the table
             others = [a for a in range(3) if a != axis]
             n = int(density * s[others[0]] * s[others[1]]) + 1

@@ -66,6 +66,32 @@ def carry_glass(rng: np.random.Generator) -> tuple[MotionBuilder, Scene]:
     return m, Scene([table()], BOXES)
 
 
+def carry_over_box(rng: np.random.Generator) -> tuple[MotionBuilder, Scene]:
+    """A cup carried upright from one place on the table to another, over a box standing
+    between them (15 cm high): the arm must lift it over, not sweep through."""
+    v = _Vary(rng)
+    m = MotionBuilder(v.p([0.45, -0.25, 0.05]), UPRIGHT)
+    m.dwell(v.s(1.2))
+    m.reach(v.p([0.48, -0.10, 0.28]), v.s(1.6))
+    m.reach(v.p([0.48, 0.10, 0.28]), v.s(1.6))
+    m.reach(v.p([0.45, 0.25, 0.05]), v.s(1.6))
+    m.dwell(v.s(1.2))
+    block = ("box-between", np.array([0.48, 0.0, 0.075]), np.array([0.16, 0.08, 0.15]))
+    return m, Scene([table()], BOXES, blocks=[block])
+
+
+def carry_under_shelf(rng: np.random.Generator) -> tuple[MotionBuilder, Scene]:
+    """A cup slid low along the table under a shelf (its underside 28 cm up): the arm must keep
+    its elbow and wrist clear of the shelf while the cup passes beneath it."""
+    v = _Vary(rng)
+    m = MotionBuilder(v.p([0.50, -0.25, 0.06]), UPRIGHT)
+    m.dwell(v.s(1.2))
+    m.line(v.p([0.50, 0.25, 0.06]), speed=v.s(0.08), ramp=0.5)
+    m.dwell(v.s(1.2))
+    block = ("shelf", np.array([0.62, 0.0, 0.30]), np.array([0.20, 0.60, 0.04]))
+    return m, Scene([table()], BOXES, blocks=[block])
+
+
 def wipe_table(rng: np.random.Generator) -> tuple[MotionBuilder, Scene]:
     """A sponge (tag 1.5 cm above the table) wiped in constant-speed circles, then a stroke."""
     v = _Vary(rng)
@@ -279,6 +305,8 @@ TASKS: dict[str, Callable[[np.random.Generator], tuple[MotionBuilder, Scene]]] =
     "turn_knob": turn_knob,
     "open_door": open_door,
     "mixed": mixed,
+    "carry_over_box": carry_over_box,
+    "carry_under_shelf": carry_under_shelf,
 }
 
 TABLE_TASKS = ("checkout_scan", "carry_glass", "wipe_table", "pour", "shake_bottle")
@@ -299,4 +327,6 @@ RELEVANT: dict[str, tuple[str, ...]] = {
     "turn_knob": ("intermediary_point", "constant_angular_velocity"),
     "open_door": ("constant_angular_velocity", "constant_speed"),
     "mixed": ("intermediary_point", "speed_below", "surface_proximity", "shaking"),
+    "carry_over_box": ("intermediary_point", "axis_hold"),
+    "carry_under_shelf": ("constant_speed", "axis_hold"),
 }

@@ -64,6 +64,42 @@ def feasibility_failures(spec: TaskSpec, robot: Robot, world: World) -> list[str
                 f"the robot base at ({', '.join(f'{v:.3f}' for v in base[0])}) m stands "
                 f"{depth:.3f} m inside obstacle '{o.id}'{_source(o)}"
             )
+    return out + _stuck_links(robot, world)
+
+
+STUCK_DEPTH = 0.005  # [m] a link this deep in an obstacle whatever its joint does is stuck
+
+
+def _stuck_links(robot: Robot, world: World, angles: int = 24) -> list[str]:
+    """The links that stand in an obstacle wherever their joints turn: the base link (not
+    against the support it stands on) and the first link over its joint's whole range."""
+    if robot._missing_meshes or not robot.collision_model.ngeoms:
+        return []
+    from tacit.reconstruction.collision.arm import arm_parts, joint_placements
+
+    parts = [p for p in arm_parts(robot) if p.joint <= 1]
+    lo, hi = robot.lower[0], robot.upper[0]
+    q = np.tile(robot.q_home, (angles, 1))
+    q[:, 0] = np.linspace(lo if np.isfinite(lo) else -np.pi, hi if np.isfinite(hi) else np.pi,
+                          angles)  # fmt: skip
+    joints = joint_placements(robot, q)
+    base = robot.base.homogeneous
+    stands = {o.id for o in world if o.role == "support"
+              and abs(float(o.distance(base[:3, 3][None])[0])) < 0.02}  # fmt: skip
+    out = []
+    for part in parts:
+        pose = base @ joints[:, part.joint] @ part.placement  # (A, 4, 4)
+        points = np.einsum("aij,mj->ami", pose[:, :3, :3], part.hull) + pose[:, None, :3, 3]
+        for o in world:
+            if part.joint == 0 and o.id in stands:
+                continue
+            depth = -o.distance(points.reshape(-1, 3)).reshape(angles, -1).min(axis=1)
+            if depth.min() > STUCK_DEPTH:
+                out.append(
+                    f"the robot's {part.link} stands {depth.min():.3f} m inside obstacle "
+                    f"'{o.id}'{_source(o)} however its joints turn (base at "
+                    f"({', '.join(f'{v:.3f}' for v in base[:3, 3])}) m)"
+                )
     return out
 
 

@@ -205,24 +205,28 @@ class CollisionRows:
         """Write the rows into ``ctx``: ``q`` (nq, K) the joint knots, the base placement."""
         if not self.count:
             return
-        s_count, k_count = len(self.spheres.radius), len(self.t)
-        f = self.spheres.base_function(self.robot.kinematics).map(k_count)
-        base = f(q)  # (3, S K): column k S + s
-        world = ca.mtimes(base_rotation, base) + ca.repmat(base_position, 1, s_count * k_count)
+        kin = self.robot.kinematics
+        functions: dict[int, ca.Function] = {}
+
+        def centres(s: int, knots: list[int]) -> ca.MX:
+            """Sphere ``s``'s world centres (3, n) at ``knots``: only the spheres and knots
+            that have rows are computed (the graph stays small)."""
+            if s not in functions:
+                point = [(int(self.spheres.joint[s]), self.spheres.centre[s])]
+                functions[s] = kin.joint_points(point)
+            base = functions[s].map(len(knots))(q[:, knots])
+            return ca.mtimes(base_rotation, base) + ca.repmat(base_position, 1, len(knots))
+
         margins = self.margins()
         radius = self.spheres.radius
         for (s, o), ks in sorted(self.obstacle_rows.items()):
             knots = sorted(ks)
-            centre = world[:, [k * s_count + s for k in knots]]
-            d = signed_distance(self.world.obstacles[o], centre) - radius[s]
+            d = signed_distance(self.world.obstacles[o], centres(s, knots)) - radius[s]
             margin = np.nan_to_num(margins[s, o, knots], nan=-np.inf)
             ctx.between(d, margin, np.inf)
         for (a, b), ks in sorted(self.self_rows.items()):
             knots = sorted(ks)
-            diff = (
-                world[:, [k * s_count + a for k in knots]]
-                - world[:, [k * s_count + b for k in knots]]
-            )
+            diff = centres(a, knots) - centres(b, knots)
             reach = radius[a] + radius[b] + self.settings.clearance
             ctx.between(ca.sum1(diff**2), reach**2, np.inf)
 

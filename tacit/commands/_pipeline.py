@@ -9,7 +9,8 @@ from pathlib import Path
 def write_simulation(
     task, out: Path, seed: int, rate: float, noise: str, video: bool, move=None
 ) -> str:
-    """Simulate, label and write demo.csv, truth.csv, scene.ply, labels.json; return a summary.
+    """Simulate, label and write demo.csv, truth.csv, scene.ply, scene.json (the true
+    obstacles), labels.json; return a summary.
 
     ``move``: world2frame (4, 4), the generated world moved into another frame (a demonstration
     recorded elsewhere: ``perception.synthetic.moved``), before it is labelled."""
@@ -35,12 +36,15 @@ def write_simulation(
     truth = sim.clean.resample(rate)
     truth.write(out / "truth.csv")
     write_ply(out / "scene.ply", sim.scene_points)
+    write_json(out / "scene.json", {"format": "tacit.scene", "version": 1,
+                                    "obstacles": list(sim.obstacles)})  # fmt: skip
     write_json(out / "labels.json", labels_document(labels, sim.surfaces, config))
     lines = [
         f"tacit simulate: {sim.task} (seed {seed}, {rate:g} Hz, noise {noise}) -> {out}/"
         + ("" if move is None else " moved into another frame"),
         f"  demo.csv    {len(sim.demo)} frames over {sim.demo.duration:.1f} s",
         f"  scene.ply   {len(sim.scene_points)} points, {len(sim.surfaces)} true surface(s)",
+        f"  scene.json  {len(sim.obstacles)} true obstacle(s) (tacit.scene)",
         f"  labels.json {len(labels)} true features"
         + (": " if labels else "")
         + ", ".join(f"{k} {n}" for k, n in sorted(Counter(f["kind"] for f in labels).items())),
