@@ -1,7 +1,7 @@
 """A point cloud as obstacles: support surfaces as slabs, the rest as oriented boxes.
 
 The support surfaces are those ``perception.surfaces`` extracts (each becomes a slab under its
-plane within its extent, ``reconstruction.collision.world.slab``). The points that lie on none
+plane within its extent, ``perception.world.slab``). The points that lie on none
 of them (farther than ``surface_distance`` from every plane inside its extent) are clustered by
 Open3D's DBSCAN; every cluster of at least ``min_points`` becomes the smallest oriented box that
 holds it (Open3D's minimal oriented bounding box), grown by ``inflate`` on every side for the
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tacit.reconstruction.collision.world import Obstacle, slab
+from tacit.perception.world import Obstacle, slab
 
 
 @dataclass(frozen=True)
@@ -113,7 +113,7 @@ def scene_obstacles(
     from pathlib import Path
 
     from tacit.perception.surfaces import SurfaceConfig, extract_surfaces, load_scene, read_cloud
-    from tacit.reconstruction.collision.world import is_scene_file, read_scene_file
+    from tacit.perception.world import is_scene_file, read_scene_file
 
     path = Path(path)
     if is_scene_file(path):

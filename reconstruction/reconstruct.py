@@ -117,7 +117,7 @@ class Reconstruction:
     demo: Trajectory | None = None  # the demonstration, in spec time (t = 0 at its start)
     surfaces: Any = None  # the scene's surfaces (surfaces.json entries), drawn by replay.html
     config: ReconstructionConfig | None = None  # the settings it ran with (what save writes)
-    world: Any = None  # the obstacles (reconstruction.collision.world.World), drawn by replay.html
+    world: Any = None  # the obstacles (perception.world.World), drawn by replay.html
 
     @property
     def held(self) -> bool:
@@ -265,7 +265,7 @@ def reconstruct(
     ``demo``: the raw demonstration (object2world, any time origin). ``cache``: compiled solvers
     to reuse (see :class:`reconstruction.problem.SolverCache`). ``surfaces``: the scene's (for
     the plane a chosen base stands on). ``world``: the obstacles
-    (``reconstruction.collision.world.World``; under a chosen base also the plane it stands
+    (``perception.world.World``; under a chosen base also the plane it stands
     on), kept clear of by the collision rows and judged by coal. The robot stands at
     ``robot.base``, or where
     ``config.placement`` chooses (``reconstruction.placement``); the returned

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tacit.core.errors import InputError
-from tacit.reconstruction.collision.world import Obstacle, World, read_scene_file
+from tacit.perception.world import Obstacle, World, read_scene_file
 
 
 @pytest.fixture(scope="module")

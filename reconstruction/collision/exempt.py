@@ -24,8 +24,8 @@ import numpy as np
 
 if TYPE_CHECKING:
     from tacit.features.spec import TaskSpec
+    from tacit.perception.world import Obstacle, World
     from tacit.reconstruction.collision.arm import Part
-    from tacit.reconstruction.collision.world import Obstacle, World
 
 
 @dataclass(frozen=True)

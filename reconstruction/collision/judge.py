@@ -30,8 +30,8 @@ from tacit.reconstruction.collision.arm import Part, arm_parts, joint_placements
 
 if TYPE_CHECKING:
     from tacit.features.spec import TaskSpec
+    from tacit.perception.world import Obstacle, World
     from tacit.reconstruction.collision.exempt import Exemptions
-    from tacit.reconstruction.collision.world import Obstacle, World
     from tacit.robots.registry import Robot
 
 JUDGE_RATE = 100.0  # [Hz] the dense resampling

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tacit.reconstruction.collision.world import World, support_plane
+from tacit.perception.world import World, support_plane
 
 if TYPE_CHECKING:
     from tacit.features.spec import TaskSpec

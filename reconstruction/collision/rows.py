@@ -37,9 +37,9 @@ from tacit.reconstruction.collision.arm import joint_placements
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.perception.world import Obstacle, World
     from tacit.reconstruction.collision.arm import Part
     from tacit.reconstruction.collision.exempt import Exemptions
-    from tacit.reconstruction.collision.world import Obstacle, World
     from tacit.robots.registry import Robot
 
 SMOOTH = 1e-4  # [m] e of the smooth |x|

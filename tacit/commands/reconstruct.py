@@ -207,7 +207,7 @@ def load_scenes(paths: list[Path], positions):
     """Surfaces (``surfaces.json`` entries) and obstacles (a ``World``) of every ``--scene``."""
     from tacit.features.io import surface_to_dict
     from tacit.perception.obstacles import scene_obstacles
-    from tacit.reconstruction.collision.world import World
+    from tacit.perception.world import World
 
     surfaces, world = [], World()
     for path in paths:

@@ -5,8 +5,8 @@ world. Obstacles come from a ``tacit.scene`` file of primitives (:func:`read_sce
 a scene's support surfaces (each a slab under its plane within its extent, :func:`slab`) and
 from a point cloud's clusters (``perception.obstacles``). ``role`` says what an obstacle is to
 the task: ``"support"`` (a surface things rest on or wipe, from a surface or a plane) or
-``"obstacle"`` (anything else); the contact exemptions (``collision.exempt``) only ever exempt
-supports.
+``"obstacle"`` (anything else); the contact exemptions (``reconstruction.collision.exempt``)
+only ever exempt supports.
 
 Signed distances (:meth:`Obstacle.distance`) are exact for the primitives and, for a mesh, those
 of its convex hull (the decomposition both the optimiser's rows and the judge use); positive
