@@ -215,3 +215,47 @@ def test_cloud_obstacles_find_the_box_on_the_table():
     assert len(boxes) == 1
     assert np.linalg.norm(boxes[0].pose[:3, 3] - np.r_[centre[:2], 0.06]) < 0.02
     assert boxes[0].distance(centre[None])[0] < -0.03
+
+
+def test_a_waypoint_inside_an_obstacle_is_refused_before_the_solve(robot):
+    from tacit.features.spec import TaskSpec
+    from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct
+
+    spec = _spec()
+    waypoint = {"id": "wp", "kind": "waypoint", "t_start": 0.8, "t_end": 1.2, "source": [],
+                "position": [0.5, 0.1, 0.25], "tolerance": 0.01}  # fmt: skip
+    spec["constraints"] = [waypoint]
+    pose = np.eye(4)
+    pose[:3, 3] = [0.5, 0.1, 0.25]
+    world = World((Obstacle("box1", "box", pose=pose, size=np.full(3, 0.1), source="s.json"),))
+    config = ReconstructionConfig(show_progress=False, replay_html=False, plots=False)
+    with pytest.raises(InputError) as err:
+        reconstruct(TaskSpec.from_dict(spec), robot, config=config, world=world)
+    assert err.value.where == "--scene"
+    assert "wp (waypoint)" in err.value.reason and "'box1' (s.json)" in err.value.reason
+
+
+@pytest.mark.parametrize("text", ["box:0.1,0.1", "cone:1,2", "cylinder:0.03,-0.1", "box:a,b,c"])
+def test_bad_object_is_one_line_naming_the_flag(text):
+    from tacit.reconstruction.collision.arm import parse_object
+
+    with pytest.raises(InputError) as err:
+        parse_object(text)
+    assert err.value.where == "--object"
+
+
+def test_simulate_writes_the_true_obstacles_and_moves_them(tmp_path):
+    from tacit.commands._pipeline import write_simulation
+
+    move = np.eye(4)
+    move[:3, :3] = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    move[:3, 3] = [0.3, -0.2, 0.0]
+    write_simulation("carry_over_box", tmp_path / "a", 0, 30.0, "none", False)
+    write_simulation("carry_over_box", tmp_path / "b", 0, 30.0, "none", False, move=move)
+    a = {o.id: o for o in read_scene_file(tmp_path / "a" / "scene.json")}
+    b = {o.id: o for o in read_scene_file(tmp_path / "b" / "scene.json")}
+    assert a["table"].role == "support" and a["box-between"].role == "obstacle"
+    assert a["table"].distance(np.array([[0.5, 0.0, 0.01]]))[0] == pytest.approx(0.01, abs=1e-9)
+    centre = a["box-between"].pose[:3, 3]
+    assert np.allclose(b["box-between"].pose[:3, 3], move[:3, :3] @ centre + move[:3, 3])
+    assert set(a) == set(b)
