@@ -54,7 +54,7 @@ class CollisionSettings:
     contact_clearance: float = 0.0  # [m] the gripper from an approved contact's support
     rows: bool = True  # False: no collision rows (the judge still reports)
     broad: float = 0.03  # [m] entries nearer than this at the warm start get a row
-    band: float = 0.004  # [m] ... when within this of their part's nearest sphere there
+    band: float = 0.001  # [m] ... when within this of their part's nearest sphere there
     rounds: int = 3  # [1] re-solves with the rows a solution was missing
     tolerance: float = 1e-3  # [m] an entry this far inside its margin is missing
 
