@@ -328,6 +328,11 @@ def reconstruct(
             rows, build, lambda p, q: solve(p, q, show_progress=config.show_progress), result
         )
         problem = result.problem
+    elif rows is not None:  # the task cannot be held clear of the world: held, and judged
+        generation = {"rows": rows.count, "rounds": 0, "held": False,
+                      "status": result.status, "solve_time": result.solve_time}  # fmt: skip
+        problem = build(None)
+        result = solve(problem, q_init, show_progress=config.show_progress)
     result = result.raise_for_status()
     if chosen is not None:  # where the optimiser put it
         robot = robot.placed(base=problem.base_pose(result.x))

@@ -132,7 +132,7 @@ def generate(
         if not nxt.success:
             break
         result = nxt
-    info = {"rows": rows.count, "rounds": rounds, "rebuild_time": build_time}
+    info = {"rows": rows.count, "rounds": rounds, "rebuild_time": build_time, "held": True}
     return replace(result, solve_time=total), info
 
 

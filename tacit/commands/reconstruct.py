@@ -171,6 +171,12 @@ def run(args: argparse.Namespace) -> int:
             f"constraint(s) by the independent check: {'; '.join(missed)} "
             f"(see {args.out}/metrics.json)\n"
         )
+    rows = run.metrics.get("optimized", {}).get("collision_rows") or {}
+    if rows.get("held") is False:
+        sys.stderr.write(
+            f"tacit reconstruct: note: the task cannot be held clear of the scene (IPOPT: "
+            f"{rows['status']} with {rows['rows']} collision rows); solved without them\n"
+        )
     collides = run.collides()
     if collides:
         sys.stderr.write(
