@@ -259,3 +259,34 @@ def test_simulate_writes_the_true_obstacles_and_moves_them(tmp_path):
     centre = a["box-between"].pose[:3, 3]
     assert np.allclose(b["box-between"].pose[:3, 3], move[:3, :3] @ centre + move[:3, 3])
     assert set(a) == set(b)
+
+
+@pytest.mark.slow
+def test_the_optimiser_goes_around_a_box_that_the_straight_path_hits(robot):
+    """Start to goal in a straight line runs the hand through a box: without collision rows the
+    judge finds it; with them the replay keeps clear by the judge, ends held."""
+    from tacit.features.spec import TaskSpec
+    from tacit.reconstruction.collision.rows import CollisionSettings
+    from tacit.reconstruction.problem import OptimizerOptions
+    from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct
+
+    spec = _spec(3.0)
+    spec["start"] = {"position": [0.45, -0.22, 0.2], "orientation": [0, 0, 0, 1]}
+    spec["goal"] = {"position": [0.45, 0.22, 0.2], "orientation": [0, 0, 0, 1]}
+    pose = np.eye(4)
+    pose[:3, 3] = [0.45, 0.0, 0.2]
+    world = World((Obstacle("box1", "box", pose=pose, size=np.array([0.14, 0.08, 0.14])),))
+    runs = {}
+    for rows in (False, True):
+        config = ReconstructionConfig(
+            optimizer=OptimizerOptions(knots=31), show_progress=False, replay_html=False,
+            plots=False, collisions=CollisionSettings(rows=rows),
+        )  # fmt: skip
+        runs[rows] = reconstruct(TaskSpec.from_dict(spec), robot, config=config, world=world)
+    assert runs[False].metrics["optimized"]["collisions"]["samples"] > 0
+    assert runs[False].collides() is not None
+    clear = runs[True].metrics["optimized"]["collisions"]
+    assert clear["samples"] == 0, clear
+    assert clear["min_clearance"] > 0.0
+    assert runs[True].held
+    assert runs[True].metrics["optimized"]["collision_rows"]["rows"] > 0
