@@ -42,6 +42,7 @@ nav:
       - Batch and tune: guide/batch.md
       - The oracle and the task spec: guide/oracle.md
       - Reconstruction: guide/reconstruction.md
+      - Collisions: collisions.md
       - Viewer: guide/viewer.md
   - Formats and command line: formats.md
   - API reference:
