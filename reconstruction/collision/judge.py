@@ -122,37 +122,47 @@ class CollisionJudge:
         centre = np.stack([p.bounding_sphere[0] for p in self.parts])
         radius = np.array([p.bounding_sphere[1] for p in self.parts])
         world_centre = np.einsum("npij,pj->npi", poses[..., :3, :3], centre) + poses[..., :3, 3]
-        candidates = []  # (bound, sample, part, other, is_self)
+        bounds, samples, first, second, selfs = [], [], [], [], []
         for o_index, obstacle in enumerate(self.world):
             for p_index, part in enumerate(self.parts):
                 bound = obstacle.distance(world_centre[:, p_index]) - radius[p_index]
-                exempt = self.exemptions.exempt(part, obstacle, ts, object_position)
-                for n in np.flatnonzero(~exempt):
-                    candidates.append((bound[n], n, p_index, o_index, False))
+                keep = np.flatnonzero(~self.exemptions.exempt(part, obstacle, ts, object_position))
+                bounds.append(bound[keep])
+                samples.append(keep)
+                first.append(np.full(len(keep), p_index))
+                second.append(np.full(len(keep), o_index))
+                selfs.append(np.zeros(len(keep), bool))
+        every = np.arange(len(ts))
         for i, j in self.pairs:
             d = np.linalg.norm(world_centre[:, i] - world_centre[:, j], axis=1)
-            bound = d - radius[i] - radius[j]
-            for n in range(len(ts)):
-                candidates.append((bound[n], n, i, j, True))
+            bounds.append(d - radius[i] - radius[j])
+            samples.append(every)
+            first.append(np.full(len(ts), i))
+            second.append(np.full(len(ts), j))
+            selfs.append(np.ones(len(ts), bool))
+        if not bounds:
+            return _entry(None, 0, len(ts), self.rate, None, [])
+        candidates = tuple(np.concatenate(a) for a in (bounds, samples, first, second, selfs))
         return self._narrow(candidates, ts, poses)
 
-    def _narrow(self, candidates: list, ts: np.ndarray, poses: np.ndarray) -> dict:
+    def _narrow(self, candidates: tuple, ts: np.ndarray, poses: np.ndarray) -> dict:
+        """Exact distances in the order of the lower bounds, until no bound can be nearer than
+        the nearest found (nor below ``BROAD``, nor negative)."""
+        bounds, samples, first, second, selfs = candidates
         n_samples = len(ts)
-        if not candidates:
+        if not len(bounds):
             return _entry(None, 0, n_samples, self.rate, None, [])
-        bounds = np.array([c[0] for c in candidates])
-        order = np.argsort(bounds)
+        order = np.argsort(bounds, kind="stable")
         best = np.inf
         worst = None
         colliding = np.zeros(n_samples, bool)
         for k in order:
-            bound, n, i, j, is_self = candidates[k]
+            bound, n, i, j = bounds[k], int(samples[k]), int(first[k]), int(second[k])
             if bound >= max(BROAD, best) and bound >= 0.0:
                 break  # every later bound is larger: nothing nearer, nothing in collision
-            if is_self:
-                d = pair_distance(
-                    self._part_shapes[i], poses[n, i], self._part_shapes[j], poses[n, j]
-                )
+            if selfs[k]:
+                d = pair_distance(self._part_shapes[i], poses[n, i], self._part_shapes[j],
+                                  poses[n, j])  # fmt: skip
                 other = f"self:{self.parts[j].link}"
             else:
                 shape, pose = self._obstacle_shapes[j]
