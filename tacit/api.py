@@ -213,16 +213,17 @@ def reconstruct(
     path. ``base``: None (the world origin), ``"auto"`` (chosen for the task) or base2world as
     a ``pinocchio.SE3`` or ``[x, y, z, qx, qy, qz, qw]``. ``grasp``: None (a top grasp),
     ``"ee"`` (the demo is the end effector's own pose) or object2ee like ``base``. ``scene``: a
-    point cloud or surfaces file (the surfaces drawn and stood on). ``baselines``: names of
-    ``cloned``, ``dmp``, ``keyframes`` (or ``"all"``, ``"none"``); by default cloned with a
-    demo, none without. ``config``: every other setting (``ReconstructionConfig``).
+    point cloud, surfaces or ``tacit.scene`` file, or a list of them (the surfaces drawn and
+    stood on; the obstacles kept clear of and judged, docs/formats.md "Collisions").
+    ``baselines``: names of ``cloned``, ``dmp``, ``keyframes`` (or ``"all"``, ``"none"``); by
+    default cloned with a demo, none without. ``config``: every other setting
+    (``ReconstructionConfig``).
 
     The result has ``.held`` (every approved constraint held by the independent check),
     ``.metrics`` (the ``metrics.json`` document), ``.table()``, ``.missed()``, ``.replays()``
     (every method's joint trajectory) and ``.save(folder)``."""
     from dataclasses import replace
 
-    from tacit.features.io import surface_to_dict
     from tacit.features.spec import TaskSpec, load_spec
     from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct_spec
 
@@ -243,10 +244,10 @@ def reconstruct(
         config = replace(config, baselines=names)
     if not progress:
         config = replace(config, show_progress=False)
-    surfaces = None
+    surfaces, world = None, None
     if scene is not None:
         positions = None if traj is None else traj.position[traj.valid]
-        surfaces = [surface_to_dict(s) for s in _scene_surfaces(scene, positions)]
+        surfaces, world = _scene_world(scene, positions)
     return reconstruct_spec(
         spec,
         robot,
@@ -256,7 +257,27 @@ def reconstruct(
         ee_frame=ee_frame,
         base=_placement(base, "auto", "base"),
         grasp=_placement(grasp, "ee", "grasp"),
+        world=world,
     )
+
+
+def _scene_world(scene: Any, positions) -> tuple[list | None, Any]:
+    """Surfaces (dicts) and obstacles of a scene file, of several (a list of paths), or of
+    surfaces given as they are (no obstacles but their slabs)."""
+    from tacit.features.io import surface_to_dict
+    from tacit.perception.obstacles import scene_obstacles
+    from tacit.perception.world import World, slab
+
+    paths = [scene] if isinstance(scene, str | os.PathLike) else list(scene)
+    if paths and not all(isinstance(p, str | os.PathLike) for p in paths):
+        found = _scene_surfaces(scene, positions)
+        return [surface_to_dict(s) for s in found], World(tuple(slab(s) for s in found))
+    surfaces, world = [], World()
+    for path in paths:
+        obstacles, found = scene_obstacles(path, demo=positions)
+        surfaces += [surface_to_dict(s) for s in found]
+        world = world.with_obstacles(obstacles)
+    return surfaces or None, world
 
 
 def _scene_surfaces(scene: PathLike | Sequence[Any], positions) -> list[Any]:
