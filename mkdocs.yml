@@ -38,9 +38,11 @@ nav:
   - Tutorial: tutorial.md
   - Guides:
       - Demonstrations and perception: guide/perception.md
+      - What tacit notices in a recording: guide/first-day.md
       - Feature detection: guide/features.md
       - Batch and tune: guide/batch.md
       - The oracle and the task spec: guide/oracle.md
+      - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
       - Collisions: collisions.md
       - Viewer: guide/viewer.md

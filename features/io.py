@@ -2,8 +2,9 @@
 
 A feature is a frozen ``Feature`` dataclass: the common keys ``id``, ``kind``, ``t_start``,
 ``t_end`` [s], ``approved`` (None, True or False), ``score`` in [0, 1], ``optional`` (ground
-truth only) and ``fields``, a mapping with the kind's extra keys exactly as the contract names
-them (``position``, ``surface``/``distance``, ``threshold``/``max_speed``, ``speed``,
+truth only), ``parent`` (the id of the phase this feature is a detail of, None for a phase;
+``features.nesting``) and ``fields``, a mapping with the kind's extra keys exactly as the
+contract names them (``position``, ``surface``/``distance``, ``threshold``/``max_speed``, ``speed``,
 ``axis``/``rate``, ``acceleration``, ``direction``, ``frequency``/``amplitude``,
 ``orientation``/``tolerance``, ``axis``/``direction``/``tolerance``) plus any additional
 figures a detector reports. Vectors are plain lists of floats so that a ``Feature`` maps
@@ -43,6 +44,7 @@ KINDS = (
     "shaking",
     "orientation_hold",
     "axis_hold",
+    "movement",
 )
 
 # the extra fields each kind must carry (docs/formats.md)
@@ -58,13 +60,29 @@ EXTRA_FIELDS: dict[str, tuple[str, ...]] = {
     "shaking": ("frequency", "amplitude"),
     "orientation_hold": ("orientation", "tolerance"),
     "axis_hold": ("axis", "direction", "tolerance"),
+    "movement": (),
 }
 
-_COMMON = ("id", "kind", "t_start", "t_end", "approved", "score", "optional")
+_COMMON = ("id", "kind", "t_start", "t_end", "approved", "score", "optional", "parent")
+
+
+SIGNIFICANT = 10  # digits a written float keeps at least
+RESOLUTION = 1e-9  # [s], [m] and every other SI figure: never coarser than this, at any offset
+
+
+def _digits(value: float) -> int:
+    """Significant digits that keep ``value`` to ``SIGNIFICANT`` digits and to ``RESOLUTION``
+    absolute (a clock time of 1.7e9 s keeps its nanoseconds; 17 digits round-trip exactly)."""
+    if value == 0.0:
+        return SIGNIFICANT
+    magnitude = math.floor(math.log10(abs(value)))
+    return min(17, max(SIGNIFICANT, magnitude - math.floor(math.log10(RESOLUTION)) + 1))
 
 
 def _plain(value: Any) -> Any:
-    """numpy scalars/arrays -> JSON-ready floats and lists (rounded to 1e-9 relative)."""
+    """numpy scalars/arrays -> JSON-ready floats and lists: each float rounded to 10
+    significant digits but never coarser than 1e-9 absolute (``_digits``), so that no time or
+    position loses precision a reader needs, and files stay free of float noise."""
     if isinstance(value, np.ndarray):
         return [_plain(v) for v in value.tolist()]
     if isinstance(value, list | tuple):
@@ -75,7 +93,7 @@ def _plain(value: Any) -> Any:
         return int(value)
     if isinstance(value, float | np.floating):
         value = float(value)
-        return float(f"{value:.10g}") if math.isfinite(value) else value
+        return float(f"{value:.{_digits(value)}g}") if math.isfinite(value) else value
     return value
 
 
@@ -91,6 +109,7 @@ class Feature:
     approved: bool | None = None
     optional: bool = False  # ground truth near a threshold: missing it costs nothing
     fields: Mapping[str, Any] = field(default_factory=dict)
+    parent: str | None = None  # id of the phase this is a detail of (None: a phase)
 
     @property
     def duration(self) -> float:
@@ -115,6 +134,7 @@ class Feature:
             "t_start": _plain(self.t_start),
             "t_end": _plain(self.t_end),
             "approved": self.approved,
+            "parent": self.parent,
         }
         if self.score is not None:
             doc["score"] = _plain(self.score)
@@ -134,6 +154,7 @@ class Feature:
             score=None if doc.get("score") is None else float(doc["score"]),
             approved=doc.get("approved"),
             optional=bool(doc.get("optional", False)),
+            parent=None if doc.get("parent") is None else str(doc["parent"]),
             fields={k: v for k, v in doc.items() if k not in _COMMON},
         )
 

@@ -14,9 +14,10 @@ output). The outputs are those of the single verbs, through the same functions:
   ``tacit detect DEMO --scene SCENE [--config FILE] --out features.json`` writes;
 - ``evaluation.json`` where ``labels.json`` exists: ``tacit evaluate --json`` of it;
 - with ``reconstruct``: ``approved.json`` (the detections the truth approves,
-  :func:`features.evaluate.truth_oracle`), ``spec.json`` (``compile_file`` + ``save_spec``, as
-  ``tacit compile``) and ``reconstruction/`` (``reconstruct_files``, as ``tacit reconstruct``,
-  without replay.html and plots).
+  :func:`features.evaluate.truth_oracle`, or, with kind rules, those ``tacit approve
+  --accept-kind/--reject-kind`` approves, labels or not), ``spec.json`` (``compile_file`` +
+  ``save_spec``, as ``tacit compile``) and ``reconstruction/`` (``reconstruct_files``, as
+  ``tacit reconstruct``, placed by ``base`` and ``grasp``, without replay.html and plots).
 
 A demo is *current* when its record says ``ok`` and carries the stamp of this run: the SHA-256
 of the demo's input files (bytes and paths), the options (detector configuration, scene name,
@@ -27,7 +28,6 @@ others (new, changed, failed, incomplete) are run again.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import os
@@ -39,11 +39,19 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from tacit.batch_summary import (  # noqa: F401 - the summary's names, as tacit.batch has them
+    CSV_COLUMNS,
+    FORMAT,
+    VERSION,
+    plot_f1,
+    pooled_scores,
+    read_summary,
+    summarise,
+    write_results_csv,
+)
 from tacit.core.errors import InputError
-from tacit.core.fileio import atomic_open, read_json, write_json
+from tacit.core.fileio import write_json
 
-FORMAT = "tacit.batch"
-VERSION = 1
 # what makes a folder a demo folder, in this order (any source perception.readers takes)
 DEMO_FILES = ("demo.csv", "demo.npz", "demo.bag", "demo.h5", "demo.hdf5")
 DEFAULT_SCENES = ("scene.ply", "surfaces.json")  # tried in order without --scene-name
@@ -86,6 +94,16 @@ class BatchOptions:
     # every demo is read with them, as `tacit detect` reads it with the same flags
     source: Mapping[str, Any] = field(default_factory=dict)
     infer_surfaces: bool = False  # as `tacit detect --infer-surfaces`
+    # approval by rule (as `tacit approve --accept-kind/--reject-kind`) instead of the truth
+    accept_kinds: tuple[str, ...] | None = None
+    reject_kinds: tuple[str, ...] | None = None
+    base: str | None = None  # as `tacit reconstruct --base`: x,y,z,qx,qy,qz,qw or auto
+    grasp: str | None = None  # as `tacit reconstruct --grasp`: x,y,z,qx,qy,qz,qw or ee
+
+    @property
+    def by_rule(self) -> bool:
+        """Approval by kind rules (no ground truth needed)."""
+        return bool(self.accept_kinds or self.reject_kinds)
 
     def reader(self) -> Any:
         """The ``perception.readers.ReadOptions`` of ``source``."""
@@ -95,7 +113,8 @@ class BatchOptions:
 
     def to_dict(self) -> dict[str, Any]:
         doc = asdict(self)
-        doc["approve_kinds"] = None if self.approve_kinds is None else list(self.approve_kinds)
+        for key in ("approve_kinds", "accept_kinds", "reject_kinds"):
+            doc[key] = None if getattr(self, key) is None else list(getattr(self, key))
         return doc
 
 
@@ -287,6 +306,17 @@ def _one_line(err: BaseException) -> str:
 def process_demo(
     inputs: DemoInputs, out_dir: str, options: Mapping[str, Any], stamp_: str
 ) -> dict[str, Any]:
+    """Everything batch does for one demo (``_process_demo``), without progress bars of its
+    own: the batch's bar (or its line per demo) says how far the batch is."""
+    from tacit.core.progress import quiet
+
+    with quiet():
+        return _process_demo(inputs, out_dir, options, stamp_)
+
+
+def _process_demo(
+    inputs: DemoInputs, out_dir: str, options: Mapping[str, Any], stamp_: str
+) -> dict[str, Any]:
     """Everything batch does for one demo; writes ``out_dir`` and returns the record.
 
     Never raises for a problem of the demo: a failure is the record's ``status: failed`` with a
@@ -332,23 +362,28 @@ def process_demo(
         record["features"] = len(detection.features)
         record["kinds"] = counts
         if inputs.labels:
-            from tacit.features.evaluate import evaluate
+            from tacit.features.evaluate import align_truth, evaluate, time_origin
             from tacit.features.io import FeatureSet, read_features
 
-            truth = read_features(inputs.labels)
             # the features as written (rounded), exactly what `tacit evaluate` reads back
             written_set = FeatureSet.from_dict(detection.document, str(out / FEATURES))
-            scores = evaluate(truth.features, written_set.features)
+            truth = align_truth(read_features(inputs.labels), time_origin(written_set))
+            scores = evaluate(truth, written_set.features)
             write_json(out / EVALUATION, to_json(scores))
             written.append(out / EVALUATION)
             record["scores"] = {k: s.to_dict(details=False) for k, s in scores.items()}
             if opts.reconstruct:
                 record["reconstruction"] = _reconstruct(
-                    inputs, out, detection.document, truth.features, opts, written
+                    inputs, out, detection.document, truth, opts, written
                 )
+        elif opts.reconstruct and opts.by_rule:
+            record["reconstruction"] = _reconstruct(
+                inputs, out, detection.document, None, opts, written
+            )
         elif opts.reconstruct:
             raise InputError(
-                f"--reconstruct approves by the ground truth, and this demo has no {LABELS}",
+                f"--reconstruct approves by the ground truth, and this demo has no {LABELS} "
+                "(or approve by rule: --accept-kind/--reject-kind)",
                 inputs.demo,
             )
     except Exception as err:  # noqa: BLE001 - a bad demo never stops the others
@@ -370,19 +405,32 @@ def _reconstruct(
     inputs: DemoInputs,
     out: Path,
     document: Mapping[str, Any],
-    truth: Sequence[Any],
+    truth: Sequence[Any] | None,
     opts: BatchOptions,
     written: list[Path],
 ) -> dict[str, Any]:
-    """approve (by the truth) -> compile -> reconstruct, through the verbs' own functions."""
+    """approve (by the kind rules, else by the truth) -> compile -> reconstruct (placed by
+    ``opts.base`` and ``opts.grasp``), through the verbs' own functions."""
+    from tacit.commands.reconstruct import parse_placement
     from tacit.features.compile import compile_file
-    from tacit.features.evaluate import truth_oracle
     from tacit.features.io import FeatureSet, write_features
     from tacit.features.spec import save_spec
     from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
 
     detected = FeatureSet.from_dict(document, str(out / FEATURES))
-    accept, _ = truth_oracle(truth, detected.features, opts.approve_kinds)
+    if opts.by_rule:
+        from tacit.features.approve import apply_decisions
+
+        decided = apply_decisions(
+            dict(document),
+            accept_kinds=opts.accept_kinds or (),
+            reject_kinds=opts.reject_kinds or (),
+        )
+        accept = [f["id"] for f in decided["features"] if f["approved"] is True]
+    else:
+        from tacit.features.evaluate import truth_oracle
+
+        accept, _ = truth_oracle(truth or [], detected.features, opts.approve_kinds)
     chosen = set(accept)
     approved = [replace(f, approved=f.id in chosen) for f in detected.features]
     write_features(
@@ -405,6 +453,8 @@ def _reconstruct(
         min_rate=20.0,
         demo=read_demo(inputs.demo, opts.reader()),
         demo_reader=dict(opts.source),
+        base=parse_placement(opts.base, "auto", "--base"),
+        grasp=parse_placement(opts.grasp, "ee", "--grasp"),
     )
     written.extend(p for p in map(Path, run.files.values()) if p.is_file())
     optimized = run.metrics["optimized"]
@@ -466,7 +516,6 @@ def run_batch(
 
     start = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     packages = CODE_PACKAGES + (RECONSTRUCTION_PACKAGES if options.reconstruct else ())
     code = code_hash(packages)
     records: list[dict[str, Any] | None] = [None] * len(demos)
@@ -484,16 +533,20 @@ def run_batch(
     tasks = [args for _, args in todo]
     memory: dict[str, float] = {}
     with connect() if connect is not None and todo else nullcontext(client) as client:
+        out.mkdir(parents=True, exist_ok=True)  # once started: a refused start writes nothing
         if log is not None:
             where = "this process" if client is None else "Dask"
             if client is not None:
                 where = f"{len(client.scheduler_info()['workers'])} Dask worker(s)"
             log(f"{len(demos)} demo(s): {reused} current, {len(todo)} to run on {where}")
-        for j, record, error in run_tasks(client, process_demo, tasks, "batch"):
+        lines = log is not None and not _terminal()  # a log or pipe: a line per finished demo
+        for k, (j, record, error) in enumerate(run_tasks(client, process_demo, tasks, "batch")):
             i, (d, folder, _, s) = todo[j]
             if error is not None:  # the task itself died (a worker lost): record it as failed
                 record = _lost(d, folder, s, error)
             records[i] = record
+            if lines:
+                log(_finished(k + 1, len(todo), record))
         if todo:
             memory = worker_memory(client)
     done = [r for r in records if r is not None]
@@ -503,6 +556,23 @@ def run_batch(
     write_results_csv(out / "results.csv", summary["rows"])
     plot_f1(out / "f1.png", summary)
     return BatchResult(done, summary, reused, time.perf_counter() - start)
+
+
+def _terminal() -> bool:
+    """Is stderr, where the batch's bar is drawn, a terminal."""
+    import sys
+
+    return sys.stderr.isatty()
+
+
+def _finished(k: int, n: int, record: Mapping[str, Any]) -> str:
+    """``"3/10 take3: ok, 12 feature(s), 4.2 s"``: one demo done, for a log."""
+    what = "failed" if record.get("status") != "ok" else "ok"
+    if what == "ok" and "features" in record:
+        what += f", {record['features']} feature(s)"
+    seconds = record.get("seconds")
+    timing = "" if seconds is None else f", {seconds:.1f} s"
+    return f"{k}/{n} {record.get('demo')}: {what}{timing}"
 
 
 def _lost(d: DemoInputs, folder: str, stamp_: str, error: BaseException) -> dict[str, Any]:
@@ -519,166 +589,3 @@ def _lost(d: DemoInputs, folder: str, stamp_: str, error: BaseException) -> dict
     }
     write_json(Path(folder) / RECORD, record)
     return record
-
-
-def pooled_scores(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
-    """Per kind, the counts of every scored demo added up (``KindScore``, micro-averaged)."""
-    from tacit.features.evaluate import KindScore
-    from tacit.features.io import KINDS
-
-    pooled = {k: KindScore(k) for k in KINDS}
-    for r in records:
-        for kind, s in (r.get("scores") or {}).items():
-            pooled[kind].add(
-                KindScore(
-                    kind,
-                    tp=s["tp"],
-                    fp=s["fp"],
-                    fn=s["fn"],
-                    ignored=s["ignored"],
-                    truth=s["truth"],
-                    optional=s["optional_truth"],
-                )
-            )
-    return pooled
-
-
-def summarise(
-    records: Sequence[Mapping[str, Any]],
-    options: BatchOptions,
-    dataset: str,
-    out: str,
-    memory: Mapping[str, float],
-    reused: int,
-) -> dict[str, Any]:
-    """The ``summary.json`` document (docs/formats.md, Batch outputs)."""
-    from tacit.features.evaluate import total
-
-    ok = [r for r in records if r["status"] == "ok"]
-    scored = [r for r in ok if r.get("scores")]
-    pooled = pooled_scores(scored)
-    rows = [_row(r) for r in records]
-    doc: dict[str, Any] = {
-        "format": FORMAT,
-        "version": VERSION,
-        "dataset": dataset,
-        "out": out,
-        "options": options.to_dict(),
-        "demos": {
-            "total": len(records),
-            "ok": len(ok),
-            "failed": len(records) - len(ok),
-            "scored": len(scored),
-            "reused": reused,
-        },
-        "kinds": {k: s.to_dict(details=False) for k, s in pooled.items()},
-        "total": total(pooled).to_dict(details=False),
-        "failed": [
-            {"demo": r["demo"], "error": r["error"]} for r in records if r["status"] != "ok"
-        ],
-        "rows": rows,
-        "workers": {"count": len(memory), "peak_memory_mb": dict(memory)},
-    }
-    if options.reconstruct:
-        recs = [r["reconstruction"] for r in ok if r.get("reconstruction")]
-        doc["reconstruction"] = {
-            "demos": len(recs),
-            "held": sum(r["held"] for r in recs),
-            "total": sum(r["total"] for r in recs),
-            "all_held": sum(r["held"] == r["total"] for r in recs),
-        }
-    return doc
-
-
-def _row(r: Mapping[str, Any]) -> dict[str, Any]:
-    """One demo's line of the summary (and of results.csv)."""
-    from tacit.features.evaluate import total
-
-    row: dict[str, Any] = {
-        "demo": r["demo"],
-        "status": r["status"],
-        "reused": bool(r.get("reused", False)),
-        "seconds": r.get("seconds"),
-        "features": r.get("features"),
-    }
-    if r.get("scores"):
-        t = total(pooled_scores([r])).to_dict(details=False)
-        row.update({k: t[k] for k in ("truth", "tp", "fp", "fn", "ignored")})
-        row.update({k: t[k] for k in ("precision", "recall", "f1")})
-        row["kinds"] = {
-            k: {n: s[n] for n in ("tp", "fp", "fn", "f1")}
-            for k, s in r["scores"].items()
-            if s["tp"] or s["fp"] or s["fn"]
-        }
-    if r.get("reconstruction"):
-        row["held"] = r["reconstruction"]["held"]
-        row["constraints"] = r["reconstruction"]["total"]
-        row["missed"] = r["reconstruction"]["missed"]
-    if r["status"] != "ok":
-        row["error"] = r.get("error")
-    return row
-
-
-CSV_COLUMNS = (
-    "demo",
-    "status",
-    "seconds",
-    "features",
-    "truth",
-    "tp",
-    "fp",
-    "fn",
-    "ignored",
-    "precision",
-    "recall",
-    "f1",
-    "held",
-    "constraints",
-    "error",
-)
-
-
-def write_results_csv(path: str | os.PathLike, rows: Sequence[Mapping[str, Any]]) -> None:
-    """One line per demo (``CSV_COLUMNS``; empty where a figure does not apply)."""
-    with atomic_open(path, "w", encoding="utf-8", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(CSV_COLUMNS)
-        for row in rows:
-            writer.writerow(["" if row.get(c) is None else row[c] for c in CSV_COLUMNS])
-
-
-def plot_f1(path: str | os.PathLike, summary: Mapping[str, Any]) -> None:
-    """Bars of precision, recall and F1 per kind over the set (kinds with truth or detections)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    kinds = [k for k, s in summary["kinds"].items() if s["truth"] or s["tp"] or s["fp"] or s["fn"]]
-    fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
-    x = np.arange(len(kinds))
-    for j, (key, colour) in enumerate(
-        (("precision", "#9ecae1"), ("recall", "#fdae6b"), ("f1", "#31a354"))
-    ):
-        values = [100.0 * (summary["kinds"][k][key] or 0.0) for k in kinds]
-        ax.bar(x + (j - 1) * 0.27, values, 0.27, label=key if key != "f1" else "F1", color=colour)
-    for i, k in enumerate(kinds):
-        ax.text(i, 102, f"n={summary['kinds'][k]['truth']}", ha="center", fontsize=7)
-    ax.set_xticks(x, [k.replace("_", "\n") for k in kinds], fontsize=7)
-    ax.set_ylim(0, 110)
-    ax.set_ylabel("[%]")
-    d = summary["demos"]
-    ax.set_title(f"{d['scored']} scored demos of {d['total']} ({d['failed']} failed)")
-    ax.legend(loc="lower right", fontsize=8)
-    with atomic_open(path, "wb") as handle:
-        fig.savefig(handle, format="png", dpi=110)
-    plt.close(fig)
-
-
-def read_summary(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a ``summary.json`` (for tools and tests)."""
-    doc = read_json(path)
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise InputError(f"expected a JSON object with format '{FORMAT}'", str(path))
-    return doc

@@ -151,14 +151,17 @@ def detect_demo(
     turned to face the demonstration.
     """
     from tacit.api import detect_with_signals
-    from tacit.perception.readers import ReadOptions, read_demo
+    from tacit.perception.readers import ReadOptions, read_recording
 
     reader = reader or ReadOptions()
     out = Path(out)
-    notes: list[str] = []
-    traj = read_demo(demo, reader, notes)
+    recording = read_recording(demo, reader)
+    traj, notes = recording.trajectory, list(recording.notes)
     for text in notes if note is not None else ():
         note(text)
+    recorded = reader.to_parameters()
+    if recording.t_origin is not None:  # clock-time labels are shifted by it (evaluate, tune)
+        recorded["time_origin"] = recording.t_origin
     found, signals, surfaces = detect_with_signals(
         traj,
         scene,
@@ -166,12 +169,41 @@ def detect_demo(
         rate,
         tool_offset,
         infer_surfaces,
-        reader=reader.to_parameters(),
+        reader=recorded,
         demo_ref=os.path.relpath(Path(demo).resolve(), out.resolve().parent),
     )
     document = found.save(out)
     features = list(found.features)
+    for text in surface_notes(document):
+        notes.append(text)
+        if note is not None:
+            note(text)
     return Detection(features, signals, surfaces, document, traj.gaps(), tuple(notes))
+
+
+def surface_notes(document: dict, max_tilt: float = 45.0) -> list[str]:
+    """One line when every surface the demo touches (a ``surface_proximity`` feature's, or one
+    inferred from the motion) faces away from z by more than ``max_tilt`` [deg]: the recording
+    is probably in a frame whose up axis is another (a y-up Motive export), see ``--up``."""
+    import numpy as np
+
+    used = {f.get("surface") for f in document["features"] if f["kind"] == "surface_proximity"}
+    touched = [
+        s for s in document.get("surfaces", []) if s["id"] in used or s.get("inferred", False)
+    ]
+    if not touched:
+        return []
+    normals = np.array([s["normal"] for s in touched], dtype=float)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    if np.any(np.abs(normals[:, 2]) >= np.cos(np.radians(max_tilt))):
+        return []
+    k = int(np.argmax(np.abs(normals[0])))
+    axis = ("-" if normals[0, k] < 0 else "") + "xyz"[k]
+    ids = ", ".join(s["id"] for s in touched)
+    return [
+        f"the surfaces the demo touches ({ids}) face {axis}, none faces z (tacit's up): if the "
+        f"recording's up axis is {axis}, read it with --up {axis}"
+    ]
 
 
 def summary(features, signals, n_surfaces: int, gaps=None) -> str:
@@ -217,6 +249,7 @@ def summary(features, signals, n_surfaces: int, gaps=None) -> str:
         "shaking": ("frequency", "Hz"),
         "orientation_hold": ("max_angle", "rad"),
         "axis_hold": ("direction", ""),
+        "movement": ("peak_speed", "m/s"),
     }
     for f, start, end in zip(features, starts, ends, strict=True):
         key, unit = keys[f.kind]
@@ -227,5 +260,6 @@ def summary(features, signals, n_surfaces: int, gaps=None) -> str:
             text = f"{value:.3f}"
         lines.append(
             f"{f.id:<{w_id}} {start:>{w_t}} {end:>{w_t}} {f.score:>6.2f}  {key} {text} {unit}"
+            + ("" if f.parent is None else f"  (detail of {f.parent})")
         )
     return "\n".join(lines)
