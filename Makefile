@@ -1,6 +1,6 @@
 # Two commands on a fresh clone: `make test` and `make demo`.
-# Both create .venv, install the package (editable, with test extras) and the one system
-# library Open3D needs (libusb-1.0-0), then run. A second run reuses the environment.
+# Both create .venv, install the package (editable, with test extras) and the system
+# packages (libusb-1.0-0 for Open3D, chromium-driver for the browser tests), then run. A second run reuses the environment.
 # `make test` runs the whole suite, the slow end-to-end tests included, in parallel.
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml setup.py
 	else \
 		$(PY) -m pip install -q -e '.[test]'; \
 	fi
-	@$(PY) -c "import open3d" 2>/dev/null || sh scripts/install-system-deps.sh
+	@sh scripts/install-system-deps.sh
 	@$(PY) -c "import open3d" || { echo "tacit: open3d still cannot load (see above)"; exit 1; }
 	@touch $(STAMP)
 
