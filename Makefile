@@ -1,6 +1,7 @@
 # Two commands on a fresh clone: `make test` and `make demo`.
 # Both create .venv, install the package (editable, with test extras) and the system
-# packages (libusb-1.0-0 for Open3D, chromium-driver for the browser tests), then run. A second run reuses the environment.
+# packages (libusb-1.0-0 for Open3D, chromium-driver for the browser tests), then run.
+# A second run reuses the environment.
 # `make test` runs the whole suite, the slow end-to-end tests included, in parallel.
 VENV := .venv
 PY := $(VENV)/bin/python
