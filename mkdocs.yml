@@ -46,7 +46,9 @@ nav:
       - Reconstruction: guide/reconstruction.md
       - Collisions: collisions.md
       - Viewer: guide/viewer.md
+      - The time a user waits: walltime.md
   - Formats and command line: formats.md
+  - Speed: speed.md
   - API reference:
       - tacit (the pipeline): reference/api.md
       - Features and the spec: reference/features.md
