@@ -90,14 +90,9 @@ def frame_id(model: pin.Model, name: str) -> int:
     return next((i for i in ids if model.frames[i].type in preferred), ids[0])
 
 
-def _skew(axis: np.ndarray) -> np.ndarray:
-    x, y, z = axis
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
 def _rotation(axis: np.ndarray, cos: ca.SX, sin: ca.SX) -> ca.SX:
     """Rodrigues' rotation about a constant unit ``axis`` given cos and sin of the angle (3, 3)."""
-    k = _skew(axis)
+    k = pin.skew(np.asarray(axis, dtype=float))
     return ca.SX(np.eye(3)) + sin * ca.SX(k) + (1.0 - cos) * ca.SX(k @ k)
 
 

@@ -34,6 +34,7 @@ import numpy as np
 
 from tacit.core import defaults
 from tacit.core.errors import InputError
+from tacit.core.pose import rotation_angle_between
 
 if TYPE_CHECKING:
     from tacit.core.trajectory import Trajectory
@@ -372,7 +373,7 @@ def angle(u: Any, v: Any) -> float:
 
 def quat_angle(p: Any, q: Any) -> float:
     """Angle [rad] of the rotation between two unit quaternions (sign ignored)."""
-    return float(2.0 * np.arccos(np.clip(abs(np.dot(p, q)), 0.0, 1.0)))
+    return float(rotation_angle_between(np.asarray(p, float), np.asarray(q, float)))
 
 
 # ----- the samples a constraint is judged on -------------------------------------------------

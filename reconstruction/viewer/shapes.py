@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tacit.features.constraints.base import Cone, PlaneDrawing
+from tacit.reconstruction.methods import hex_color
 
 if TYPE_CHECKING:
     from tacit.reconstruction.viewer.scene import ViewerConfig
@@ -19,8 +20,8 @@ with warnings.catch_warnings():  # meshcat 0.3 imports pyzmq's deprecated tornad
 
 
 def _hex(rgb: tuple[float, float, float]) -> int:
-    r, g, b = (int(round(255 * float(np.clip(c, 0.0, 1.0)))) for c in rgb)
-    return (r << 16) + (g << 8) + b
+    """The RGB triple in [0, 1] as meshcat's integer colour (``methods.hex_color``'s digits)."""
+    return int(hex_color(rgb)[1:], 16)
 
 
 def _line(points: np.ndarray, color: tuple[float, float, float]) -> mg.Line:
