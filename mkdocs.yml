@@ -44,6 +44,7 @@ nav:
       - The oracle and the task spec: guide/oracle.md
       - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
+      - Collisions: collisions.md
       - Viewer: guide/viewer.md
       - The time a user waits: walltime.md
       - Adding a feature kind or a constraint kind: guide/extending.md

@@ -90,14 +90,9 @@ def frame_id(model: pin.Model, name: str) -> int:
     return next((i for i in ids if model.frames[i].type in preferred), ids[0])
 
 
-def _skew(axis: np.ndarray) -> np.ndarray:
-    x, y, z = axis
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
 def _rotation(axis: np.ndarray, cos: ca.SX, sin: ca.SX) -> ca.SX:
     """Rodrigues' rotation about a constant unit ``axis`` given cos and sin of the angle (3, 3)."""
-    k = _skew(axis)
+    k = pin.skew(np.asarray(axis, dtype=float))
     return ca.SX(np.eye(3)) + sin * ca.SX(k) + (1.0 - cos) * ca.SX(k @ k)
 
 
@@ -257,6 +252,17 @@ class SymbolicKinematics:
         if offset is not None:
             pose = _compose(pose, _se3(offset))
         return pose[1], pose[0]
+
+    def joint_points(self, points: list[tuple[int, np.ndarray]]) -> ca.Function:
+        """``q -> (3, S)``: points given as ``(joint index, (3,) position in that joint's frame
+        [m])`` in the base frame (base2world not applied), e.g. the centres of collision
+        spheres."""
+        columns = []
+        for joint, point in points:
+            rot, trans = self._joint2base[int(joint)]
+            columns.append(ca.mtimes(rot, ca.DM(np.asarray(point, float))) + trans)
+        out = ca.horzcat(*columns) if columns else ca.SX.zeros(3, 0)
+        return ca.Function("joint_points", [self.q], [out], ["q"], ["points"])
 
     def _jacobian_sx(self, p: ca.SX, rot: ca.SX) -> ca.SX:
         """LOCAL_WORLD_ALIGNED Jacobian (6, nv): ``dp/dv`` and ``vee(dR/dv_k R^T)``."""

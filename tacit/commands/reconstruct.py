@@ -73,8 +73,34 @@ def register(sub) -> None:
     p.add_argument(
         "--scene",
         metavar="SCENE",
-        help="point cloud (PLY/PCD/XYZ), surfaces.json or features.json of the scene: its "
-        "surfaces are drawn in replay.html, and --base auto stands on the lowest table in it",
+        action="append",
+        help="point cloud (PLY/PCD/XYZ), surfaces.json, features.json or a tacit.scene file of "
+        "primitives; repeatable: its surfaces are drawn in replay.html, --base auto stands on "
+        "the lowest table in it, and its obstacles (each surface a slab, a cloud's clusters "
+        "boxes, the primitives) are kept clear of and judged (docs/formats.md, Collisions)",
+    )
+    p.add_argument(
+        "--object",
+        metavar="box:sx,sy,sz|cylinder:r,l",
+        help="the carried object [m], hanging below the object frame (the tag on top): "
+        "carried as part of the arm, kept clear and judged",
+    )
+    p.add_argument(
+        "--clearance",
+        type=float,
+        default=0.01,
+        help="distance [m] every link keeps from obstacles and from the other links (default 0.01)",
+    )
+    p.add_argument(
+        "--contact-clearance",
+        type=float,
+        default=0.0,
+        help="distance [m] the gripper keeps from an approved contact's surface (default 0)",
+    )
+    p.add_argument(
+        "--no-collisions",
+        action="store_true",
+        help="no collision rows in the optimiser (the judge still reports collisions)",
     )
     knots = p.add_mutually_exclusive_group()
     knots.add_argument("--knots", type=int, help="number of knots K (default: from --rate)")
@@ -140,6 +166,8 @@ def _run(args: argparse.Namespace):
         replay_html=not args.no_html,
         plots=not args.no_plots,
         baselines=baselines,
+        collisions=collision_settings(args),
+        carried=None if args.object is None else parse_object(args.object),
         warm_start_from=args.warm_start,
     )
     options = demo_options(args)
@@ -152,13 +180,10 @@ def _run(args: argparse.Namespace):
         warning = ee_grasp_warning(args.spec, demo)
         if warning:
             sys.stderr.write(f"tacit reconstruct: warning: {warning}\n")
-    surfaces = None
-    if args.scene is not None:
-        from tacit.features.io import surface_to_dict
-        from tacit.perception.surfaces import load_scene
-
+    surfaces, world = None, None
+    if args.scene:
         positions = None if demo is None else demo.position[demo.valid]
-        surfaces = [surface_to_dict(s) for s in load_scene(args.scene, demo=positions)]
+        surfaces, world = load_scenes(args.scene, positions)
     run = reconstruct_files(
         args.spec,
         args.out,
@@ -172,6 +197,7 @@ def _run(args: argparse.Namespace):
         base=base,
         grasp=grasp,
         surfaces=surfaces,
+        world=world,
         ends=args.ends,
     )
     note = run.metrics.get("placement", {}).get("ends_note")
@@ -190,8 +216,56 @@ def _run(args: argparse.Namespace):
             f"constraint(s) by the independent check: {'; '.join(missed)} "
             f"(see {args.out}/metrics.json)\n"
         )
+    rows = run.metrics.get("optimized", {}).get("collision_rows") or {}
+    if rows.get("held") is False:
+        sys.stderr.write(
+            f"tacit reconstruct: note: the task cannot be held clear of the scene (IPOPT: "
+            f"{rows['status']} with {rows['rows']} collision rows); solved without them\n"
+        )
+    collides = run.collides()
+    if collides:
+        sys.stderr.write(
+            f"tacit reconstruct: the optimised replay collides by the independent check: "
+            f"{collides} (see {args.out}/metrics.json)\n"
+        )
+    if missed or collides:
         return EXIT_MISSED, run
     return 0, run
+
+
+def collision_settings(args: argparse.Namespace):
+    from tacit.core.errors import InputError
+    from tacit.reconstruction.collision.rows import CollisionSettings
+
+    for flag, value in (("--clearance", args.clearance),
+                        ("--contact-clearance", args.contact_clearance)):  # fmt: skip
+        if not value >= 0:
+            raise InputError(f"expected a distance >= 0 [m], got {value:g}", flag)
+    return CollisionSettings(
+        clearance=args.clearance,
+        contact_clearance=args.contact_clearance,
+        rows=not args.no_collisions,
+    )
+
+
+def parse_object(text: str):
+    from tacit.reconstruction.collision.arm import parse_object as parse
+
+    return parse(text)
+
+
+def load_scenes(paths: list[Path], positions):
+    """Surfaces (``surfaces.json`` entries) and obstacles (a ``World``) of every ``--scene``."""
+    from tacit.features.io import surface_to_dict
+    from tacit.perception.obstacles import scene_obstacles
+    from tacit.perception.world import World
+
+    surfaces, world = [], World()
+    for path in paths:
+        obstacles, found = scene_obstacles(path, demo=positions)
+        surfaces += [surface_to_dict(s) for s in found]
+        world = world.with_obstacles(obstacles)
+    return surfaces or None, world
 
 
 def ee_grasp_warning(spec_path: str, demo=None, share: float = 0.5) -> str | None:
