@@ -1,16 +1,19 @@
 """The feature-kind protocol: every kind one module of ``features/kinds/``, found by
-registration everywhere a kind is read (schema, detection, truth, approve, plot, tune), and the
-shipped features schema the composition of the kinds' fragments."""
+registration everywhere a kind is read (schema, detection, truth, nesting, approve, plot, tune,
+the ``tacit detect`` summary), and the shipped features schema the composition of the kinds'
+fragments."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from tacit.commands.detect import summary
 from tacit.features import approve, plot, truth
 from tacit.features.config import DetectionConfig
 from tacit.features.detect import detect
 from tacit.features.detectors.common import runs
+from tacit.features.detectors.signals import prepare
 from tacit.features.io import KINDS, Feature
 from tacit.features.kind import FeatureKind, Setting, registry, run_order, unregister
 from tacit.features.kinds import features_schema
@@ -112,7 +115,8 @@ def test_a_registered_kind_is_picked_up_everywhere(lifting, lift):
 
     assert [g.kinds for g in groups() if g.name == "lifting"] == [("lifting",)]
     # detection: one lift of 20 cm, named, ordered and nested like every kind
-    found = [f for f in detect(demo) if f.kind == "lifting"]
+    everything = detect(demo)
+    found = [f for f in everything if f.kind == "lifting"]
     assert len(found) == 1 and found[0].id == "lifting-1"
     assert found[0]["rise"] == pytest.approx(0.20, abs=0.01)
     assert found[0].parent is not None and found[0].parent.startswith("movement-")
@@ -121,7 +125,10 @@ def test_a_registered_kind_is_picked_up_everywhere(lifting, lift):
     # the rise less the creep below v_rest at either end
     assert len(true) == 1 and true[0]["rise"] == pytest.approx(0.20, abs=0.003)
     assert abs(true[0]["t_start"] - found[0].t_start) < 0.3
-    # the oracle's summary
+    # the timeline's lane of details, tacit detect's summary line, the oracle's summary
+    assert ("  lifting in", found, True) in plot.timeline_lanes(everything)
+    line = next(x for x in summary(everything, prepare(demo), 0).splitlines() if "lifting-1" in x)
+    assert f"rise {found[0]['rise']:.3f} m" in line and "detail of movement-" in line
     figures = approve.key_figures(found[0].to_dict())
     assert figures == f"rise {100 * found[0]['rise']:.1f} cm, score 1.00"
 
