@@ -31,6 +31,8 @@ VERBS = (
     "approve",
     "compile",
     "reconstruct",
+    "export",
+    "edit",
     "evaluate",
     "batch",
     "tune",
@@ -58,6 +60,8 @@ FORMATS = {
     "batch": ("Datasets of demonstrations", "Batch outputs"),
     "tune": ("Datasets of demonstrations", "Tuned detector settings"),
     "view": ("Reconstruction outputs",),
+    "export": ("Reconstruction outputs", "Exported trajectories"),
+    "edit": ("Task spec", "Editing a task", "Demonstration trajectory (CSV)"),
 }
 EXIT_CODES = (
     "Exit codes: 0 success, 2 bad input (one line on stderr), 1 internal failure, "
