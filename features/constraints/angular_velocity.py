@@ -44,6 +44,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 _SECTION = "constant_angular_velocity"  # the detector settings the tolerances default to
 
@@ -70,6 +71,12 @@ class AngularVelocity(Constraint):
     rate: float  # [rad/s]
     axis_tolerance: float | None = None  # [rad]
     rate_tolerance: float | None = None  # [1] relative
+
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        return {"axis": move.vector(self.axis)}
+
+    def retime_fields(self, scale: float) -> dict[str, Any]:
+        return {"rate": self.rate / scale}
 
     def tolerances(self, config: JudgeConfig) -> tuple[float, float]:
         """``(axis_tolerance [rad], rate_tolerance [1])``, the judge's defaults where absent."""

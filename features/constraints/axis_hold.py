@@ -52,6 +52,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 
 def axis_angles(rotation: Rotation, axis: Any, direction: Any) -> np.ndarray:
@@ -84,6 +85,9 @@ class AxisHold(Constraint):
     tolerance: float  # [rad]
 
     # ----- compile --------------------------------------------------------------------------
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        return {"direction": move.vector(self.direction)}  # the axis is in the object frame
+
     @classmethod
     def from_feature(cls, feature: dict, draft: Draft, ctx: CompileContext) -> dict[str, Any]:
         return {

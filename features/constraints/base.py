@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -38,6 +38,7 @@ from tacit.core.errors import InputError
 if TYPE_CHECKING:
     from tacit.core.trajectory import Trajectory
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 UNIT_SLACK = 1e-6  # [1] unit vectors/quaternions further than this from norm 1 are normalised
 
@@ -238,6 +239,29 @@ class Constraint:
         (:class:`Place`, :class:`Pace`, :class:`Turn`, :class:`Heading`, :class:`Attitude`,
         :class:`AxisAttitude`); none by default."""
         return ()
+
+    # ----- editing the task (features.edit) ---------------------------------------------------
+    def moved(self, move: RigidMove) -> Constraint:
+        """This constraint with the world moved rigidly (``--transform``, ``--move``)."""
+        return replace(self, **self.moved_fields(move))
+
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        """The fields that change when the world moves by ``move``: every world position,
+        plane, direction and object2world orientation the kind has. A kind states its own."""
+        raise NotImplementedError(self.kind)
+
+    def retimed(self, scale: float) -> Constraint:
+        """This constraint with every time and duration times ``scale`` and every rate divided
+        by it (``--time-scale``); limits, tolerances and positions are unchanged."""
+        return replace(
+            self, t_start=self.t_start * scale, t_end=self.t_end * scale,
+            **self.retime_fields(scale),
+        )  # fmt: skip
+
+    def retime_fields(self, scale: float) -> dict[str, Any]:
+        """The kind's own fields that are times (x ``scale``) or rates (/ ``scale``); none by
+        default."""
+        return {}
 
     # ----- drawing ----------------------------------------------------------------------------
     def drawing(self) -> Drawing:

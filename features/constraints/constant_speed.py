@@ -38,6 +38,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -58,6 +59,12 @@ class ConstantSpeed(Constraint):
 
     speed: float  # [m/s]
     tolerance: float | None = None  # [1] relative band around speed
+
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        return {}
+
+    def retime_fields(self, scale: float) -> dict[str, Any]:
+        return {"speed": self.speed / scale}
 
     def band(self, config: JudgeConfig) -> float:
         """The relative band [1] that decides held: ``tolerance``, else the judge's default."""

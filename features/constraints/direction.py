@@ -45,6 +45,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 EPS_FLOOR = 1e-6  # [m/s] smallest smoothing of the lateral speed (the row stays smooth)
 
@@ -76,6 +77,9 @@ class Direction(Constraint):
 
     direction: Vec3  # unit, world frame
     tolerance: float | None = None  # [rad]
+
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        return {"direction": move.vector(self.direction)}
 
     def cone(self, config: JudgeConfig) -> float:
         """The angle [rad] that decides held: ``tolerance``, else the judge's default."""

@@ -38,6 +38,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,6 +61,9 @@ class OrientationHold(Constraint):
     tolerance: float  # [rad]
 
     # ----- compile --------------------------------------------------------------------------
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        return {"orientation": move.orientation(self.orientation)}
+
     @classmethod
     def from_feature(cls, feature: dict, draft: Draft, ctx: CompileContext) -> dict[str, Any]:
         return {

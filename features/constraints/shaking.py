@@ -54,6 +54,7 @@ from tacit.features.constraints.base import (
 if TYPE_CHECKING:
     from tacit.core.trajectory import Trajectory
     from tacit.features.constraints.knots import Aims, KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 
 def shaking_axis(demo: Trajectory, t_start: float, t_end: float) -> np.ndarray:
@@ -138,6 +139,12 @@ class Shaking(Constraint):
     frequency: float  # [Hz]
     amplitude: float  # [m]
     axis: Vec3  # unit, world frame
+
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        return {"axis": move.vector(self.axis)}
+
+    def retime_fields(self, scale: float) -> dict[str, Any]:
+        return {"frequency": self.frequency / scale}  # the amplitude is a length: unchanged
 
     def basis(self, t: np.ndarray) -> np.ndarray:
         """The faded sin/cos pair (2, n) at times ``t`` (n,) [s] inside the interval: ``env(tau)

@@ -37,6 +37,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,6 +56,9 @@ class SpeedLimit(Constraint):
     max_speed: float  # [m/s]
 
     # ----- compile --------------------------------------------------------------------------
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        return {}  # a speed is the same anywhere; a limit is not a rate: unchanged by a retime
+
     @classmethod
     def from_feature(cls, feature: dict, draft: Draft, ctx: CompileContext) -> dict[str, Any]:
         return {"max_speed": rounded(feature["threshold"])}

@@ -45,6 +45,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,12 @@ class Plane:
     @classmethod
     def from_dict(cls, data: dict) -> Plane:
         return cls(data["normal"], data["point"], data.get("axes"), data.get("extent"))
+
+    def moved(self, move: RigidMove) -> Plane:
+        """The plane moved rigidly: normal and axes turned, point moved, extent kept (it is
+        measured along the axes from the point)."""
+        axes = None if self.axes is None else tuple(move.vector(a) for a in self.axes)
+        return Plane(move.vector(self.normal), move.point(self.point), axes, self.extent)
 
     def to_dict(self) -> dict:
         out: dict[str, Any] = {"normal": list(self.normal), "point": list(self.point)}
@@ -168,6 +175,17 @@ class SurfaceContact(Constraint):
     offset: float  # [m]
     path: tuple[tuple[float, float, float, float], ...]
     surface: str | int | None = None
+
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        """The plane and its in-plane path move together (the path's times stay)."""
+        samples = np.asarray(self.path, float)
+        moved = np.column_stack([samples[:, 0], move.points(samples[:, 1:])])
+        return {"plane": self.plane.moved(move), "path": tuple(map(tuple, moved.tolist()))}
+
+    def retime_fields(self, scale: float) -> dict[str, Any]:
+        samples = np.asarray(self.path, float)
+        samples[:, 0] *= scale
+        return {"path": tuple(map(tuple, samples.tolist()))}
 
     def targets(self) -> tuple[np.ndarray, np.ndarray]:
         """Times (M,) [s] and world positions (M, 3) [m]: the path on the plane at ``offset``."""

@@ -44,6 +44,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
+    from tacit.features.constraints.moves import RigidMove
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -68,6 +69,12 @@ class Waypoint(Constraint):
     tolerance: float  # [m]
     orientation: Quat | None = None
     orientation_tolerance: float | None = None  # [rad]
+
+    def moved_fields(self, move: RigidMove) -> dict[str, Any]:
+        out: dict[str, Any] = {"position": move.point(self.position)}
+        if self.orientation is not None:
+            out["orientation"] = move.orientation(self.orientation)
+        return out
 
     def rotation_tolerance(self, config: JudgeConfig) -> float:
         """``orientation_tolerance`` [rad], the judge's default when the spec gives none."""
