@@ -38,7 +38,9 @@ shaking              ``frequency_error`` [1] (20 %), ``amplitude_error`` [1] (30
 
 Defaults of the tolerances: :class:`MetricsConfig` (``features.constraints.JudgeConfig``, read
 from ``core.defaults``). Whole-trajectory figures: joint-limit and velocity-limit violations (max
-excess and the number of samples that violate), jerk (RMS of the third derivative of ``q``),
+excess and the number of samples that violate), ``effort`` (:func:`effort_figures`: peak
+joint effort per joint as a share of its URDF limit; a sample over a limit is a violation like a
+velocity one), jerk (RMS of the third derivative of ``q``),
 peak joint acceleration, the object's path length, duration, start and goal errors, the solve
 time given by the caller, ``held``/``total``/``all_held`` and ``missed`` (the ids not held).
 """
@@ -153,10 +155,12 @@ class Checker:
         robot: Robot,
         spec: TaskSpec | Mapping[str, Any],
         config: MetricsConfig | None = None,
+        payload: float = 0.0,
     ):
         self.robot = robot
         self.spec = spec if isinstance(spec, TaskSpec) else TaskSpec.from_dict(spec)
         self.config = config or MetricsConfig()
+        self.payload = float(payload)  # [kg] at the object frame, for the efforts
 
     def evaluate(self, t: np.ndarray, q: np.ndarray, solve_time: float | None = None) -> dict:
         """The metrics of one method (a ``metrics.json`` entry): ``t`` (N,) [s], ``q`` (N, nq)."""
@@ -173,6 +177,7 @@ class Checker:
         motion = object_motion(self.robot, t, q)
         constraints = [self.judge(c, motion) for c in self.spec.constraints]
         joints = self._joint_figures(t, q)
+        joints["effort"] = effort_figures(self.robot, t, q, self.payload, self.config.slack)
         held = sum(c["held"] for c in constraints)
         start = Anchor("start", self.spec.start.position, self.spec.start.orientation)
         goal = Anchor("goal", self.spec.goal.position, self.spec.goal.orientation)
@@ -193,6 +198,7 @@ class Checker:
                 held == len(constraints)
                 and joints["joint_limits"]["violations"] == 0
                 and joints["velocity_limits"]["violations"] == 0
+                and joints["effort"]["violations"] == 0
             ),
         }
 
@@ -225,11 +231,45 @@ class Checker:
         }
 
 
+EFFORT_RATE = 100.0  # [Hz] at least: the rate the efforts are judged at along the spline
+
+
+def effort_figures(
+    robot: Robot, t: np.ndarray, q: np.ndarray, payload: float = 0.0, slack: float = 1e-6
+) -> dict:
+    """Peak ``|effort|`` per joint as a share of its URDF limit (``peak_share``: joint name ->
+    share, None for a joint without a limit; ``max_share`` over them), and ``violations``, the
+    samples where a joint exceeds its limit. The efforts are ``pinocchio.rnea`` with the
+    payload [kg] at the object frame along the one interpolation through the samples
+    (``reconstruction.interpolation.KnotSpline``, as ``tacit export`` sends them) at
+    :data:`EFFORT_RATE` or the replay's own rate, whichever is higher."""
+    from tacit.reconstruction.export import effort_limits, efforts
+    from tacit.reconstruction.interpolation import KnotSpline
+
+    spline = KnotSpline.through(t, q)
+    own = (len(t) - 1) / max(float(t[-1] - t[0]), 1e-9)
+    s = spline.sample(max(EFFORT_RATE, own))
+    share = np.abs(efforts(robot, s.q, s.qd, s.qdd, payload)) / effort_limits(robot)
+    peak = share.max(axis=0)
+    known = np.isfinite(effort_limits(robot))
+    return {
+        "peak_share": {
+            n: float(p) if k else None
+            for n, p, k in zip(robot.joint_names, peak, known, strict=True)
+        },
+        "max_share": float(peak[known].max()) if known.any() else None,  # [1]
+        "violations": int(np.any(share > 1.0 + slack, axis=1).sum()),  # samples
+        "samples": len(s.t),
+        "payload": float(payload),  # [kg]
+    }
+
+
 def metrics_document(
     robot: Robot,
     spec: TaskSpec | Mapping[str, Any],
     methods: Mapping[str, Replay | tuple[np.ndarray, np.ndarray, float | None]],
     config: MetricsConfig | None = None,
+    payload: float = 0.0,
 ) -> dict:
     """The ``metrics.json`` document (docs/formats.md, "metrics.json").
 
@@ -240,7 +280,7 @@ def metrics_document(
     the ee frame) and ``base`` (robot base in the world) as ``[x, y, z, qx, qy, qz, qw]``,
     ``joint_names``, ``methods`` (the names, in order), then one entry per method.
     """
-    checker = Checker(robot, spec, config)
+    checker = Checker(robot, spec, config, payload)
     doc: dict[str, Any] = {
         # a registered name, or the URDF's path, so that other tools can load the same robot
         "robot": robot.source or robot.name,
@@ -248,6 +288,7 @@ def metrics_document(
         "grasp": pose7(robot.grasp),
         "base": pose7(robot.base),
         "joint_names": robot.joint_names,
+        "payload": float(payload),  # [kg] at the object frame (tacit export reads it)
         "methods": list(methods),
     }
     for name, value in methods.items():
@@ -272,6 +313,15 @@ def method_names(document: dict) -> list[str]:
 
 def _number(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.4g}"
+
+
+def _effort_cell(entry: dict) -> str:
+    """The comparison table's effort cell: the largest share of a limit, and the violations."""
+    effort = entry.get("effort") or {}
+    if effort.get("max_share") is None:
+        return "n/a"
+    over = effort.get("violations", 0)
+    return f"{effort['max_share']:.2f}" + (f" ({over} over)" if over else "")
 
 
 def comparison_table(document: dict, methods: tuple[str, ...] | None = None) -> str:
@@ -310,6 +360,7 @@ def comparison_table(document: dict, methods: tuple[str, ...] | None = None) -> 
         ("constraints held", lambda d: f"{d['held']}/{d['total']}"),
         ("joint-limit violations", lambda d: str(d["joint_limits"]["violations"])),
         ("velocity-limit violations", lambda d: str(d["velocity_limits"]["violations"])),
+        ("peak effort [share of limit]", _effort_cell),
         ("jerk [rad/s^3]", lambda d: f"{d['jerk']:.4g}"),
         ("path length [m]", lambda d: f"{d['path_length']:.4g}"),
         ("duration [s]", lambda d: f"{d['duration']:.4g}"),

@@ -23,7 +23,9 @@ the independent judge applies and ``aim`` (``margin`` = 0.7 of it, 90 % of a spe
 a parameter too. What the rows constrain is what the judge measures: the same knots, the same
 differences, the margin applied to the judge's own quantity.
 
-Always hard (no slack): joint position limits (bounds), joint velocity limits (URDF) and
+Always hard (no slack): joint efforts within ``effort_share`` of the URDF's limits at every knot
+(``reconstruction.effort``: the CasADi RNEA with the payload), joint position limits (bounds),
+joint velocity limits (URDF) and
 acceleration limits (the robot's, e.g. the Panda datasheet's, else ``acceleration_limit``) as
 linear rows on the finite differences ``(q_{k+1} - q_k) / h_k`` and ``2 ((q_{k+1} - q_k) / h_k -
 (q_k - q_{k-1}) / h_{k-1}) / (h_k + h_{k-1})`` (the knot spacings ``h`` are parameters, so
@@ -70,6 +72,7 @@ from tacit.features.constraints.base import (
 )
 from tacit.features.constraints.knots import Extra, KnotContext, dot
 from tacit.features.spec import TaskSpec
+from tacit.reconstruction.effort import effort_rows
 from tacit.reconstruction.layout import knot_times
 from tacit.reconstruction.placement import BaseVariables
 
@@ -115,6 +118,9 @@ class OptimizerOptions:
     joint_margin: float = 1e-3  # [rad | m] kept from the joint position limits
     velocity_margin: float = 0.95  # [1] fraction of the joint velocity limits used
     acceleration_limit: float = 10.0  # [rad/s^2] when the robot gives none (Robot's)
+    effort_share: float = 0.9  # [1] of the URDF's effort limits the joint efforts may use
+    payload: float = 0.0  # [kg] the carried object, a point mass at the object frame
+    effort_rows: str = "active"  # where the effort rows go (reconstruction.effort): active|all|none
     rest_at_ends: bool = True  # zero joint velocity over the first and last knot interval
     max_iter: int = 1000  # IPOPT iterations
     tol: float = 1e-6  # IPOPT tolerance
@@ -347,6 +353,7 @@ def build_problem(
     cache: SolverCache | None = None,
     judge: JudgeConfig | None = None,
     base: BasePlan | None = None,
+    effort_knots: np.ndarray | None = None,
 ) -> Problem:
     """Lay the spec out over knots and build the NLP; a pure function of its inputs.
 
@@ -366,6 +373,8 @@ def build_problem(
         A base the optimiser chooses (``--base auto``): its x, y, z and yaw become decision
         variables with their rows (``reconstruction.placement.BaseVariables``). None: the
         base is ``robot.base``, a parameter.
+    effort_knots : the knots (indices) with effort rows; None: as ``options.effort_rows``
+        says (``reconstruction.effort``).
     """
     options = options or OptimizerOptions()
     judge = judge or JudgeConfig()
@@ -412,6 +421,8 @@ def build_problem(
                 np.repeat(a_max[:, None], k_count - 2, 1))  # fmt: skip
     if options.rest_at_ends:
         ctx.between(ca.vertcat(x_q[:, 1] - x_q[:, 0], x_q[:, -1] - x_q[:, -2]), 0.0, 0.0)
+    # joint efforts within effort_share of the URDF's limits (reconstruction.effort)
+    effort_key = effort_rows(ctx, robot, x_q, qd, qdd, h, options, effort_knots, base is not None)
 
     # --- objective -------------------------------------------------------------------------
     duration = float(t[-1])
@@ -465,6 +476,7 @@ def build_problem(
         (options.max_iter, options.tol, options.verbose),
         placement.signature(),
     )
+    signature = (*signature, effort_key)
 
     def compile_solver() -> tuple[ca.Function, IterationCallback]:
         callback = IterationCallback(x.numel(), g_all.numel(), p_all.numel())

@@ -42,6 +42,7 @@ from tacit.core.fileio import staged_folder
 from tacit.core.trajectory import Trajectory
 from tacit.features.constraints.base import JudgeConfig
 from tacit.features.spec import TaskSpec
+from tacit.reconstruction.effort import enforce_efforts
 from tacit.reconstruction.feasibility import (
     conflict_failures,
     raise_failures,
@@ -493,7 +494,13 @@ def reconstruct(
     q_init = warm_start(problem, spec, robot, guide, config, q_start, seeds)
     velocity = joint_limits(robot, options)[2]
     raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
-    result = solve(problem, q_init, show_progress=config.show_progress).raise_for_status()
+    result = solve(problem, q_init, show_progress=config.show_progress)
+    problem, result = enforce_efforts(
+        problem, result, robot,
+        lambda knots: build_problem(spec, robot, options, reference, cache, judge, chosen, knots),
+        config.show_progress,
+    )  # fmt: skip
+    result.raise_for_status()
     if chosen is not None:  # where the optimiser put it
         robot = robot.placed(base=problem.base_pose(result.x))
     # every baseline stands on the optimised replay's base: the comparison stays fair
@@ -505,7 +512,7 @@ def reconstruct(
         spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
         config=config,
     )  # fmt: skip
-    metrics = metrics_document(robot, spec, run.replays(), config.judge)
+    metrics = metrics_document(robot, spec, run.replays(), config.judge, options.payload)
     metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
     metrics["optimized"]["solver"] = {
         "status": result.status,

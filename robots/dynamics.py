@@ -206,17 +206,22 @@ _BUILT: dict[str, SymbolicDynamics] = {}
 def dynamics_of(robot: object) -> SymbolicDynamics:
     """The robot's :class:`SymbolicDynamics`, built once per model (kinematic tree, ee frame
     and inertias); the functions do not depend on the base, the grasp or the payload."""
-    import hashlib
-
-    model = robot.model
-    inertias = np.concatenate(
-        [np.r_[i.mass, i.lever, np.asarray(i.inertia).ravel()] for i in model.inertias]
-    )
-    digest = hashlib.sha1(np.round(inertias, 12).tobytes()).hexdigest()
-    key = f"{robot.kinematics.structure_key}:{digest}"
+    key = model_key(robot)
     if key not in _BUILT:
         _BUILT[key] = SymbolicDynamics(robot)
     return _BUILT[key]
+
+
+def model_key(robot: object) -> str:
+    """A digest of what shapes the dynamics: the kinematic tree (``structure_key``) and the
+    bodies' inertias."""
+    import hashlib
+
+    inertias = np.concatenate(
+        [np.r_[i.mass, i.lever, np.asarray(i.inertia).ravel()] for i in robot.model.inertias]
+    )
+    digest = hashlib.sha1(np.round(inertias, 12).tobytes()).hexdigest()
+    return f"{robot.kinematics.structure_key}:{digest}"
 
 
 def payload_site(

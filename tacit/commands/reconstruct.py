@@ -84,6 +84,14 @@ def register(sub) -> None:
     p.add_argument("--no-html", action="store_true", help="do not write replay.html")
     p.add_argument("--no-plots", action="store_true", help="do not write speed.png, errors.png")
     p.add_argument("--verbose", action="store_true", help="show IPOPT's own output")
+    p.add_argument(
+        "--payload",
+        type=float,
+        default=0.0,
+        metavar="KG",
+        help="mass of the carried object [kg], a point mass at the object frame: the joint "
+        "efforts stay within 90 %% of the URDF's limits with it (default 0)",
+    )
     add_demo_flags(p)
     p.set_defaults(run=run)
 
@@ -102,7 +110,13 @@ def run(args: argparse.Namespace) -> int:
         check_inputs(baselines, args.demo is not None)
     if args.knots is None and args.rate < MIN_RATE:
         raise InputError(f"the replay rate must be at least 20 Hz, got {args.rate:g}", "--rate")
-    options = OptimizerOptions(rate=args.rate, knots=args.knots, verbose=args.verbose)
+    import math
+
+    if not (math.isfinite(args.payload) and args.payload >= 0):
+        raise InputError(f"expected a mass of 0 kg or more, got {args.payload:g}", "--payload")
+    options = OptimizerOptions(
+        rate=args.rate, knots=args.knots, verbose=args.verbose, payload=args.payload
+    )
     config = ReconstructionConfig(
         optimizer=options,
         replay_html=not args.no_html,

@@ -1,0 +1,60 @@
+"""Joint efforts in the NLP (reconstruction.effort) and in the judge (reconstruction.metrics)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from tacit.features.spec import SpecPose, TaskSpec
+from tacit.reconstruction.effort import knot_efforts_numeric
+from tacit.reconstruction.metrics import Checker, comparison_table, metrics_document
+
+
+def test_knot_states_are_second_order_differences_at_rest_ends():
+    rng = np.random.default_rng(3)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.02, 0.06, 30)])
+    q = np.sin(np.outer(t, [1.0, 2.0, -0.5]))
+    v, a = knot_efforts_numeric(t, q)
+    assert v.shape == a.shape == q.shape
+    assert np.allclose(v[1:-1], np.gradient(q, t, axis=0)[1:-1], atol=1e-12)
+    qd = np.diff(q, axis=0) / np.diff(t)[:, None]
+    assert np.allclose(v[0], qd[0]) and np.allclose(v[-1], qd[-1])
+    assert np.allclose(a[[0, -1]], 0.0)
+    h = np.diff(t)
+    assert np.allclose(a[5], 2 * (qd[5] - qd[4]) / (h[5] + h[4]))
+
+
+def _still_spec(robot, duration: float = 2.0) -> TaskSpec:
+    p = robot.object_placements(robot.q_home[None, :])[0]
+    quat = pin.SE3ToXYZQUAT(pin.SE3(p[:3, :3], p[:3, 3]))[3:]
+    pose = SpecPose(tuple(p[:3, 3]), tuple(quat))
+    return TaskSpec(duration, pose, pose, ())
+
+
+def test_a_still_arm_holds_its_weight_and_a_heavy_payload_is_a_violation(robot):
+    t = np.linspace(0.0, 2.0, 41)
+    q = np.tile(robot.q_home, (len(t), 1))
+    spec = _still_spec(robot)
+    light = Checker(robot, spec).evaluate(t, q)["effort"]
+    model = robot.model
+    data = model.createData()
+    static = pin.rnea(model, data, robot.q_home, np.zeros(robot.nv), np.zeros(robot.nv))
+    share = np.abs(static) / np.asarray(model.effortLimit)
+    assert list(light["peak_share"]) == robot.joint_names
+    assert np.allclose(list(light["peak_share"].values()), share, atol=1e-9)
+    assert light["violations"] == 0 and light["max_share"] == pytest.approx(share.max())
+    heavy = Checker(robot, spec, payload=40.0).evaluate(t, q)
+    assert heavy["effort"]["violations"] == heavy["effort"]["samples"]  # every sample over
+    assert heavy["effort"]["payload"] == 40.0
+    assert not heavy["all_held"]  # held no constraint less, but over a limit
+
+
+def test_metrics_document_records_the_payload_and_the_table_has_an_effort_row(robot):
+    t = np.linspace(0.0, 2.0, 41)
+    q = np.tile(robot.q_home, (len(t), 1))
+    doc = metrics_document(robot, _still_spec(robot), {"optimized": (t, q, None)}, payload=1.5)
+    assert doc["payload"] == 1.5
+    assert doc["optimized"]["effort"]["payload"] == 1.5
+    row = [line for line in comparison_table(doc).splitlines() if line.startswith("peak effort")]
+    assert len(row) == 1 and f"{doc['optimized']['effort']['max_share']:.2f}" in row[0]
