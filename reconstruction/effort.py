@@ -140,17 +140,18 @@ def enforce_efforts(
     robot: Robot,
     build: Callable[[np.ndarray], Problem],
     show_progress: bool = False,
-) -> tuple[Problem, Result]:
+) -> tuple[Problem, Result, int]:
     """``effort_rows="active"``: while the solution asks more than ``effort_share`` of a limit
     at some knots, add the effort rows there (and at :data:`EFFORT_SPREAD` knots either side)
     and solve again from it, at most :data:`EFFORT_ROUNDS` times. The rows cost much to build
-    (the inverse dynamics' exact Hessian at every knot): most replays never need one."""
+    (the inverse dynamics' exact Hessian at every knot): most replays never need one. Returns
+    the last problem, its result and the number of knots with effort rows."""
     from dataclasses import replace
 
     from tacit.reconstruction.solve import solve
 
     if problem.options.effort_rows != "active":
-        return problem, result
+        return problem, result, problem.knots if problem.options.effort_rows == "all" else 0
     active = np.zeros(0, int)
     for _ in range(EFFORT_ROUNDS):
         over = knots_over(problem, result.x, robot)
@@ -168,4 +169,4 @@ def enforce_efforts(
             iterations=previous.iterations + result.iterations,
             phases=previous.phases + result.phases,
         )
-    return problem, result
+    return problem, result, len(active)
