@@ -34,8 +34,9 @@ os.environ.setdefault("TACIT_QUIET", "1")
 
 from tacit.core.errors import InputError, SolverError  # noqa: E402
 from tacit.features.constraints.moves import RigidMove  # noqa: E402
-from tacit.features.edit import Edit, edit_demo, edit_spec  # noqa: E402
+from tacit.features.edit import Edit, edit_demo  # noqa: E402
 from tacit.perception.synthetic import TABLE_TASKS, TASKS  # noqa: E402
+from tacit.reconstruction.edit import edit_task  # noqa: E402
 from tacit.reconstruction.placement import PlacementConfig  # noqa: E402
 from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct  # noqa: E402
 from tacit.robots.registry import load_robot  # noqa: E402
@@ -94,10 +95,10 @@ def main() -> int:
         placement = None if task in TABLE_TASKS else PlacementConfig()
         cases = {
             "original": (spec, demo, surfaces),
-            "moved": (edit_spec(spec, Edit(transform=move)),
+            "moved": (edit_task(spec, Edit(transform=move)),
                       edit_demo(demo, spec, Edit(transform=move)),
                       moved_surfaces(surfaces, move)),
-            "x1.5": (edit_spec(spec, Edit(time_scale=1.5)),
+            "x1.5": (edit_task(spec, Edit(time_scale=1.5)),
                      edit_demo(demo, spec, Edit(time_scale=1.5)), surfaces),
         }  # fmt: skip
         reference = None

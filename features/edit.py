@@ -14,9 +14,9 @@ Three edits, applied in this order:
 
 What changes in a constraint is its kind's business (``Constraint.moved_fields``,
 ``Constraint.retime_fields``), not a list of kinds here. The edited spec is validated against the
-spec schema and checked for conflicts before anything is written: the compile's rules between
-kinds (``Constraint.relate``: a constant speed above a speed limit over the same interval) and
-the feasibility checks that need no robot (``reconstruction.feasibility.conflict_failures``).
+spec schema and checked by the compile's rules between kinds (``Constraint.relate``: a constant
+speed above a speed limit over the same interval); ``reconstruction.edit.edit_task`` adds the
+feasibility checks that need no robot (a stage above this one), and is what ``tacit edit`` runs.
 
 The demonstration is edited alike, so that the clone and the optimiser's reference follow the
 task: moved rigidly, or retimed about its first sample; a ``--move`` shifts the samples inside
@@ -101,19 +101,17 @@ def edit_spec(spec: TaskSpec, edit: Edit) -> TaskSpec:
 
 
 def check_spec(spec: TaskSpec, where: str = "edited spec") -> None:
-    """Validate ``spec`` against the schema and check it for conflicts (``InputError``)."""
-    from tacit.features.constraints.base import CompileConfig, Draft, JudgeConfig
+    """Validate ``spec`` against the schema and check it by the compile's rules between kinds
+    (``Constraint.relate``); ``InputError`` naming both constraints of a conflict."""
+    from tacit.features.constraints.base import CompileConfig, Draft
     from tacit.features.schemas import validate_spec
-    from tacit.reconstruction.feasibility import conflict_failures, raise_failures
-    from tacit.reconstruction.problem import OptimizerOptions
 
     doc = spec.to_dict()
     validate_spec(doc, where)
     drafts = []
+    common = ("id", "kind", "t_start", "t_end", "source")
     for i, c in enumerate(doc["constraints"]):
-        fields = {
-            k: v for k, v in c.items() if k not in ("id", "kind", "t_start", "t_end", "source")
-        }
+        fields = {k: v for k, v in c.items() if k not in common}
         drafts.append(Draft(c["kind"], c["t_start"], c["t_end"], [c["id"]], [i], fields))
     config = CompileConfig()
     for cls in {type(c) for c in spec.constraints}:
@@ -125,7 +123,6 @@ def check_spec(spec: TaskSpec, where: str = "edited spec") -> None:
                 f"{b.source[0]} ({b.kind}, {b.t_start:g}-{b.t_end:g} s) conflict: {found.why}",
                 f"{where}: $.constraints[{a.index[0]}], $.constraints[{b.index[0]}]",
             )
-    raise_failures(conflict_failures(spec, OptimizerOptions(), JudgeConfig()), where)
 
 
 # ----- the demonstration --------------------------------------------------------------------

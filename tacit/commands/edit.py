@@ -54,8 +54,9 @@ def run(args: argparse.Namespace) -> int:
     from tacit.core.errors import InputError
     from tacit.core.trajectory import write_csv
     from tacit.features.constraints.moves import RigidMove
-    from tacit.features.edit import Edit, edit_demo, edit_spec
+    from tacit.features.edit import Edit, edit_demo
     from tacit.features.spec import load_spec, save_spec
+    from tacit.reconstruction.edit import edit_task
 
     if (args.demo is None) != (args.demo_out is None):
         raise InputError("give --demo and --demo-out together", "--demo")
@@ -72,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     moves = tuple((cid, floats(delta, 3, f"--move {cid}")) for cid, delta in args.move)
     edit = Edit(moves, transform, args.tilt, args.time_scale)
     spec = load_spec(args.spec)
-    edited = edit_spec(spec, edit)
+    edited = edit_task(spec, edit)
     demo = None
     if args.demo is not None:
         demo = edit_demo(load_demo(args, args.demo, "edit"), spec, edit)
