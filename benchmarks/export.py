@@ -10,8 +10,9 @@ table in front of the arm (``TABLE_TASKS``) with ``--base auto``. Per task:
 - ``held``: the optimised replay's constraints held by the independent check;
 - ``peak effort``: the largest peak |effort| / limit over the joints (``metrics.json``'s
   ``effort``, judged on the one spline through the knots at 100 Hz) and the samples over a limit;
-- ``NLP vs export``: the NLP's own efforts at the knots (its CasADi RNEA on its finite
-  differences, ``reconstruction.effort``) against the exported efforts at the same times
+- ``NLP vs export``: the NLP's own efforts at the knots (its CasADi RNEA on the spline's
+  derivatives as its rows take them, banded, ``reconstruction.effort``) against the exported
+  efforts at the same times
   (``pinocchio.rnea`` on the spline's derivatives, what ``tacit export`` writes), the largest
   difference as a share of each joint's limit (target: within 1 %);
 - ``effort rows``: the knots the optimiser had to add effort rows at (``effort_rows="active"``).
@@ -45,7 +46,7 @@ from tacit.features.config import DetectionConfig  # noqa: E402
 from tacit.features.truth import label, labels_document  # noqa: E402
 from tacit.perception.synthetic import RELEVANT, TABLE_TASKS, TASKS, simulate  # noqa: E402
 from tacit.reconstruction import export  # noqa: E402
-from tacit.reconstruction.effort import knot_efforts_numeric  # noqa: E402
+from tacit.reconstruction.effort import knot_states_numeric  # noqa: E402
 from tacit.reconstruction.interpolation import KnotSpline  # noqa: E402
 from tacit.reconstruction.placement import PlacementConfig  # noqa: E402
 from tacit.reconstruction.problem import OptimizerOptions  # noqa: E402
@@ -67,7 +68,7 @@ def task_spec(task: str, seed: int = 0):
 
 def nlp_vs_export(robot, t: np.ndarray, q: np.ndarray, payload: float) -> float:
     """Largest |tau_NLP - tau_export| / limit over knots and joints [1]."""
-    v, a = knot_efforts_numeric(t, q)
+    v, a = knot_states_numeric(t, q)
     _, point = payload_site(robot)
     tau_nlp = dynamics_of(robot).evaluate(q, v, a, base_gravity(robot.base), payload, point)
     s = KnotSpline.through(t, q).at(t)

@@ -3,12 +3,13 @@
 At every knot ``k`` the joint efforts ``tau_k = RNEA(q_k, v_k, a_k)`` (``robots.dynamics``, the
 CasADi recursive Newton-Euler algorithm from the same Pinocchio model as the kinematics, with
 the payload's point mass at the object frame) stay within ``effort_share`` of the URDF's effort
-limits. The velocities and accelerations are the ones the NLP already constrains: ``a_k`` the
-second difference ``2 (qd_k - qd_{k-1}) / (h_k + h_{k-1})`` of the velocity limits' rows and
-``v_k`` the second-order central difference ``(h_k qd_{k-1} + h_{k-1} qd_k) / (h_{k-1} + h_k)``
-(``numpy.gradient``'s on any spacing); at the two ends the interval's velocity and no
-acceleration (the export's spline is at rest there). Joints without a limit in the URDF get no
-row. Gravity is the world's turned into the base frame (a chosen base is upright).
+limits. The velocities and accelerations are those of the one interpolation through the knots
+(``reconstruction.interpolation.KnotSpline``, what ``tacit export`` sends and the judge
+measures), so the NLP constrains the efforts the controller will be given: the spline is
+linear in the knots, its derivatives at knot ``k`` are fixed weights (parameters, from the knot
+spacing) of the knots around it, cut to :data:`SPLINE_BAND` either side. Joints without a
+limit in the URDF get no row. Gravity is the world's turned into the base frame (a chosen base
+is upright).
 
 The payload's mass, its position and gravity are parameters; the inertias are in the graph, so
 :func:`effort_rows` returns a key for the solver cache.
@@ -16,9 +17,10 @@ The payload's mass, its position and gravity are parameters; the inertias are in
 Where the rows go (``OptimizerOptions.effort_rows``): the exact Hessian of the inverse dynamics
 at every knot makes the NLP several times slower to build, and a replay within its velocity
 and acceleration limits rarely comes near an effort limit, so by default ("active") the first
-solve has none; the solution's efforts at the knots are then computed (``pinocchio.rnea`` on
-the same differences) and, where one exceeds ``effort_share`` of its limit, rows are added at
-those knots and their neighbours and the problem solved again from that solution
+solve has none; the solution's efforts along the spline are then computed (``pinocchio.rnea``
+at the knots and at :data:`DENSE_RATE`) and, where one exceeds ``effort_share`` of its limit,
+rows are added at the nearest knots and their neighbours and the problem solved again from that
+solution
 (:func:`enforce_efforts`). "all" puts rows at every knot from the start.
 """
 
@@ -45,38 +47,53 @@ if TYPE_CHECKING:
 EFFORT_MODES = ("active", "all", "none")
 EFFORT_ROUNDS = 3  # [1] at most this many re-solves adding effort rows
 EFFORT_SPREAD = 2  # [knots] rows also this many knots either side of an excess
+# [knots] a knot's spline velocity and acceleration are taken from this many knots either side
+# (the quintic's influence halves about every knot: 16 knots leave about 1e-5 of it)
+SPLINE_BAND = 16
+DENSE_RATE = 100.0  # [Hz] the spline is checked at this rate too (between the knots)
 
 
-def knot_states(qd: ca.MX, qdd: ca.MX, h: np.ndarray, ctx: KnotContext) -> tuple[ca.MX, ca.MX]:
-    """Velocities and accelerations (nq, K) at the knots from the interval velocities ``qd``
-    (nq, K-1) and the interior second differences ``qdd`` (nq, K-2) (see the module docs)."""
-    nq = qd.shape[0]
-    w_before = ctx.global_param("effort_weight_before", h[1:] / (h[:-1] + h[1:]))
-    w_after = ctx.global_param("effort_weight_after", h[:-1] / (h[:-1] + h[1:]))
-    inner = qd[:, :-1] * ca.repmat(w_before.T, nq, 1) + qd[:, 1:] * ca.repmat(w_after.T, nq, 1)
-    v = ca.horzcat(qd[:, 0], inner, qd[:, -1])
-    a = ca.horzcat(ca.MX.zeros(nq, 1), qdd, ca.MX.zeros(nq, 1))
-    return v, a
+def spline_operators(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(D1, D2)`` (K, K): the spline's velocities and accelerations at the knots are
+    ``D1 @ q`` and ``D2 @ q`` for knot positions ``q`` (K, nq) (the interpolation is linear in
+    the knots: the spline through the identity's columns)."""
+    from tacit.reconstruction.interpolation import KnotSpline
+
+    k_count = len(t)
+    at = KnotSpline.through(t, np.eye(k_count)).at(t)
+    return np.asarray(at.qd), np.asarray(at.qdd)
 
 
-def knot_efforts_numeric(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The same velocities and accelerations (K, nq) as :func:`knot_states`, in NumPy, for a
-    solution ``q`` (K, nq) at knots ``t`` (the benchmark's and the tests' view of the rows)."""
-    h = np.diff(t)
-    qd = np.diff(q, axis=0) / h[:, None]
-    qdd = 2 * np.diff(qd, axis=0) / (h[1:] + h[:-1])[:, None]
-    inner = (h[1:, None] * qd[:-1] + h[:-1, None] * qd[1:]) / (h[:-1] + h[1:])[:, None]
-    v = np.vstack([qd[:1], inner, qd[-1:]])
-    a = np.vstack([np.zeros((1, q.shape[1])), qdd, np.zeros((1, q.shape[1]))])
-    return v, a
+def banded(operator: np.ndarray, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows ``knots`` of ``operator`` cut to :data:`SPLINE_BAND` knots either side, each
+    summing to zero: ``(weights (len(knots), 2 B + 1), first column of each band)``."""
+    k_count = operator.shape[1]
+    width = min(2 * SPLINE_BAND + 1, k_count)
+    first = np.clip(knots - SPLINE_BAND, 0, k_count - width)
+    columns = first[:, None] + np.arange(width)
+    weights = np.take_along_axis(operator[knots], columns, axis=1)
+    # the full rows sum to zero (a constant has no derivative): so do the cut ones, the cut
+    # mass taken off the knot itself, so the error scales with how far the far knots move
+    weights[np.arange(len(knots)), knots - first] -= weights.sum(axis=1)
+    return weights, first
+
+
+def knot_states_numeric(t: np.ndarray, q: np.ndarray, knots: np.ndarray | None = None):
+    """The velocities and accelerations (len(knots), nq) the rows use at ``knots`` (default
+    all) for knot positions ``q`` (K, nq): the spline's, through the banded operators."""
+    knots = np.arange(len(t)) if knots is None else np.asarray(knots, int)
+    out = []
+    for operator in spline_operators(t):
+        weights, first = banded(operator, knots)
+        columns = first[:, None] + np.arange(weights.shape[1])
+        out.append(np.einsum("kb,kbj->kj", weights, q[columns]))
+    return out[0], out[1]
 
 
 def effort_rows(
     ctx: KnotContext,
     robot: Robot,
     x_q: ca.MX,
-    qd: ca.MX,
-    qdd: ca.MX,
     h: np.ndarray,
     options: OptimizerOptions,
     knots: np.ndarray | None = None,
@@ -100,9 +117,19 @@ def effort_rows(
     if not len(knots):
         return "effort:none"
     dyn = dynamics_of(robot)
-    v, a = knot_states(qd, qdd, h, ctx)
     index = knots.tolist()
-    x_q, v, a, k_count = x_q[:, index], v[:, index], a[:, index], len(index)
+    k_count = len(index)
+    t = np.r_[0.0, np.cumsum(h)]
+    states = []
+    for name, operator in zip(("velocity", "acceleration"), spline_operators(t), strict=True):
+        weights, first = banded(operator, knots)
+        w = ctx.global_param(f"effort_{name}_weights", weights)  # (k_count, width)
+        states.append(ca.horzcat(*[
+            ca.mtimes(x_q[:, int(f) : int(f) + weights.shape[1]], w[i, :].T)
+            for i, f in enumerate(first)
+        ]))  # fmt: skip
+    v, a = states
+    x_q = x_q[:, index]
     _, point = payload_site(robot)
     g = np.asarray(GRAVITY, float) if upright else base_gravity(robot.base)
     tau = dyn.rnea.map(k_count)(
@@ -122,16 +149,22 @@ def effort_rows(
 
 def knots_over(problem: Problem, x: np.ndarray, robot: Robot) -> np.ndarray:
     """Indices of the knots where the solution ``x`` of ``problem`` asks a joint for more than
-    ``effort_share`` of its limit (``pinocchio.rnea`` on the rows' own differences)."""
+    ``effort_share`` of its limit, or whose spline exceeds it between the knots
+    (``pinocchio.rnea`` along the spline at the knots and at :data:`DENSE_RATE`)."""
     from tacit.reconstruction.export import effort_limits, efforts
 
     options = problem.options
+    from tacit.reconstruction.interpolation import KnotSpline
+
     placed = robot.placed(base=problem.base_pose(x))
     q = problem.joint_positions(x)
-    v, a = knot_efforts_numeric(problem.t, q)
-    tau = efforts(placed, q, v, a, options.payload)
+    spline = KnotSpline.through(problem.t, q)
+    s = spline.at(np.union1d(problem.t, spline.times(DENSE_RATE)))
+    tau = efforts(placed, s.q, s.qd, s.qdd, options.payload)
     bound = options.effort_share * effort_limits(robot) * (1.0 + 1e-6)
-    return np.flatnonzero(np.any(np.abs(tau) > bound, axis=1))
+    over = s.t[np.any(np.abs(tau) > bound, axis=1)]
+    nearest = np.abs(problem.t[None, :] - over[:, None]).argmin(axis=1) if len(over) else over
+    return np.unique(np.asarray(nearest, int))
 
 
 def enforce_efforts(

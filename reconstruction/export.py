@@ -31,6 +31,9 @@ JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 # [rad/s^3] when a robot has no jerk limits of its own: half the Panda datasheet's smallest
 # wrist value, a conservative figure for a small electric arm's joint controller
 DEFAULT_JERK_LIMIT = 5000.0
+# [rad/s^2] when the robot has no acceleration limits: the optimiser's own default
+# (``OptimizerOptions.acceleration_limit``; not imported, to keep CasADi out of the export)
+DEFAULT_ACCELERATION = 10.0
 MAX_RATE = 10000.0  # [Hz] above this a sample step is below any joint controller's period
 # [1] limits are compared with this relative slack (rounding of the spline's evaluation)
 LIMIT_SLACK = 1e-6
@@ -79,13 +82,11 @@ def jerk_limits(robot) -> np.ndarray:
 
 def robot_limits(robot) -> Limits:
     """The limits an export is checked against (see the module docstring)."""
-    from tacit.reconstruction.problem import OptimizerOptions
-
     v = robot.velocity_limit
     v = np.where((v > 0) & np.isfinite(v), v, np.inf)
     a = robot.acceleration_limit
     if a is None:
-        a = np.full(robot.nq, OptimizerOptions().acceleration_limit)
+        a = np.full(robot.nq, DEFAULT_ACCELERATION)
     return Limits(v, np.asarray(a, float), jerk_limits(robot), effort_limits(robot))
 
 
@@ -228,6 +229,87 @@ def write_yaml(path: str | os.PathLike, exported: Exported) -> None:
                   default_flow_style=False)  # fmt: skip
 
 
+def _align(buffer: bytearray, to: int) -> None:
+    """Pad the CDR payload (after its 4-byte encapsulation header) to a multiple of ``to``."""
+    buffer.extend(b"\0" * (-(len(buffer) - 4) % to))
+
+
+def _cdr_string(buffer: bytearray, text: str) -> None:
+    raw = text.encode("utf-8") + b"\0"
+    _align(buffer, 4)
+    buffer.extend(np.uint32(len(raw)).tobytes() + raw)
+
+
+def joint_trajectory_cdr(exported: Exported) -> bytes:
+    """The ``trajectory_msgs/msg/JointTrajectory`` as ROS 2 serialises it (CDR, little endian):
+    the header and names field by field, the points as one NumPy record array (every point has
+    the same layout, so one stride fits all). Byte-identical to ``rosbags``' own
+    ``serialize_cdr`` (tested), which builds one object per point and is several times slower
+    at 1 kHz."""
+    buffer = bytearray(b"\x00\x01\x00\x00")  # CDR_LE encapsulation
+    buffer.extend(np.array([0, 0], "<u4").tobytes())  # header.stamp (sec, nanosec) = 0
+    _cdr_string(buffer, "")  # header.frame_id
+    _align(buffer, 4)
+    buffer.extend(np.uint32(len(exported.joint_names)).tobytes())
+    for name in exported.joint_names:
+        _cdr_string(buffer, name)
+    _align(buffer, 4)
+    buffer.extend(np.uint32(len(exported.t)).tobytes())
+    ns = np.round(np.asarray(exported.t, float) * 1e9).astype(np.int64)
+    columns = (exported.q, exported.qd, exported.qdd, exported.effort)
+    n, phase, i, count = len(exported.joint_names), (len(buffer) - 4) % 8, 0, len(ns)
+    while i < count:  # the points' layouts repeat with a period of 1 or 2 after at most one
+        after = (phase + _point_fields(phase, n, "0")[1]) % 8
+        if after == phase:
+            buffer.extend(_records([phase], columns, ns, i, count, n))
+            break
+        if (after + _point_fields(after, n, "1")[1]) % 8 == phase:
+            buffer.extend(_records([phase, after], columns, ns, i, count, n))
+            break
+        buffer.extend(_records([phase], columns, ns, i, i + 1, n))
+        i, phase = i + 1, after
+    return bytes(buffer)
+
+
+def _records(phases: list[int], columns, ns: np.ndarray, start: int, stop: int, n: int) -> bytes:
+    """Points ``start:stop`` as records of ``len(phases)`` points laid out from those phases."""
+    layouts = [_point_fields(p, n, str(k)) for k, p in enumerate(phases)]
+    per = len(phases)
+    records = np.zeros(-(-(stop - start) // per), dtype=np.dtype(sum((f for f, _ in layouts), [])))
+    for k in range(per):
+        take = slice(start + k, stop, per)
+        rows = len(ns[take])
+        for name, values in zip(_POINT_ARRAYS, columns, strict=True):
+            records[f"{name}_n{k}"][:rows] = n
+            records[f"{name}{k}"][:rows] = values[take]
+        records[f"sec{k}"][:rows] = ns[take] // 1_000_000_000
+        records[f"nanosec{k}"][:rows] = ns[take] % 1_000_000_000
+    raw = records.tobytes()
+    unused = len(records) * per - (stop - start)  # the last record's empty points
+    return raw[: len(raw) - sum(size for _, size in layouts[per - unused :])] if unused else raw
+
+
+_POINT_ARRAYS = ("positions", "velocities", "accelerations", "effort")
+
+
+def _point_fields(phase: int, n: int, tag: str) -> tuple[list[tuple], int]:
+    """The record fields of one ``JointTrajectoryPoint`` of ``n`` joints starting ``phase``
+    bytes past an 8-byte boundary, and its size: each float64 sequence's length (uint32) is
+    followed by padding to 8 when it does not end on one."""
+    fields: list[tuple] = []
+    pos = phase
+    for name in _POINT_ARRAYS:
+        fields.append((f"{name}_n{tag}", "<u4"))
+        pos += 4
+        if pos % 8:
+            fields.append((f"{name}_pad{tag}", "<u4"))
+            pos += 4
+        fields.append((f"{name}{tag}", "<f8", (n,)))
+        pos += 8 * n
+    fields += [(f"sec{tag}", "<i4"), (f"nanosec{tag}", "<u4")]
+    return fields, pos + 8 - phase
+
+
 def write_bag(path: str | os.PathLike, exported: Exported, topic: str = DEFAULT_TOPIC) -> None:
     """A ROS 2 bag folder (sqlite3 storage, rosbags) with the one JointTrajectory message on
     ``topic`` at bag time 0; staged beside ``path`` and moved into place when complete."""
@@ -237,26 +319,7 @@ def write_bag(path: str | os.PathLike, exported: Exported, topic: str = DEFAULT_
     from tacit.core.fileio import staged_folder
 
     store = get_typestore(Stores.ROS2_HUMBLE)
-    types = store.types
-    duration, point_type = types["builtin_interfaces/msg/Duration"], types[
-        "trajectory_msgs/msg/JointTrajectoryPoint"]  # fmt: skip
-    points = []
-    for i in range(len(exported.t)):
-        sec, nanosec = _duration(float(exported.t[i]))
-        points.append(
-            point_type(
-                positions=exported.q[i], velocities=exported.qd[i],
-                accelerations=exported.qdd[i], effort=exported.effort[i],
-                time_from_start=duration(sec=sec, nanosec=nanosec),
-            )
-        )  # fmt: skip
-    header = types["std_msgs/msg/Header"](
-        stamp=types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
-    )
-    message = types[JOINT_TRAJECTORY](
-        header=header, joint_names=list(exported.joint_names), points=points
-    )
-    data = store.serialize_cdr(message, JOINT_TRAJECTORY)
+    data = joint_trajectory_cdr(exported)
     path = Path(path)
     with staged_folder(path) as stage:
         bag = stage / "bag"

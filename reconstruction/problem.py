@@ -414,7 +414,7 @@ def build_problem(
     if options.rest_at_ends:
         ctx.between(ca.vertcat(x_q[:, 1] - x_q[:, 0], x_q[:, -1] - x_q[:, -2]), 0.0, 0.0)
     # joint efforts within effort_share of the URDF's limits (reconstruction.effort)
-    effort_key = effort_rows(ctx, robot, x_q, qd, qdd, h, options, effort_knots, base is not None)
+    effort_key = effort_rows(ctx, robot, x_q, h, options, effort_knots, base is not None)
 
     # --- objective -------------------------------------------------------------------------
     duration = float(t[-1])

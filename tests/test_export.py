@@ -11,6 +11,7 @@ import pytest
 from tacit.cli import main
 from tacit.reconstruction import export
 from tacit.reconstruction.io import write_joint_csv
+from tacit.robots.registry import load_robot
 
 DURATION = 2.0  # [s]
 KNOT_RATE = 20.0  # [Hz]
@@ -141,7 +142,12 @@ def test_a_replay_over_a_limit_names_the_joint_and_the_time(tmp_path, robot, cap
 
 
 def test_panda_jerk_limits_are_the_datasheet_s(robot):
+    from tacit.reconstruction.problem import OptimizerOptions
+
     assert np.allclose(export.jerk_limits(robot), [7500, 3750, 5000, 6250, 7500, 10000, 10000])
+    assert export.DEFAULT_ACCELERATION == OptimizerOptions().acceleration_limit
+    ur5 = export.robot_limits(load_robot("ur5"))
+    assert np.all(ur5.jerk == export.DEFAULT_JERK_LIMIT) and np.all(ur5.acceleration == 10.0)
 
 
 @pytest.mark.parametrize(
@@ -166,3 +172,35 @@ def test_bad_requests_are_one_line_exit_2(tmp_path, robot, replay, capsys, extra
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "names",
+    [("a", "bb", "ccc"), ("joint_1", "joint_2"), tuple(f"panda_joint{i}" for i in range(1, 8))],
+)
+def test_the_bag_message_is_byte_identical_to_rosbags_own(names):
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types = store.types
+    rng = np.random.default_rng(len(names))
+    n = len(names)
+    t = np.array([0.0, 0.001, 1.5, 2.000000001, 2.5])  # odd and even counts of each layout
+    values = [rng.normal(size=(len(t), n)) for _ in range(4)]
+    exported = export.Exported(t, values[0], values[1], values[2], values[2], values[3],
+                               names, 1000.0)  # fmt: skip
+    duration = types["builtin_interfaces/msg/Duration"]
+    points = [
+        types["trajectory_msgs/msg/JointTrajectoryPoint"](
+            positions=values[0][i], velocities=values[1][i], accelerations=values[2][i],
+            effort=values[3][i], time_from_start=duration(*export._duration(t[i])),
+        )
+        for i in range(len(t))
+    ]  # fmt: skip
+    header = types["std_msgs/msg/Header"](
+        stamp=types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
+    )
+    message = types[export.JOINT_TRAJECTORY](header=header, joint_names=list(names), points=points)
+    assert export.joint_trajectory_cdr(exported) == store.serialize_cdr(
+        message, export.JOINT_TRAJECTORY
+    )
