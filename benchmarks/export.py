@@ -46,7 +46,7 @@ from tacit.features.config import DetectionConfig  # noqa: E402
 from tacit.features.truth import label, labels_document  # noqa: E402
 from tacit.perception.synthetic import RELEVANT, TABLE_TASKS, TASKS, simulate  # noqa: E402
 from tacit.reconstruction import export  # noqa: E402
-from tacit.reconstruction.effort import knot_states_numeric  # noqa: E402
+from tacit.reconstruction.effort import knot_differences  # noqa: E402
 from tacit.reconstruction.interpolation import KnotSpline  # noqa: E402
 from tacit.reconstruction.placement import PlacementConfig  # noqa: E402
 from tacit.reconstruction.problem import OptimizerOptions  # noqa: E402
@@ -68,7 +68,7 @@ def task_spec(task: str, seed: int = 0):
 
 def nlp_vs_export(robot, t: np.ndarray, q: np.ndarray, payload: float) -> float:
     """Largest |tau_NLP - tau_export| / limit over knots and joints [1]."""
-    v, a = knot_states_numeric(t, q)
+    v, a = knot_differences(t, q)
     _, point = payload_site(robot)
     tau_nlp = dynamics_of(robot).evaluate(q, v, a, base_gravity(robot.base), payload, point)
     s = KnotSpline.through(t, q).at(t)
@@ -78,8 +78,9 @@ def nlp_vs_export(robot, t: np.ndarray, q: np.ndarray, payload: float) -> float:
 
 def task_rows(tasks: list[str], payload: float, keep: Path) -> list[list[str]]:
     robot = load_robot("panda")
-    rows = [["task", "held", "peak effort [share]", "over", "NLP vs export [share]",
-             "effort rows [knots]", "duration [s]", "wall [s]"]]  # fmt: skip
+    rows = [["task", "held", "peak effort [share]", "over", "effort rows [knots]",
+             "rows vs export [share]", "differences vs export [share]", "duration [s]",
+             "wall [s]"]]  # fmt: skip
     for task in tasks:
         demo, spec, surfaces = task_spec(task)
         placement = None if task in TABLE_TASKS else PlacementConfig()
@@ -91,15 +92,17 @@ def task_rows(tasks: list[str], payload: float, keep: Path) -> list[list[str]]:
         try:
             run = reconstruct(spec, robot, demo, config, surfaces=surfaces)
         except (InputError, SolverError) as err:
-            rows.append([task, f"failed: {str(err)[:60]}", "", "", "", "", "", ""])
+            rows.append([task, f"failed: {str(err)[:60]}", "", "", "", "", "", "", ""])
             continue
         wall = time.perf_counter() - start
         m = run.metrics["optimized"]
         replay = run.replays()["optimized"]
         diff = nlp_vs_export(run.robot, replay.t, replay.q, payload)
-        active = run.metrics["optimized"]["solver"].get("effort_knots", 0)
+        solver = m["solver"]
+        gap = solver.get("effort_rows_gap")
         rows.append([task, f"{m['held']}/{m['total']}", f"{m['effort']['max_share']:.3f}",
-                     str(m["effort"]["violations"]), f"{diff:.4f}", str(active),
+                     str(m["effort"]["violations"]), str(solver.get("effort_knots", 0)),
+                     "-" if gap is None else f"{gap:.4f}", f"{diff:.4f}",
                      f"{m['duration']:.1f}", f"{wall:.1f}"])  # fmt: skip
         if task == "carry_glass":
             run.save(keep)

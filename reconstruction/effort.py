@@ -3,13 +3,16 @@
 At every knot ``k`` the joint efforts ``tau_k = RNEA(q_k, v_k, a_k)`` (``robots.dynamics``, the
 CasADi recursive Newton-Euler algorithm from the same Pinocchio model as the kinematics, with
 the payload's point mass at the object frame) stay within ``effort_share`` of the URDF's effort
-limits. The velocities and accelerations are those of the one interpolation through the knots
+limits. The velocities and accelerations are the NLP's own finite differences (the central
+difference of the interval velocities, the second difference of its acceleration rows), each
+plus a fixed offset: the one interpolation through the knots
 (``reconstruction.interpolation.KnotSpline``, what ``tacit export`` sends and the judge
-measures), so the NLP constrains the efforts the controller will be given: the spline is
-linear in the knots, its derivatives at knot ``k`` are fixed weights (parameters, from the knot
-spacing) of the knots around it, cut to :data:`SPLINE_BAND` either side. Joints without a
-limit in the URDF get no row. Gravity is the world's turned into the base frame (a chosen base
-is upright).
+measures) minus those differences, at the solution the rows were added on. The differences keep
+each row local (three knots: a sparse, cheap Hessian; the spline's own derivatives at a knot
+depend on every knot); the offsets make the rows constrain the efforts the controller will be
+given, which a fast motion's differences underestimate (a shake's by a fifth of a limit).
+Joints without a limit in the URDF get no row. Gravity is the world's turned into the base
+frame (a chosen base is upright).
 
 The payload's mass, its position and gravity are parameters; the inertias are in the graph, so
 :func:`effort_rows` returns a key for the solver cache.
@@ -19,13 +22,14 @@ at every knot makes the NLP several times slower to build, and a replay within i
 and acceleration limits rarely comes near an effort limit, so by default ("active") the first
 solve has none; the solution's efforts along the spline are then computed (``pinocchio.rnea``
 at the knots and at :data:`DENSE_RATE`) and, where one exceeds ``effort_share`` of its limit,
-rows are added at the nearest knots and their neighbours and the problem solved again from that
-solution
+rows are added at the nearest knots and their neighbours, with the offsets of that solution,
+and the problem solved again from it
 (:func:`enforce_efforts`). "all" puts rows at every knot from the start.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -45,64 +49,75 @@ if TYPE_CHECKING:
 # how the rows are laid out: "active" only at the knots a solve without them would exceed
 # (then solved again), "all" at every knot, "none" never
 EFFORT_MODES = ("active", "all", "none")
-EFFORT_ROUNDS = 3  # [1] at most this many re-solves adding effort rows
+EFFORT_ROUNDS = 5  # [1] at most this many re-solves adding effort rows or updating offsets
+# [1] of a limit: rows whose offsets (from the previous solution) put their efforts further than
+# this from the spline's at the new one are solved again with fresh offsets (same knots: the
+# compiled solver is reused)
+EFFORT_GAP = 0.005
 EFFORT_SPREAD = 2  # [knots] rows also this many knots either side of an excess
-# [knots] a knot's spline velocity and acceleration are taken from this many knots either side
-# (the quintic's influence halves about every knot: 16 knots leave about 1e-5 of it)
-SPLINE_BAND = 16
 DENSE_RATE = 100.0  # [Hz] the spline is checked at this rate too (between the knots)
 
 
-def spline_operators(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(D1, D2)`` (K, K): the spline's velocities and accelerations at the knots are
-    ``D1 @ q`` and ``D2 @ q`` for knot positions ``q`` (K, nq) (the interpolation is linear in
-    the knots: the spline through the identity's columns)."""
+@dataclass(frozen=True, eq=False)
+class EffortRows:
+    """Where the effort rows go and what they add to the NLP's differences: ``knots`` (M,)
+    indices, ``velocity`` and ``acceleration`` offsets (M, nq) [rad/s, rad/s^2]: the spline's
+    derivatives minus the differences at those knots, at the solution the rows were added on."""
+
+    knots: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+def knot_states(qd: ca.MX, qdd: ca.MX, h: np.ndarray, ctx: KnotContext) -> tuple[ca.MX, ca.MX]:
+    """Velocities and accelerations (nq, K) at the knots from the interval velocities ``qd``
+    (nq, K-1) and the interior second differences ``qdd`` (nq, K-2): the central difference
+    ``(h_k qd_{k-1} + h_{k-1} qd_k) / (h_{k-1} + h_k)``, and at the ends the interval's
+    velocity and no acceleration."""
+    nq = qd.shape[0]
+    w_before = ctx.global_param("effort_weight_before", h[1:] / (h[:-1] + h[1:]))
+    w_after = ctx.global_param("effort_weight_after", h[:-1] / (h[:-1] + h[1:]))
+    inner = qd[:, :-1] * ca.repmat(w_before.T, nq, 1) + qd[:, 1:] * ca.repmat(w_after.T, nq, 1)
+    v = ca.horzcat(qd[:, 0], inner, qd[:, -1])
+    a = ca.horzcat(ca.MX.zeros(nq, 1), qdd, ca.MX.zeros(nq, 1))
+    return v, a
+
+
+def knot_differences(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`knot_states` in NumPy: (K, nq) velocities and accelerations of knots ``q``."""
+    h = np.diff(t)
+    qd = np.diff(q, axis=0) / h[:, None]
+    qdd = 2 * np.diff(qd, axis=0) / (h[1:] + h[:-1])[:, None]
+    inner = (h[1:, None] * qd[:-1] + h[:-1, None] * qd[1:]) / (h[:-1] + h[1:])[:, None]
+    zero = np.zeros((1, q.shape[1]))
+    return np.vstack([qd[:1], inner, qd[-1:]]), np.vstack([zero, qdd, zero])
+
+
+def spline_offsets(t: np.ndarray, q: np.ndarray, knots: np.ndarray) -> EffortRows:
+    """Rows at ``knots`` whose states are the spline's at the solution ``q`` (K, nq)."""
     from tacit.reconstruction.interpolation import KnotSpline
 
-    k_count = len(t)
-    at = KnotSpline.through(t, np.eye(k_count)).at(t)
-    return np.asarray(at.qd), np.asarray(at.qdd)
-
-
-def banded(operator: np.ndarray, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rows ``knots`` of ``operator`` cut to :data:`SPLINE_BAND` knots either side, each
-    summing to zero: ``(weights (len(knots), 2 B + 1), first column of each band)``."""
-    k_count = operator.shape[1]
-    width = min(2 * SPLINE_BAND + 1, k_count)
-    first = np.clip(knots - SPLINE_BAND, 0, k_count - width)
-    columns = first[:, None] + np.arange(width)
-    weights = np.take_along_axis(operator[knots], columns, axis=1)
-    # the full rows sum to zero (a constant has no derivative): so do the cut ones, the cut
-    # mass taken off the knot itself, so the error scales with how far the far knots move
-    weights[np.arange(len(knots)), knots - first] -= weights.sum(axis=1)
-    return weights, first
-
-
-def knot_states_numeric(t: np.ndarray, q: np.ndarray, knots: np.ndarray | None = None):
-    """The velocities and accelerations (len(knots), nq) the rows use at ``knots`` (default
-    all) for knot positions ``q`` (K, nq): the spline's, through the banded operators."""
-    knots = np.arange(len(t)) if knots is None else np.asarray(knots, int)
-    out = []
-    for operator in spline_operators(t):
-        weights, first = banded(operator, knots)
-        columns = first[:, None] + np.arange(weights.shape[1])
-        out.append(np.einsum("kb,kbj->kj", weights, q[columns]))
-    return out[0], out[1]
+    knots = np.asarray(knots, int)
+    exact = KnotSpline.through(t, q).at(t[knots])
+    v, a = knot_differences(t, q)
+    return EffortRows(knots, exact.qd - v[knots], exact.qdd - a[knots])
 
 
 def effort_rows(
     ctx: KnotContext,
     robot: Robot,
     x_q: ca.MX,
+    qd: ca.MX,
+    qdd: ca.MX,
     h: np.ndarray,
     options: OptimizerOptions,
-    knots: np.ndarray | None = None,
+    effort: EffortRows | None = None,
     upright: bool = False,
 ) -> str:
-    """Add ``|tau_k| <= effort_share * limit`` for every joint with a limit at the knots
-    ``knots`` (indices; None: as ``options.effort_rows`` says, "all" every knot, otherwise
-    none); return the key of what the rows put in the graph. ``upright``: the base is chosen by
-    the optimiser (upright, gravity along the world's -z in its frame)."""
+    """Add ``|tau_k| <= effort_share * limit`` for every joint with a limit at the knots of
+    ``effort`` (None: as ``options.effort_rows`` says, "all" every knot with no offsets,
+    otherwise none); return the key of what the rows put in the graph. ``upright``: the base
+    is chosen by the optimiser (upright, gravity along the world's -z in its frame)."""
     share, payload = options.effort_share, options.payload
     if not 0 < share <= 1:
         raise InputError(f"effort_share must be in (0, 1], got {share}", "effort_share")
@@ -111,24 +126,18 @@ def effort_rows(
     if options.effort_rows not in EFFORT_MODES:
         raise InputError(f"effort_rows must be one of {', '.join(EFFORT_MODES)}, got "
                          f"{options.effort_rows!r}", "effort_rows")  # fmt: skip
-    if knots is None:
-        knots = np.arange(x_q.shape[1]) if options.effort_rows == "all" else np.zeros(0, int)
-    knots = np.asarray(knots, int)
-    if not len(knots):
+    nq, k_all = x_q.shape
+    if effort is None:
+        knots = np.arange(k_all) if options.effort_rows == "all" else np.zeros(0, int)
+        effort = EffortRows(knots, np.zeros((len(knots), nq)), np.zeros((len(knots), nq)))
+    if not len(effort.knots):
         return "effort:none"
     dyn = dynamics_of(robot)
-    index = knots.tolist()
+    index = [int(k) for k in effort.knots]
     k_count = len(index)
-    t = np.r_[0.0, np.cumsum(h)]
-    states = []
-    for name, operator in zip(("velocity", "acceleration"), spline_operators(t), strict=True):
-        weights, first = banded(operator, knots)
-        w = ctx.global_param(f"effort_{name}_weights", weights)  # (k_count, width)
-        states.append(ca.horzcat(*[
-            ca.mtimes(x_q[:, int(f) : int(f) + weights.shape[1]], w[i, :].T)
-            for i, f in enumerate(first)
-        ]))  # fmt: skip
-    v, a = states
+    v, a = knot_states(qd, qdd, h, ctx)
+    v = v[:, index] + ctx.global_param("effort_velocity_offset", effort.velocity.T)
+    a = a[:, index] + ctx.global_param("effort_acceleration_offset", effort.acceleration.T)
     x_q = x_q[:, index]
     _, point = payload_site(robot)
     g = np.asarray(GRAVITY, float) if upright else base_gravity(robot.base)
@@ -171,30 +180,39 @@ def enforce_efforts(
     problem: Problem,
     result: Result,
     robot: Robot,
-    build: Callable[[np.ndarray], Problem],
+    build: Callable[[EffortRows], Problem],
     show_progress: bool = False,
-) -> tuple[Problem, Result, int]:
+) -> tuple[Problem, Result, dict]:
     """``effort_rows="active"``: while the solution asks more than ``effort_share`` of a limit
     at some knots, add the effort rows there (and at :data:`EFFORT_SPREAD` knots either side)
-    and solve again from it, at most :data:`EFFORT_ROUNDS` times. The rows cost much to build
+    and solve again from it; while the rows' offsets are stale by more than :data:`EFFORT_GAP`,
+    solve again with fresh ones; at most :data:`EFFORT_ROUNDS` times. The rows cost much to build
     (the inverse dynamics' exact Hessian at every knot): most replays never need one. Returns
-    the last problem, its result and the number of knots with effort rows."""
+    the last problem, its result and ``{"effort_knots": the number of knots with rows,
+    "effort_rows_gap": the largest difference, over those knots and the joints, between the
+    rows' efforts and the spline's at the solution, as a share of the limit (None: no rows)}``."""
     from dataclasses import replace
 
     from tacit.reconstruction.solve import solve
 
     if problem.options.effort_rows != "active":
-        return problem, result, problem.knots if problem.options.effort_rows == "all" else 0
+        count = problem.knots if problem.options.effort_rows == "all" else 0
+        return problem, result, {"effort_knots": count, "effort_rows_gap": None}
     active = np.zeros(0, int)
+    rows = None
     for _ in range(EFFORT_ROUNDS):
+        if not result.success:
+            break
         over = knots_over(problem, result.x, robot)
-        if not len(over) or not result.success:
+        stale = rows is not None and rows_gap(problem, result.x, robot, rows) > EFFORT_GAP
+        if not len(over) and not stale:
             break
         spread = (over[:, None] + np.arange(-EFFORT_SPREAD, EFFORT_SPREAD + 1)).ravel()
         spread = spread[(spread >= 0) & (spread < problem.knots)]
         active = np.union1d(active, spread)
         previous = result
-        problem = build(active)
+        rows = spline_offsets(problem.t, problem.joint_positions(result.x), active)
+        problem = build(rows)
         result = solve(problem, problem.joint_positions(result.x), show_progress=show_progress)
         result = replace(
             result,
@@ -202,4 +220,22 @@ def enforce_efforts(
             iterations=previous.iterations + result.iterations,
             phases=previous.phases + result.phases,
         )
-    return problem, result, len(active)
+    gap = None if rows is None else rows_gap(problem, result.x, robot, rows)
+    return problem, result, {"effort_knots": len(active), "effort_rows_gap": gap}
+
+
+def rows_gap(problem: Problem, x: np.ndarray, robot: Robot, rows: EffortRows) -> float:
+    """Largest |rows' efforts - spline's efforts| / limit at the solution ``x`` over the rows'
+    knots and the joints with a limit, both by the NLP's CasADi RNEA."""
+    from tacit.reconstruction.export import effort_limits
+
+    placed = robot.placed(base=problem.base_pose(x))
+    q = problem.joint_positions(x)
+    v, a = knot_differences(problem.t, q)
+    exact = spline_offsets(problem.t, q, rows.knots)
+    k = rows.knots
+    dyn, (_, point) = dynamics_of(placed), payload_site(placed)
+    g, m = base_gravity(placed.base), problem.options.payload
+    of_rows = dyn.evaluate(q[k], v[k] + rows.velocity, a[k] + rows.acceleration, g, m, point)
+    of_spline = dyn.evaluate(q[k], v[k] + exact.velocity, a[k] + exact.acceleration, g, m, point)
+    return float(np.max(np.abs(of_rows - of_spline) / effort_limits(robot)))

@@ -72,7 +72,7 @@ from tacit.features.constraints.base import (
 from tacit.features.constraints.knots import Extra, KnotContext, dot
 from tacit.features.spec import TaskSpec
 from tacit.reconstruction.anchors import anchors_of
-from tacit.reconstruction.effort import effort_rows
+from tacit.reconstruction.effort import EffortRows, effort_rows
 from tacit.reconstruction.layout import knot_times
 from tacit.reconstruction.placement import BaseVariables
 
@@ -345,7 +345,7 @@ def build_problem(
     cache: SolverCache | None = None,
     judge: JudgeConfig | None = None,
     base: BasePlan | None = None,
-    effort_knots: np.ndarray | None = None,
+    effort: EffortRows | None = None,
 ) -> Problem:
     """Lay the spec out over knots and build the NLP; a pure function of its inputs.
 
@@ -365,8 +365,8 @@ def build_problem(
         A base the optimiser chooses (``--base auto``): its x, y, z and yaw become decision
         variables with their rows (``reconstruction.placement.BaseVariables``). None: the
         base is ``robot.base``, a parameter.
-    effort_knots : the knots (indices) with effort rows; None: as ``options.effort_rows``
-        says (``reconstruction.effort``).
+    effort : reconstruction.effort.EffortRows, optional
+        The knots with effort rows and their offsets; None: as ``options.effort_rows`` says.
     """
     options = options or OptimizerOptions()
     judge = judge or JudgeConfig()
@@ -414,7 +414,7 @@ def build_problem(
     if options.rest_at_ends:
         ctx.between(ca.vertcat(x_q[:, 1] - x_q[:, 0], x_q[:, -1] - x_q[:, -2]), 0.0, 0.0)
     # joint efforts within effort_share of the URDF's limits (reconstruction.effort)
-    effort_key = effort_rows(ctx, robot, x_q, h, options, effort_knots, base is not None)
+    effort_key = effort_rows(ctx, robot, x_q, qd, qdd, h, options, effort, base is not None)
 
     # --- objective -------------------------------------------------------------------------
     duration = float(t[-1])

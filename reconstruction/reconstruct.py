@@ -295,7 +295,7 @@ def reconstruct(
     velocity = joint_limits(robot, options)[2]
     raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
     result = solve(problem, q_init, show_progress=config.show_progress)
-    problem, result, effort_knots = enforce_efforts(
+    problem, result, effort_info = enforce_efforts(
         problem, result, robot,
         lambda knots: build_problem(spec, robot, options, reference, cache, judge, chosen, knots),
         config.show_progress,
@@ -320,7 +320,7 @@ def reconstruct(
         "phases": result.phases,
         "knots": problem.knots,
         "max_slack": result.max_slack,
-        "effort_knots": effort_knots,  # knots with effort rows (reconstruction.effort)
+        **effort_info,  # the knots with effort rows (reconstruction.effort)
     }
     return replace(run, metrics=metrics)
 

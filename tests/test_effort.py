@@ -7,24 +7,27 @@ import pinocchio as pin
 import pytest
 
 from tacit.features.spec import SpecPose, TaskSpec
-from tacit.reconstruction.effort import knot_states_numeric
+from tacit.reconstruction.effort import knot_differences, spline_offsets
 from tacit.reconstruction.interpolation import KnotSpline
 from tacit.reconstruction.metrics import Checker, comparison_table, metrics_document
 
 
-def test_knot_states_are_the_spline_s_derivatives_within_the_band():
+def test_knot_differences_and_the_spline_offsets():
     rng = np.random.default_rng(3)
-    t = np.cumsum(np.r_[0.0, rng.uniform(0.02, 0.06, 120)])
-    q = np.sin(np.outer(t, [1.0, 7.0, -0.5])) + rng.normal(0, 0.01, (len(t), 3))
-    v, a = knot_states_numeric(t, q)
-    exact = KnotSpline.through(t, q).at(t)
-    scale_v, scale_a = np.abs(exact.qd).max(), np.abs(exact.qdd).max()
-    assert np.abs(v - exact.qd).max() < 1e-4 * scale_v
-    assert np.abs(a - exact.qdd).max() < 1e-4 * scale_a
-    assert np.abs(v[[0, -1]]).max() < 1e-9 and np.abs(a[[0, -1]]).max() < 1e-9  # at rest
-    some = np.array([0, 5, 60, 119, 120])
-    v_some, a_some = knot_states_numeric(t, q, some)
-    assert np.allclose(v_some, v[some]) and np.allclose(a_some, a[some])
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.02, 0.06, 30)])
+    q = np.sin(np.outer(t, [1.0, 7.0, -0.5]))
+    v, a = knot_differences(t, q)
+    assert v.shape == a.shape == q.shape
+    assert np.allclose(v[1:-1], np.gradient(q, t, axis=0)[1:-1], atol=1e-12)
+    qd = np.diff(q, axis=0) / np.diff(t)[:, None]
+    h = np.diff(t)
+    assert np.allclose(a[5], 2 * (qd[5] - qd[4]) / (h[5] + h[4]))
+    assert np.allclose(a[[0, -1]], 0.0)
+    knots = np.array([0, 4, 17, 30])
+    rows = spline_offsets(t, q, knots)
+    exact = KnotSpline.through(t, q).at(t[knots])
+    assert np.allclose(v[knots] + rows.velocity, exact.qd, atol=1e-12)
+    assert np.allclose(a[knots] + rows.acceleration, exact.qdd, atol=1e-12)
 
 
 def _still_spec(robot, duration: float = 2.0) -> TaskSpec:
