@@ -33,8 +33,8 @@ import numpy as np
 os.environ.setdefault("TACIT_QUIET", "1")
 
 from tacit.core.errors import InputError, SolverError  # noqa: E402
-from tacit.features.constraints.moves import RigidMove  # noqa: E402
 from tacit.features.edit import Edit, edit_demo  # noqa: E402
+from tacit.features.moves import RigidMove  # noqa: E402
 from tacit.perception.synthetic import TABLE_TASKS, TASKS  # noqa: E402
 from tacit.reconstruction.edit import edit_task  # noqa: E402
 from tacit.reconstruction.placement import PlacementConfig  # noqa: E402

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tacit.core.errors import InputError
-from tacit.features.constraints.moves import RigidMove
+from tacit.features.moves import RigidMove
 from tacit.features.spec import SpecPose, TaskSpec
 
 if TYPE_CHECKING:

@@ -13,8 +13,8 @@ from tacit.cli import main
 from tacit.core.errors import InputError
 from tacit.core.trajectory import Trajectory, read_csv, write_csv
 from tacit.features.constraints import KINDS
-from tacit.features.constraints.moves import RigidMove
 from tacit.features.edit import MOVE_BLEND, Edit, edit_demo, edit_spec
+from tacit.features.moves import RigidMove
 from tacit.features.spec import (
     ConstantSpeed,
     SpecPose,

@@ -44,7 +44,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
-    from tacit.features.constraints.moves import RigidMove
+    from tacit.features.moves import RigidMove
 
 _SECTION = "constant_angular_velocity"  # the detector settings the tolerances default to
 

@@ -52,7 +52,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
-    from tacit.features.constraints.moves import RigidMove
+    from tacit.features.moves import RigidMove
 
 
 def axis_angles(rotation: Rotation, axis: Any, direction: Any) -> np.ndarray:

@@ -38,7 +38,7 @@ from tacit.core.errors import InputError
 if TYPE_CHECKING:
     from tacit.core.trajectory import Trajectory
     from tacit.features.constraints.knots import KnotContext
-    from tacit.features.constraints.moves import RigidMove
+    from tacit.features.moves import RigidMove
 
 UNIT_SLACK = 1e-6  # [1] unit vectors/quaternions further than this from norm 1 are normalised
 

@@ -38,7 +38,7 @@ from tacit.features.constraints.base import (
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import KnotContext
-    from tacit.features.constraints.moves import RigidMove
+    from tacit.features.moves import RigidMove
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -54,7 +54,7 @@ from tacit.features.constraints.base import (
 if TYPE_CHECKING:
     from tacit.core.trajectory import Trajectory
     from tacit.features.constraints.knots import Aims, KnotContext
-    from tacit.features.constraints.moves import RigidMove
+    from tacit.features.moves import RigidMove
 
 
 def shaking_axis(demo: Trajectory, t_start: float, t_end: float) -> np.ndarray:

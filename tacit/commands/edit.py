@@ -53,8 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from tacit.commands._args import floats, load_demo
     from tacit.core.errors import InputError
     from tacit.core.trajectory import write_csv
-    from tacit.features.constraints.moves import RigidMove
     from tacit.features.edit import Edit, edit_demo
+    from tacit.features.moves import RigidMove
     from tacit.features.spec import load_spec, save_spec
     from tacit.reconstruction.edit import edit_task
 
