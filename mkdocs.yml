@@ -38,12 +38,15 @@ nav:
   - Tutorial: tutorial.md
   - Guides:
       - Demonstrations and perception: guide/perception.md
+      - What tacit notices in a recording: guide/first-day.md
       - Feature detection: guide/features.md
       - Batch and tune: guide/batch.md
       - The oracle and the task spec: guide/oracle.md
+      - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
       - Efforts, export and edited tasks: guide/export.md
       - Viewer: guide/viewer.md
+      - The time a user waits: walltime.md
   - Formats and command line: formats.md
   - API reference:
       - tacit (the pipeline): reference/api.md
