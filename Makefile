@@ -1,6 +1,8 @@
 # Two commands on a fresh clone: `make test` and `make demo`.
-# Both create .venv, install the package (editable, with test extras) and the one system
-# library Open3D needs (libusb-1.0-0), then run. A second run reuses the environment.
+# Both create .venv, install the package (editable, with test extras) and the system
+# packages (libusb-1.0-0 for Open3D, chromium-driver for the browser tests), then run.
+# A second run reuses the environment.
+# `make test` runs the whole suite, the slow end-to-end tests included, in parallel.
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -9,21 +11,34 @@ STAMP := $(VENV)/.installed
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+# uv (from PyPI, into the venv) installs in a fraction of pip's time and keeps a shared cache;
+# pip does it when uv cannot be had. --native-tls: the system's certificates, as pip uses them.
+$(STAMP): pyproject.toml setup.py
 	@test -x $(PY) || python3 -m venv $(VENV)
 	@echo "tacit: installing Python dependencies into $(VENV) ..."
-	@$(PY) -m pip install -q --upgrade pip >/dev/null
-	@$(PY) -m pip install -q -e '.[test]'
-	@$(PY) -c "import open3d" 2>/dev/null || sh scripts/install-system-deps.sh
+	@if $(PY) -m pip install -q uv >/dev/null 2>&1; then \
+		$(VENV)/bin/uv pip install -q --native-tls --python $(PY) -e '.[test]'; \
+	else \
+		$(PY) -m pip install -q -e '.[test]'; \
+	fi
+	@sh scripts/install-system-deps.sh
 	@$(PY) -c "import open3d" || { echo "tacit: open3d still cannot load (see above)"; exit 1; }
 	@touch $(STAMP)
 
+# the tests run on every core (pytest-xdist; -n auto), each test module's fixtures once per worker
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(VENV)/bin/pytest -q
+	$(VENV)/bin/pytest -q -n auto
+	@$(NAMESPACE)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
 
+# mkdocstrings reads the tacit.* tree (scripts/mkdocs_namespace.py) before the MkDocs hook that
+# lays it out has run: on a fresh clone the first build found no tacit.features. Lay it out first.
+NAMESPACE = $(PY) -c 'import sys; sys.path.insert(0, "scripts"); import mkdocs_namespace as m; \
+	m.namespace_tree(m.ROOT / "build" / "namespace")'
+
 docs: $(STAMP)
+	@$(NAMESPACE)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
 
 demo: $(STAMP)

@@ -44,10 +44,12 @@ nav:
       - The oracle and the task spec: guide/oracle.md
       - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
+      - Collisions: collisions.md
       - Efforts, export and edited tasks: guide/export.md
       - Viewer: guide/viewer.md
       - The time a user waits: walltime.md
   - Formats and command line: formats.md
+  - Speed: speed.md
   - API reference:
       - tacit (the pipeline): reference/api.md
       - Features and the spec: reference/features.md

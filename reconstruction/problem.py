@@ -81,6 +81,7 @@ if TYPE_CHECKING:
     import pinocchio as pin
 
     from tacit.core.trajectory import Trajectory
+    from tacit.reconstruction.collision.rows import CollisionRows
     from tacit.reconstruction.placement import BasePlan
     from tacit.robots.registry import Robot
 
@@ -354,6 +355,7 @@ def build_problem(
     cache: SolverCache | None = None,
     judge: JudgeConfig | None = None,
     base: BasePlan | None = None,
+    collision: CollisionRows | None = None,
     warm_structure: str | None = None,
     effort: EffortRows | None = None,
 ) -> Problem:
@@ -375,6 +377,9 @@ def build_problem(
         A base the optimiser chooses (``--base auto``): its x, y, z and yaw become decision
         variables with their rows (``reconstruction.placement.BaseVariables``). None: the
         base is ``robot.base``, a parameter.
+    collision : reconstruction.collision.rows.CollisionRows, optional
+        The arm's spheres clear of the world and of itself: hard rows on the joint knots, the
+        entries it has laid out (part of the structure). None: no collision rows.
     warm_structure : str, optional
         The structure digest (``Problem.structure``) of a previous solution: if this problem's
         is the same, its solver takes a starting point with multipliers as given
@@ -413,6 +418,8 @@ def build_problem(
         c.rows(ctx)
         ctx.slack()  # every constraint has one, used or not
         ctx.end()
+    if collision is not None:  # hard rows of their own kind, on the joint knots
+        collision.rows(ctx, x_q, placement.position, placement.rotation)
 
     # --- joint limits ----------------------------------------------------------------------
     q_lo, q_hi, v_max, a_max = joint_limits(robot, options)
@@ -481,6 +488,7 @@ def build_problem(
         options.rest_at_ends,
         (options.max_iter, options.tol, options.verbose),
         placement.signature(),
+        None if collision is None else collision.signature(),
     )
     signature = (*signature, effort_key)
     structure = hashlib.sha256(repr(signature).encode()).hexdigest()[:16]

@@ -41,6 +41,7 @@ from tacit.core.fileio import staged_folder
 from tacit.core.trajectory import Trajectory
 from tacit.features.constraints.base import JudgeConfig
 from tacit.features.spec import TaskSpec
+from tacit.reconstruction.collision.rows import CollisionSettings
 from tacit.reconstruction.effort import enforce_efforts
 from tacit.reconstruction.feasibility import (
     conflict_failures,
@@ -96,6 +97,12 @@ class ReconstructionConfig:
     baselines: tuple[str, ...] | None = None
     # name -> that baseline's own settings (e.g. "dmp": DMPConfig(...)); defaults otherwise
     baseline_configs: Mapping[str, Any] = field(default_factory=dict)
+    # the collision rows and the judge's margins (--clearance, --contact-clearance,
+    # --no-collisions); the carried object (--object: ("box", (sx, sy, sz)) or ("cylinder",
+    # (r, l)) [m]), None: none
+    collisions: CollisionSettings = field(default_factory=CollisionSettings)
+    carried: tuple[str, Any] | None = None
+    judge_collisions: bool = True  # the coal judge's entries in metrics.json
     # a previous run's output folder: its solution and multipliers (solver_state.npz) start
     # IPOPT when the structure is the same (reconstruction.resume; --warm-start)
     warm_start_from: Path | None = None
@@ -116,6 +123,7 @@ class Reconstruction:
     demo: Trajectory | None = None  # the demonstration, in spec time (t = 0 at its start)
     surfaces: Any = None  # the scene's surfaces (surfaces.json entries), drawn by replay.html
     config: ReconstructionConfig | None = None  # the settings it ran with (what save writes)
+    world: Any = None  # the obstacles (perception.world.World), drawn by replay.html
     timings: Stopwatch = field(default_factory=Stopwatch)  # wall time of each part [s]
     notes: tuple[str, ...] = ()  # one line each the command prints (a warm start not used)
     placed: str | None = None  # where a chosen base stands and on what (BasePlan.summary)
@@ -123,8 +131,15 @@ class Reconstruction:
     @property
     def held(self) -> bool:
         """Whether the optimised replay holds every approved constraint by the independent
-        check (``tacit reconstruct`` exits 0 then, 3 otherwise)."""
-        return not self.missed()
+        check and the collision judge finds it clear (``tacit reconstruct`` exits 0 then, 3
+        otherwise)."""
+        return not self.missed() and self.collides() is None
+
+    def collides(self, method: str = "optimized") -> str | None:
+        """What the collision judge found of ``method`` when it collides, else None."""
+        from tacit.reconstruction.collision.pipeline import collision_line
+
+        return collision_line(self.metrics.get(method, {}).get("collisions"))
 
     def save(self, out_dir: str | os.PathLike) -> Reconstruction:
         """Write what ``tacit reconstruct`` writes into ``out_dir`` (``optimized.csv``, one
@@ -251,13 +266,17 @@ def reconstruct(
     config: ReconstructionConfig | None = None,
     cache: SolverCache | None = None,
     surfaces: Any = None,
+    world: Any = None,
 ) -> Reconstruction:
     """Optimise and replay the baselines (cloning with a demo by default), then judge every
     method; writes nothing.
 
     ``demo``: the raw demonstration (object2world, any time origin). ``cache``: compiled solvers
     to reuse (see :class:`reconstruction.problem.SolverCache`). ``surfaces``: the scene's (for
-    the plane a chosen base stands on). The robot stands at ``robot.base``, or where
+    the plane a chosen base stands on). ``world``: the obstacles
+    (``perception.world.World``; under a chosen base also the plane it stands
+    on), kept clear of by the collision rows and judged by coal. The robot stands at
+    ``robot.base``, or where
     ``config.placement`` chooses (``reconstruction.placement``); the returned
     ``Reconstruction.robot`` is placed where the replays were computed, the clone's too.
 
@@ -294,11 +313,34 @@ def reconstruct(
         raise_failures(reach_failures(spec, robot, options, judge), hint=PLACE_HINT)
     # the search's base is a parameter like a given one; with ``optimise`` the NLP moves it
     chosen = plan if plan is not None and plan.optimise else None
-    with watch.part("build"):
-        problem = build_problem(
-            spec, robot, options, reference, cache, judge, base=chosen,
-            warm_structure=None if previous is None else previous.structure,
+    world = _collision_world(spec, robot, world, plan is not None, config)
+    knots = _Knots(knot_times(spec, options), options)
+    with watch.part("warm start"):
+        q_init = _initial_joints(knots, spec, robot, reference, plan, chosen, config)
+    velocity = joint_limits(robot, options)[2]
+    raise_failures(speed_failures(spec, robot, knots.t, q_init, judge, velocity))
+    with watch.part("collision rows"):
+        rows = _collision_rows(spec, robot, world, knots.t, q_init, config)
+    warm_structure = None if previous is None else previous.structure
+
+    last: dict[str, Any] = {"collision": rows, "effort": None}  # what the last build had
+
+    def build(collision):
+        last["collision"] = collision
+        return build_problem(
+            spec, robot, options, reference, cache, judge, chosen, collision, warm_structure,
+            effort=last["effort"],
         )  # fmt: skip
+
+    def build_effort(effort):  # the effort rows of reconstruction.effort, the same collisions
+        last["effort"] = effort
+        return build_problem(
+            spec, robot, options, reference, cache, judge, chosen, last["collision"],
+            effort=effort,
+        )  # fmt: skip
+
+    with watch.part("build"):
+        problem = build(rows)
     watch.notes["build"] = "solver cached" if problem.cached else "solver built"
     start, notes = None, []
     if previous is not None:
@@ -307,19 +349,25 @@ def reconstruct(
             start = previous.start()
         else:
             notes.append(f"--warm-start {config.warm_start_from}: not used, {why}")
-    with watch.part("warm start"):
-        q_init = _initial_joints(problem, spec, robot, reference, plan, chosen, config)
-    velocity = joint_limits(robot, options)[2]
-    raise_failures(speed_failures(spec, robot, problem.t, q_init, judge, velocity))
     with watch.part("solve"):
         result = solve(problem, q_init, config.show_progress, start)
+        generation = None
+        if rows is not None and result.success:
+            from tacit.reconstruction.collision.pipeline import generate
+
+            result, generation = generate(
+                rows, build, lambda p, q: solve(p, q, show_progress=config.show_progress), result
+            )
+            problem = result.problem
+        elif rows is not None:  # the task cannot be held clear of the world: held, and judged
+            generation = {"rows": rows.count, "rounds": 0, "held": False,
+                          "status": result.status, "solve_time": result.solve_time}  # fmt: skip
+            problem = build(None)
+            result = solve(problem, q_init, show_progress=config.show_progress)
         problem, result, effort_info = enforce_efforts(
-            problem, result, robot,
-            lambda rows: build_problem(spec, robot, options, reference, cache, judge,
-                                       base=chosen, effort=rows),
-            config.show_progress,
-        )  # fmt: skip
-        result.raise_for_status()
+            problem, result, robot, build_effort, config.show_progress
+        )
+        result = result.raise_for_status()
     if start is not None:
         watch.notes["solve"] = "from the previous solution"
     if chosen is not None:  # where the optimiser put it
@@ -335,11 +383,12 @@ def reconstruct(
     others = {name: Replay(b.t, b.q, b.solve_time) for name, b in baselines.items()}
     run = Reconstruction(
         spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
-        config=config, timings=watch, notes=tuple(notes),
+        config=config, world=world, timings=watch, notes=tuple(notes),
         placed=None if plan is None else plan.summary(),
     )  # fmt: skip
     with watch.part("metrics"):
         metrics = metrics_document(robot, spec, run.replays(), config.judge, options.payload)
+        _collision_metrics(metrics, run, generation)
     metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
     metrics["optimized"]["solver"] = {
         "status": result.status,
@@ -351,6 +400,68 @@ def reconstruct(
         **effort_info,  # the knots with effort rows (reconstruction.effort)
     }
     return replace(run, metrics=metrics)
+
+
+@dataclass(frozen=True)
+class _Knots:
+    """The knots a warm start is laid on, before the problem is built (its rows depend on the
+    warm start: the collision rows are laid out there)."""
+
+    t: np.ndarray
+    options: OptimizerOptions
+
+    @property
+    def knots(self) -> int:
+        return len(self.t)
+
+
+def _collision_world(spec, robot, world, chosen_base: bool, config: ReconstructionConfig):
+    """The run's obstacles, refused (``InputError``) when a place or the base is inside one."""
+    from tacit.reconstruction.collision.pipeline import feasibility_failures, run_world
+
+    world = run_world(world, robot, chosen_base)
+    failures = feasibility_failures(spec, robot, world)
+    if failures:
+        more = f" (and {len(failures) - 1} more)" if len(failures) > 1 else ""
+        raise InputError(failures[0] + more, "--scene")
+    return world
+
+
+def _collision_rows(spec, robot, world, t, q_init, config: ReconstructionConfig):
+    """The collision rows laid out at the warm start, or None (``--no-collisions``, or an arm
+    without collision meshes)."""
+    if not config.collisions.rows or robot._missing_meshes or not robot.collision_model.ngeoms:
+        return None
+    from tacit.reconstruction.collision.exempt import Exemptions
+    from tacit.reconstruction.collision.rows import collision_rows
+
+    exemptions = Exemptions.of(spec, world, robot.base.translation)
+    return collision_rows(robot, world, exemptions, config.collisions, t, q_init, config.carried)
+
+
+def _collision_metrics(metrics: dict, run: Reconstruction, generation: dict | None) -> None:
+    """The judge's ``collisions`` entry per method, the world and the rows' figures."""
+    config = run.config or ReconstructionConfig()
+    world = run.world
+    metrics["world"] = {
+        "obstacles": world.to_list() if world is not None else [],
+        "clearance": config.collisions.clearance,
+        "contact_clearance": config.collisions.contact_clearance,
+        "rows": config.collisions.rows,
+        "object": None if config.carried is None else {
+            "shape": config.carried[0], "size": [float(v) for v in config.carried[1]]},
+    }  # fmt: skip
+    if generation is not None:
+        metrics["optimized"]["collision_rows"] = generation
+    if not config.judge_collisions or run.robot._missing_meshes:
+        return
+    from tacit.reconstruction.collision.pipeline import judge_methods
+
+    entries = judge_methods(
+        run.robot, world, run.spec, run.replays(), config.carried, config.collisions
+    )
+    for name, entry in entries.items():
+        metrics[name]["collisions"] = entry
 
 
 def _initial_joints(problem, spec, robot, reference, plan, chosen, config) -> np.ndarray:
@@ -380,6 +491,7 @@ def reconstruct_files(
     demo_reader: dict | None = None,
     base: pin.SE3 | str | None = None,
     grasp: pin.SE3 | str | None = None,
+    world: Any = None,
     ends: str = "auto",
 ) -> Reconstruction:
     """``tacit reconstruct``: read the files, run :func:`reconstruct_spec`, write the outputs.
@@ -400,7 +512,7 @@ def reconstruct_files(
     try:
         run = reconstruct_spec(
             spec, robot, demo, config, surfaces=surfaces, min_rate=min_rate, ee_frame=ee_frame,
-            base=base, grasp=grasp, ends=ends,
+            base=base, grasp=grasp, world=world, ends=ends,
         )  # fmt: skip
     except InputError as err:
         if err.where in (None, "<spec>"):
@@ -436,6 +548,7 @@ def reconstruct_spec(
     ee_frame: str | None = None,
     base: pin.SE3 | str | None = None,
     grasp: pin.SE3 | str | None = None,
+    world: Any = None,
     ends: str = "auto",
 ) -> Reconstruction:
     """A spec replayed on a named arm (or a URDF path) placed as asked; writes nothing.
@@ -483,7 +596,9 @@ def reconstruct_spec(
 
     def once(mode: str) -> Reconstruction:
         options = replace(config.optimizer, ends=mode)
-        return reconstruct(spec, arm, demo, replace(config, optimizer=options), surfaces=surfaces)
+        return reconstruct(
+            spec, arm, demo, replace(config, optimizer=options), surfaces=surfaces, world=world
+        )
 
     run, mode, note = with_ends(once, ends, len(arm.joint_names))
     placement = {
@@ -525,6 +640,8 @@ def _write_outputs(
             spec=spec,
             demo=None if demo is None else demo_in_spec_time(demo),
             surfaces=surfaces,
+            obstacles=run.metrics.get("world", {}).get("obstacles"),
+            collisions={m: run.metrics[m].get("collisions") for m in run.replays()},
         )
     if config.plots:
         from tacit.reconstruction.plots import plot_reconstruction
