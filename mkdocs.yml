@@ -45,6 +45,7 @@ nav:
       - Phases and details: phases.md
       - Reconstruction: guide/reconstruction.md
       - Collisions: collisions.md
+      - Efforts, export and edited tasks: guide/export.md
       - Viewer: guide/viewer.md
       - The time a user waits: walltime.md
       - Adding a feature kind or a constraint kind: guide/extending.md

@@ -42,6 +42,7 @@ from tacit.core.trajectory import Trajectory
 from tacit.features.constraints.base import JudgeConfig
 from tacit.features.spec import TaskSpec
 from tacit.reconstruction.collision.rows import CollisionSettings
+from tacit.reconstruction.effort import enforce_efforts
 from tacit.reconstruction.feasibility import (
     conflict_failures,
     raise_failures,
@@ -322,9 +323,20 @@ def reconstruct(
         rows = _collision_rows(spec, robot, world, knots.t, q_init, config)
     warm_structure = None if previous is None else previous.structure
 
+    last: dict[str, Any] = {"collision": rows, "effort": None}  # what the last build had
+
     def build(collision):
+        last["collision"] = collision
         return build_problem(
-            spec, robot, options, reference, cache, judge, chosen, collision, warm_structure
+            spec, robot, options, reference, cache, judge, chosen, collision, warm_structure,
+            effort=last["effort"],
+        )  # fmt: skip
+
+    def build_effort(effort):  # the effort rows of reconstruction.effort, the same collisions
+        last["effort"] = effort
+        return build_problem(
+            spec, robot, options, reference, cache, judge, chosen, last["collision"],
+            effort=effort,
         )  # fmt: skip
 
     with watch.part("build"):
@@ -352,6 +364,9 @@ def reconstruct(
                           "status": result.status, "solve_time": result.solve_time}  # fmt: skip
             problem = build(None)
             result = solve(problem, q_init, show_progress=config.show_progress)
+        problem, result, effort_info = enforce_efforts(
+            problem, result, robot, build_effort, config.show_progress
+        )
         result = result.raise_for_status()
     if start is not None:
         watch.notes["solve"] = "from the previous solution"
@@ -372,7 +387,7 @@ def reconstruct(
         placed=None if plan is None else plan.summary(),
     )  # fmt: skip
     with watch.part("metrics"):
-        metrics = metrics_document(robot, spec, run.replays(), config.judge)
+        metrics = metrics_document(robot, spec, run.replays(), config.judge, options.payload)
         _collision_metrics(metrics, run, generation)
     metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
     metrics["optimized"]["solver"] = {
@@ -382,6 +397,7 @@ def reconstruct(
         "knots": problem.knots,
         "max_slack": result.max_slack,
         "warm_start": "previous solution" if start is not None else "inverse kinematics",
+        **effort_info,  # the knots with effort rows (reconstruction.effort)
     }
     return replace(run, metrics=metrics)
 
