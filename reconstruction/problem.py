@@ -59,7 +59,6 @@ from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from tacit.core import defaults
 from tacit.core.errors import InputError
@@ -70,11 +69,13 @@ from tacit.features.constraints.base import (
     check_interval,
     inside,
 )
-from tacit.features.constraints.knots import Extra, KnotContext, dot
+from tacit.features.constraints.knots import Extra, KnotContext
 from tacit.features.spec import TaskSpec
 from tacit.reconstruction.anchors import anchors_of
 from tacit.reconstruction.effort import EffortRows, effort_rows
+from tacit.reconstruction.ipopt import IterationCallback, ipopt_options
 from tacit.reconstruction.layout import knot_times
+from tacit.reconstruction.objective import Knots, objective
 from tacit.reconstruction.placement import BaseVariables
 
 if TYPE_CHECKING:
@@ -347,6 +348,99 @@ class Problem:
 
 
 # ----- building -----------------------------------------------------------------------------
+def task_rows(spec: TaskSpec, ctx: KnotContext) -> np.ndarray:
+    """The anchors' and every constraint's rows, each kind writing its own; the knots (K,) bool
+    that some constraint's interval covers."""
+    covered = np.zeros(len(ctx.t), bool)
+    for anchor in anchors_of(spec):
+        anchor.rows(ctx)
+    for i, c in enumerate(spec.constraints):
+        where = f"constraints[{i}] ({c.id})"
+        check_interval(c, where)
+        covered |= inside(ctx.t, c.t_start, c.t_end)
+        ctx.begin(c.id, c.kind, where)
+        c.rows(ctx)
+        ctx.slack()  # every constraint has one, used or not
+        ctx.end()
+    return covered
+
+
+def row_owners(ctx: KnotContext, owners: list) -> tuple[dict[str, list[int]], dict[str, int]]:
+    """Each owner's rows (indices into the row vector) and its slack's index."""
+    starts = np.r_[0, np.cumsum([r.numel() for r in ctx.rows])]
+    slack_index = {o.id: i for i, o in enumerate(owners)}
+    owner_rows: dict[str, list[int]] = {o.id: [] for o in owners}
+    for i, name in enumerate(ctx.row_owner):
+        if name:
+            owner_rows[name] += list(range(int(starts[i]), int(starts[i + 1])))
+    return owner_rows, slack_index
+
+
+def joint_rows(
+    ctx: KnotContext, robot: Robot, x_q: ca.MX, t: np.ndarray, options: OptimizerOptions
+) -> tuple[np.ndarray, np.ndarray, ca.MX, ca.MX]:
+    """Joint velocity and acceleration rows by finite differences on any knot spacing, and rest
+    at both ends; returns the position bounds (nq,) and the velocities (nq, K-1) and
+    accelerations (nq, K-2) the effort rows and the objective use."""
+    nq, k_count, h = x_q.shape[0], len(t), np.diff(t)
+    q_lo, q_hi, v_max, a_max = joint_limits(robot, options)
+    inv_h = ctx.global_param("inverse_spacing", 1.0 / h)  # (K-1, 1)
+    qd = (x_q[:, 1:] - x_q[:, :-1]) * ca.repmat(inv_h.T, nq, 1)
+    ctx.between(qd, np.repeat(-v_max[:, None], k_count - 1, 1),
+                np.repeat(v_max[:, None], k_count - 1, 1))  # fmt: skip
+    # second differences on any spacing: 2 (qd_k - qd_{k-1}) / (h_k + h_{k-1})
+    inv_mid = ctx.global_param("inverse_mid_spacing", 2.0 / (h[1:] + h[:-1]))  # (K-2, 1)
+    qdd = (qd[:, 1:] - qd[:, :-1]) * ca.repmat(inv_mid.T, nq, 1)
+    ctx.between(qdd, np.repeat(-a_max[:, None], k_count - 2, 1),
+                np.repeat(a_max[:, None], k_count - 2, 1))  # fmt: skip
+    if options.rest_at_ends:
+        ctx.between(ca.vertcat(x_q[:, 1] - x_q[:, 0], x_q[:, -1] - x_q[:, -2]), 0.0, 0.0)
+    return q_lo, q_hi, qd, qdd
+
+
+def structure_of(
+    robot: Robot,
+    ctx: KnotContext,
+    pulled: list[int],
+    options: OptimizerOptions,
+    placement: BaseVariables,
+    collision: CollisionRows | None,
+    effort_key: Any,
+    warm_structure: str | None,
+) -> tuple[tuple, str, OptimizerOptions]:
+    """What decides a compiled solver (the in-process cache's key), its 16-character digest
+    (``Problem.structure``), and the options with ``warm_start`` set when a previous solution
+    of this very structure is to start it."""
+    signature = (
+        robot.kinematics.structure_key,
+        tuple(np.round(robot.grasp.homogeneous, 12).ravel()),
+        len(ctx.t),
+        ctx.signature(),
+        tuple(pulled),
+        options.rest_at_ends,
+        (options.max_iter, options.tol, options.verbose),
+        placement.signature(),
+        None if collision is None else collision.signature(),
+        effort_key,
+    )
+    structure = hashlib.sha256(repr(signature).encode()).hexdigest()[:16]
+    warm = warm_structure is not None and warm_structure == structure
+    if warm != options.warm_start:
+        options = replace(options, warm_start=warm)
+    return (*signature, warm), structure, options
+
+
+def compile_solver(
+    x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, options: OptimizerOptions
+) -> tuple[ca.Function, IterationCallback]:
+    """IPOPT on the NLP, with the iteration hook that shows progress."""
+    callback = IterationCallback(x.numel(), g.numel(), p.numel())
+    solver_options = ipopt_options(options)
+    solver_options["iteration_callback"] = callback
+    nlp = {"x": x, "p": p, "f": f, "g": g}
+    return ca.nlpsol("reconstruction", "ipopt", nlp, solver_options), callback
+
+
 def build_problem(
     spec: TaskSpec,
     robot: Robot,
@@ -361,31 +455,16 @@ def build_problem(
 ) -> Problem:
     """Lay the spec out over knots and build the NLP; a pure function of its inputs.
 
-    Parameters
-    ----------
-    spec : the task spec (``features.spec.TaskSpec``).
-    robot : ``robots.registry.Robot``: its CasADi kinematics (``robot.kinematics``), joint limits,
-        base placement and grasp.
-    options : OptimizerOptions
-    reference : core.trajectory.Trajectory, optional
-        The smoothed demonstration (object2world, times from the spec's 0); the free knots are
-        pulled towards it. Without one there is no pull, only smoothness.
-    cache : SolverCache, optional
-        Where to find (and keep) the compiled solver of this structure; None compiles afresh.
-    judge : the tolerances that decide held (default ``JudgeConfig()``, as the metrics').
-    base : reconstruction.placement.BasePlan, optional
-        A base the optimiser chooses (``--base auto``): its x, y, z and yaw become decision
-        variables with their rows (``reconstruction.placement.BaseVariables``). None: the
-        base is ``robot.base``, a parameter.
-    collision : reconstruction.collision.rows.CollisionRows, optional
-        The arm's spheres clear of the world and of itself: hard rows on the joint knots, the
-        entries it has laid out (part of the structure). None: no collision rows.
-    warm_structure : str, optional
-        The structure digest (``Problem.structure``) of a previous solution: if this problem's
-        is the same, its solver takes a starting point with multipliers as given
-        (``OptimizerOptions.warm_start``, ``reconstruction.resume``); else it is built as usual.
-    effort : reconstruction.effort.EffortRows, optional
-        The knots with effort rows and their offsets; None: as ``options.effort_rows`` says.
+    ``robot``: its CasADi kinematics, joint limits, base placement and grasp. ``reference``: the
+    smoothed demonstration (object2world, spec time) the free knots are pulled toward; without
+    one only smoothness. ``cache``: compiled solvers by structure (None compiles afresh).
+    ``judge``: the tolerances that decide held. ``base``: a base the optimiser chooses
+    (``--base auto``: x, y, z and yaw become variables, ``placement.BaseVariables``); None: the
+    parameter ``robot.base``. ``collision``: hard rows keeping the arm's spheres clear of the
+    world and of itself (``collision.rows.CollisionRows``). ``warm_structure``: a previous
+    solution's ``Problem.structure``; when equal, the solver takes a starting point with
+    multipliers (``reconstruction.resume``). ``effort``: the knots with effort rows and their
+    offsets (``reconstruction.effort``); None: as ``options.effort_rows`` says.
     """
     options = options or OptimizerOptions()
     judge = judge or JudgeConfig()
@@ -407,115 +486,34 @@ def build_problem(
     placement.attach(ctx, pos)
 
     # --- the anchors and the constraints, each writing its own rows ---------------------------
-    covered = np.zeros(k_count, bool)
-    for anchor in anchors_of(spec):
-        anchor.rows(ctx)
-    for i, c in enumerate(spec.constraints):
-        where = f"constraints[{i}] ({c.id})"
-        check_interval(c, where)
-        covered |= inside(t, c.t_start, c.t_end)
-        ctx.begin(c.id, c.kind, where)
-        c.rows(ctx)
-        ctx.slack()  # every constraint has one, used or not
-        ctx.end()
+    covered = task_rows(spec, ctx)
     if collision is not None:  # hard rows of their own kind, on the joint knots
         collision.rows(ctx, x_q, placement.position, placement.rotation)
 
-    # --- joint limits ----------------------------------------------------------------------
-    q_lo, q_hi, v_max, a_max = joint_limits(robot, options)
-    inv_h = ctx.global_param("inverse_spacing", 1.0 / h)  # (K-1, 1)
-    qd = (x_q[:, 1:] - x_q[:, :-1]) * ca.repmat(inv_h.T, nq, 1)
-    ctx.between(qd, np.repeat(-v_max[:, None], k_count - 1, 1),
-                np.repeat(v_max[:, None], k_count - 1, 1))  # fmt: skip
-    # second differences on any spacing: 2 (qd_k - qd_{k-1}) / (h_k + h_{k-1})
-    inv_mid = ctx.global_param("inverse_mid_spacing", 2.0 / (h[1:] + h[:-1]))  # (K-2, 1)
-    qdd = (qd[:, 1:] - qd[:, :-1]) * ca.repmat(inv_mid.T, nq, 1)
-    ctx.between(qdd, np.repeat(-a_max[:, None], k_count - 2, 1),
-                np.repeat(a_max[:, None], k_count - 2, 1))  # fmt: skip
-    if options.rest_at_ends:
-        ctx.between(ca.vertcat(x_q[:, 1] - x_q[:, 0], x_q[:, -1] - x_q[:, -2]), 0.0, 0.0)
+    q_lo, q_hi, qd, qdd = joint_rows(ctx, robot, x_q, t, options)
     # joint efforts within effort_share of the URDF's limits (reconstruction.effort)
     effort_key = effort_rows(ctx, robot, x_q, qd, qdd, h, options, effort, base is not None)
 
-    # --- objective -------------------------------------------------------------------------
-    duration = float(t[-1])
-    weight = np.r_[h[0] / 2, (h[1:] + h[:-1]) / 2, h[-1] / 2]  # (K,) [s] time per knot
-    free = ~covered
-    free[0] = free[-1] = False
-    pulled = [int(k) for k in np.flatnonzero(free)] if reference is not None else []
-
-    def param(name: str, value: Any) -> ca.MX:
-        return ctx.global_param(name, value)
-
-    per_time = param("per_duration_joint", 1.0 / (duration * nq))
-    objective = (
-        param("smoothness_weight", options.smoothness_weight)
-        * ca.sum1(ca.sum2(qdd**2 * ca.repmat(param("knot_time", weight[1:-1]).T, nq, 1)))
-        * per_time
-        + param("velocity_weight", options.velocity_weight)
-        * ca.sum1(ca.sum2(qd**2 * ca.repmat(param("spacing", h).T, nq, 1)))
-        * per_time
-    )
-    if pulled:
-        ref_p, ref_r = _reference_at(reference, t[pulled])
-        pull_p = ca.sum1((pos[:, pulled] - param("reference_p", ref_p)) ** 2)
-        pull_r = 1.0 - 0.5 * (dot(rv[:, pulled], param("reference_R", ref_r)) - 1.0)
-        pull = (
-            param("pull_position_weight", options.pull_position_weight) * pull_p
-            + param("pull_orientation_weight", options.pull_orientation_weight) * pull_r
-        )
-        time = param("pulled_time", weight[pulled] / duration).T
-        objective = objective + ca.sum2(pull * time)
-    owners = list(ctx.owners.values())
-    slacks = ca.vertcat(*[o.slack for o in owners])
-    # each slack counted in its constraint's tolerances (Constraint.slack_scale): the relaxed
-    # problem gives up least, relative to what each allows, and its slacks rank alike; the
-    # tightest tolerance weighs slack_weight (larger weights cost IPOPT many refactorisations)
-    scale = slack_scales(spec, owners, options, judge)
-    weights = param("slack_weights", options.slack_weight * scale.min() / scale)
-    objective = objective + ca.dot(weights, slacks)
+    knots = Knots(t, pos, rv, qd, qdd)
+    cost = objective(ctx, spec, options, judge, reference, knots, covered)
+    owners, slacks, scale, free, pulled = (
+        cost.owners, cost.slacks, cost.scale, cost.free, cost.pulled
+    )  # fmt: skip
 
     extras = ctx.extras
     x = ca.vertcat(ca.vec(x_q), slacks, *[e.symbol for e in extras], placement.symbol)
     p_all = ctx.parameter_symbol()
     g_all = ca.vertcat(*ctx.rows)
-    signature = (
-        kin.structure_key,
-        tuple(np.round(robot.grasp.homogeneous, 12).ravel()),
-        k_count,
-        ctx.signature(),
-        tuple(pulled),
-        options.rest_at_ends,
-        (options.max_iter, options.tol, options.verbose),
-        placement.signature(),
-        None if collision is None else collision.signature(),
+    signature, structure, options = structure_of(
+        robot, ctx, pulled, options, placement, collision, effort_key, warm_structure
     )
-    signature = (*signature, effort_key)
-    structure = hashlib.sha256(repr(signature).encode()).hexdigest()[:16]
-    warm = warm_structure is not None and warm_structure == structure
-    if warm != options.warm_start:
-        options = replace(options, warm_start=warm)
-    signature = (*signature, warm)
-
-    def compile_solver() -> tuple[ca.Function, IterationCallback]:
-        callback = IterationCallback(x.numel(), g_all.numel(), p_all.numel())
-        solver_options = _ipopt_options(options)
-        solver_options["iteration_callback"] = callback
-        nlp = {"x": x, "p": p_all, "f": objective, "g": g_all}
-        return ca.nlpsol("reconstruction", "ipopt", nlp, solver_options), callback
-
     cache = cache if cache is not None else SolverCache(size=1)
     misses = cache.misses
-    solver, callback = cache.get(signature, compile_solver)
+    solver, callback = cache.get(
+        signature, lambda: compile_solver(x, p_all, cost.f, g_all, options)
+    )
 
-    # rows, bounds and owners in the order of the row vector
-    sizes = [r.numel() for r in ctx.rows]
-    starts = np.r_[0, np.cumsum(sizes)]
-    slack_index = {o.id: i for i, o in enumerate(owners)}
-    owner_rows: dict[str, list[int]] = {o.id: [] for o in owners}
-    for i, name in enumerate(ctx.row_owner):
-        if name:
-            owner_rows[name] += list(range(int(starts[i]), int(starts[i + 1])))
+    owner_rows, slack_index = row_owners(ctx, owners)
     n_extra = sum(e.symbol.numel() for e in extras)
     offsets = np.r_[0, np.cumsum([e.symbol.numel() for e in extras])][:-1]
     n_slack = len(owners)
@@ -552,93 +550,10 @@ def build_problem(
         options=options,
         judge=judge,
         free_knots=free,
-        objective_function=ca.Function("objective", [x, p_all], [objective]),
+        objective_function=ca.Function("objective", [x, p_all], [cost.f]),
         structure=structure,
         cached=cache.misses == misses,
     )
-
-
-class IterationCallback(ca.Callback):
-    """IPOPT iteration hook that advances a tqdm bar (``bar`` set by ``solve``)."""
-
-    def __init__(self, nx: int, ng: int, n_p: int):
-        ca.Callback.__init__(self)
-        self.nx, self.ng, self.n_p = nx, ng, n_p
-        self.bar = None
-        self.construct("iterations", {})
-
-    def get_n_in(self) -> int:
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_name_in(self, i: int) -> str:
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i: int) -> str:
-        return "ret"
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        name = ca.nlpsol_out(i)
-        if name == "f":
-            return ca.Sparsity.scalar()
-        if name in ("x", "lam_x"):
-            return ca.Sparsity.dense(self.nx)
-        if name in ("g", "lam_g"):
-            return ca.Sparsity.dense(self.ng)
-        if name == "lam_p":
-            return ca.Sparsity.dense(self.n_p)
-        return ca.Sparsity(0, 0)
-
-    def eval(self, arg):  # noqa: D401 - casadi's signature
-        if self.bar is not None:
-            self.bar.update(1)
-        return [0]
-
-
-def slack_scales(
-    spec: TaskSpec, owners: list, options: OptimizerOptions, judge: JudgeConfig
-) -> np.ndarray:
-    """One tolerance of every owner (anchors and constraints, in slack order) in its slack's
-    unit: the anchors' ``start_tolerance`` [m], each constraint's ``slack_scale``."""
-    constraints = {c.id: c for c in spec.constraints}
-    scale = []
-    for o in owners:
-        c = constraints.get(o.id)
-        if c is None or (o.id in ("start", "goal") and o.kind == o.id):
-            scale.append(options.start_tolerance)
-        else:
-            scale.append(max(float(c.slack_scale(judge)), 1e-9))
-    return np.asarray(scale, float)
-
-
-def _ipopt_options(options: OptimizerOptions) -> dict:
-    ipopt = {
-        "max_iter": int(options.max_iter),
-        "tol": float(options.tol),
-        "acceptable_tol": 1e-4,
-        "acceptable_iter": 10,
-        # the warm start is close: start the slacks (at zero) and the joints (maybe at a limit)
-        # only 1e-4 inside their bounds, not IPOPT's default 1e-2 that would cost the penalty
-        "bound_push": 1e-4,
-        "bound_frac": 1e-4,
-        "mu_strategy": "adaptive",
-        "print_level": 5 if options.verbose else 0,
-        "sb": "yes",
-    }
-    if options.warm_start:  # a previous solution and its multipliers, taken as they are
-        ipopt.update(
-            warm_start_init_point="yes",
-            warm_start_bound_push=1e-9,
-            warm_start_bound_frac=1e-9,
-            warm_start_slack_bound_push=1e-9,
-            warm_start_slack_bound_frac=1e-9,
-            warm_start_mult_bound_push=1e-9,
-            mu_strategy="monotone",  # the adaptive rule forgets the small start
-            mu_init=1e-5,
-        )
-    return {"ipopt": ipopt, "print_time": bool(options.verbose), "expand": True}
 
 
 def joint_limits(
@@ -653,11 +568,3 @@ def joint_limits(
     a = robot.acceleration_limit  # the robot's own (URDFs carry none), else the option
     a = np.full(robot.nq, options.acceleration_limit) if a is None else np.asarray(a, float)
     return lo, hi, v, a
-
-
-def _reference_at(reference: Trajectory, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Reference positions (3, K) and rotations (9, K, column-major vec) at the knot times."""
-    k_count = len(t)
-    position, quat = reference.sample(t)
-    rot = Rotation.from_quat(quat).as_matrix()  # (K, 3, 3)
-    return position.T, rot.transpose(0, 2, 1).reshape(k_count, 9).T
