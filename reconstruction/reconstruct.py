@@ -42,6 +42,12 @@ from tacit.core.trajectory import Trajectory
 from tacit.features.constraints.base import JudgeConfig
 from tacit.features.spec import TaskSpec
 from tacit.reconstruction.collision.rows import CollisionSettings
+from tacit.reconstruction.collision.stage import (
+    WarmKnots,
+    checked_world,
+    collision_metrics,
+    laid_out_rows,
+)
 from tacit.reconstruction.effort import enforce_efforts
 from tacit.reconstruction.feasibility import (
     conflict_failures,
@@ -58,7 +64,7 @@ from tacit.reconstruction.problem import (
     joint_limits,
     knot_times,
 )
-from tacit.reconstruction.resume import STATE_FILE, applies, read_state, write_state
+from tacit.reconstruction.resume import applies, read_state
 from tacit.reconstruction.solve import Result, solve
 from tacit.reconstruction.timing import Stopwatch
 from tacit.reconstruction.warm_start import (
@@ -146,10 +152,12 @@ class Reconstruction:
         ``<method>.csv`` per baseline, ``metrics.json``, ``replay.html`` and the plots, as
         ``config`` asks): all of them or, when anything fails, none. Returns this run with
         ``files`` naming what was written."""
+        from tacit.reconstruction.outputs import write_outputs
+
         config = self.config or ReconstructionConfig()
         out = Path(out_dir)
         with self.timings.part("outputs"), staged_folder(out) as stage:  # all, or none
-            _write_outputs(stage, self, self.robot, self.spec, self.demo, self.surfaces, config)
+            write_outputs(stage, self, self.robot, self.spec, self.demo, self.surfaces, config)
             names = sorted(p.name for p in stage.iterdir())
         return replace(self, files={name: out / name for name in names})
 
@@ -313,14 +321,55 @@ def reconstruct(
         raise_failures(reach_failures(spec, robot, options, judge), hint=PLACE_HINT)
     # the search's base is a parameter like a given one; with ``optimise`` the NLP moves it
     chosen = plan if plan is not None and plan.optimise else None
-    world = _collision_world(spec, robot, world, plan is not None, config)
-    knots = _Knots(knot_times(spec, options), options)
+    world = checked_world(spec, robot, world, plan is not None)
+    knots = WarmKnots(knot_times(spec, options), options)
     with watch.part("warm start"):
         q_init = _initial_joints(knots, spec, robot, reference, plan, chosen, config)
     velocity = joint_limits(robot, options)[2]
     raise_failures(speed_failures(spec, robot, knots.t, q_init, judge, velocity))
     with watch.part("collision rows"):
-        rows = _collision_rows(spec, robot, world, knots.t, q_init, config)
+        rows = laid_out_rows(spec, robot, world, knots.t, q_init, config)
+    problem, result, generation, effort_info, start, notes = _optimise(
+        spec, robot, reference, cache, chosen, rows, q_init, previous, config, watch
+    )
+    if chosen is not None:  # where the optimiser put it
+        robot = robot.placed(base=problem.base_pose(result.x))
+    # every baseline stands on the optimised replay's base: the comparison stays fair
+    q_start = None if plan is None or chosen is not None else plan.q_start
+    with watch.part("baselines"):
+        baselines = replay_baselines(
+            names, spec, robot, problem.t, demo, reference, config, q_start
+        )
+    cloned = baselines.pop("cloned", None)
+
+    others = {name: Replay(b.t, b.q, b.solve_time) for name, b in baselines.items()}
+    run = Reconstruction(
+        spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
+        config=config, world=world, timings=watch, notes=tuple(notes),
+        placed=None if plan is None else plan.summary(),
+    )  # fmt: skip
+    with watch.part("metrics"):
+        metrics = metrics_document(robot, spec, run.replays(), config.judge, options.payload)
+        collision_metrics(metrics, run, generation)
+    metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
+    metrics["optimized"]["solver"] = {
+        "status": result.status,
+        "iterations": result.iterations,
+        "phases": result.phases,
+        "knots": problem.knots,
+        "max_slack": result.max_slack,
+        "warm_start": "previous solution" if start is not None else "inverse kinematics",
+        **effort_info,  # the knots with effort rows (reconstruction.effort)
+    }
+    return replace(run, metrics=metrics)
+
+
+def _optimise(spec, robot, reference, cache, chosen, rows, q_init, previous, config, watch):
+    """Build and solve the NLP (with the collision rows laid out at the warm start, more added
+    where the solution comes too close, and effort rows where a first solve exceeds a limit);
+    a previous solution of the same structure starts IPOPT. Returns the problem, its result,
+    the collision rows' figures, the effort rows' figures, the start used and notes."""
+    options, judge = config.optimizer, config.judge
     warm_structure = None if previous is None else previous.structure
 
     last: dict[str, Any] = {"collision": rows, "effort": None}  # what the last build had
@@ -370,98 +419,7 @@ def reconstruct(
         result = result.raise_for_status()
     if start is not None:
         watch.notes["solve"] = "from the previous solution"
-    if chosen is not None:  # where the optimiser put it
-        robot = robot.placed(base=problem.base_pose(result.x))
-    # every baseline stands on the optimised replay's base: the comparison stays fair
-    q_start = None if plan is None or chosen is not None else plan.q_start
-    with watch.part("baselines"):
-        baselines = replay_baselines(
-            names, spec, robot, problem.t, demo, reference, config, q_start
-        )
-    cloned = baselines.pop("cloned", None)
-
-    others = {name: Replay(b.t, b.q, b.solve_time) for name, b in baselines.items()}
-    run = Reconstruction(
-        spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
-        config=config, world=world, timings=watch, notes=tuple(notes),
-        placed=None if plan is None else plan.summary(),
-    )  # fmt: skip
-    with watch.part("metrics"):
-        metrics = metrics_document(robot, spec, run.replays(), config.judge, options.payload)
-        _collision_metrics(metrics, run, generation)
-    metrics["placement"] = plan.describe() if plan is not None else {"base": "given"}
-    metrics["optimized"]["solver"] = {
-        "status": result.status,
-        "iterations": result.iterations,
-        "phases": result.phases,
-        "knots": problem.knots,
-        "max_slack": result.max_slack,
-        "warm_start": "previous solution" if start is not None else "inverse kinematics",
-        **effort_info,  # the knots with effort rows (reconstruction.effort)
-    }
-    return replace(run, metrics=metrics)
-
-
-@dataclass(frozen=True)
-class _Knots:
-    """The knots a warm start is laid on, before the problem is built (its rows depend on the
-    warm start: the collision rows are laid out there)."""
-
-    t: np.ndarray
-    options: OptimizerOptions
-
-    @property
-    def knots(self) -> int:
-        return len(self.t)
-
-
-def _collision_world(spec, robot, world, chosen_base: bool, config: ReconstructionConfig):
-    """The run's obstacles, refused (``InputError``) when a place or the base is inside one."""
-    from tacit.reconstruction.collision.pipeline import feasibility_failures, run_world
-
-    world = run_world(world, robot, chosen_base)
-    failures = feasibility_failures(spec, robot, world)
-    if failures:
-        more = f" (and {len(failures) - 1} more)" if len(failures) > 1 else ""
-        raise InputError(failures[0] + more, "--scene")
-    return world
-
-
-def _collision_rows(spec, robot, world, t, q_init, config: ReconstructionConfig):
-    """The collision rows laid out at the warm start, or None (``--no-collisions``, or an arm
-    without collision meshes)."""
-    if not config.collisions.rows or robot._missing_meshes or not robot.collision_model.ngeoms:
-        return None
-    from tacit.reconstruction.collision.exempt import Exemptions
-    from tacit.reconstruction.collision.rows import collision_rows
-
-    exemptions = Exemptions.of(spec, world, robot.base.translation)
-    return collision_rows(robot, world, exemptions, config.collisions, t, q_init, config.carried)
-
-
-def _collision_metrics(metrics: dict, run: Reconstruction, generation: dict | None) -> None:
-    """The judge's ``collisions`` entry per method, the world and the rows' figures."""
-    config = run.config or ReconstructionConfig()
-    world = run.world
-    metrics["world"] = {
-        "obstacles": world.to_list() if world is not None else [],
-        "clearance": config.collisions.clearance,
-        "contact_clearance": config.collisions.contact_clearance,
-        "rows": config.collisions.rows,
-        "object": None if config.carried is None else {
-            "shape": config.carried[0], "size": [float(v) for v in config.carried[1]]},
-    }  # fmt: skip
-    if generation is not None:
-        metrics["optimized"]["collision_rows"] = generation
-    if not config.judge_collisions or run.robot._missing_meshes:
-        return
-    from tacit.reconstruction.collision.pipeline import judge_methods
-
-    entries = judge_methods(
-        run.robot, world, run.spec, run.replays(), config.carried, config.collisions
-    )
-    for name, entry in entries.items():
-        metrics[name]["collisions"] = entry
+    return problem, result, generation, effort_info, start, notes
 
 
 def _initial_joints(problem, spec, robot, reference, plan, chosen, config) -> np.ndarray:
@@ -609,48 +567,3 @@ def reconstruct_spec(
         "grasp": grasp if isinstance(grasp, str) else ("top" if grasp is None else "given"),
     }
     return replace(run, metrics={**run.metrics, "placement": placement})
-
-
-def _write_outputs(
-    out: Path,
-    run: Reconstruction,
-    arm: Robot,
-    spec: TaskSpec,
-    demo: Trajectory | None,
-    surfaces: Any,
-    config: ReconstructionConfig,
-) -> None:
-    """Write optimized.csv, every baseline's <method>.csv, metrics.json, replay.html and the
-    plots into ``out``."""
-    from tacit.reconstruction.io import write_joint_csv
-    from tacit.reconstruction.metrics import write_metrics
-
-    for name, replay in run.replays().items():  # optimized.csv, cloned.csv, ...
-        write_joint_csv(out / f"{name}.csv", replay.t, replay.q, arm.joint_names)
-    if run.result.lam_g is not None:  # what --warm-start of a later run starts from
-        write_state(out / STATE_FILE, run.result.problem.structure, run.result)
-    write_metrics(out / "metrics.json", run.metrics)
-    if config.replay_html:
-        from tacit.reconstruction.viewer import write_replay_html
-
-        write_replay_html(
-            out,
-            arm,
-            run.replays(),
-            spec=spec,
-            demo=None if demo is None else demo_in_spec_time(demo),
-            surfaces=surfaces,
-            obstacles=run.metrics.get("world", {}).get("obstacles"),
-            collisions={m: run.metrics[m].get("collisions") for m in run.replays()},
-        )
-    if config.plots:
-        from tacit.reconstruction.plots import plot_reconstruction
-
-        plot_reconstruction(
-            out,
-            arm,
-            run.replays(),
-            spec=spec,
-            demo=None if demo is None else demo_in_spec_time(demo),
-            metrics=run.metrics,
-        )
