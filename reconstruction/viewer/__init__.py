@@ -12,11 +12,10 @@ from tacit.reconstruction.viewer.scene import (
     ReplayScene,
     SceneRecorder,
     ViewerConfig,
-    _hex,
     build_replay_scene,
-    pose_matrix,
 )
 from tacit.reconstruction.viewer.server import LiveServer, scene_from_folder
+from tacit.reconstruction.viewer.shapes import _hex, pose_matrix
 
 __all__ = [
     "KIND_COLORS",

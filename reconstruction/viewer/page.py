@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 from tacit.core.fileio import atomic_open
 from tacit.reconstruction.methods import Replay
-from tacit.reconstruction.viewer.scene import SceneRecorder, ViewerConfig, _hex, build_replay_scene
+from tacit.reconstruction.viewer.scene import SceneRecorder, ViewerConfig, build_replay_scene
+from tacit.reconstruction.viewer.shapes import _hex
 
 if TYPE_CHECKING:
     from tacit.robots.registry import Robot

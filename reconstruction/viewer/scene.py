@@ -47,12 +47,13 @@ import umsgpack
 from scipy.spatial.transform import Rotation
 
 from tacit.core.errors import InputError
-from tacit.core.pose import check_pose7, make_continuous
+from tacit.core.pose import make_continuous
 from tacit.features.constraints import KINDS
 from tacit.features.constraints.base import Drawing
 from tacit.features.spec import drawable
 from tacit.reconstruction.methods import DEMO_COLOR, Replay, style
 from tacit.reconstruction.viewer.meshes import link_mesh
+from tacit.reconstruction.viewer.obstacles import add_obstacles
 from tacit.reconstruction.viewer.shapes import (
     _draw_cone,
     _draw_plane,
@@ -107,22 +108,6 @@ class ViewerConfig:
     base_axis_length: float = 0.2  # [m] of the base's drawn axes
     camera_position: tuple[float, float, float] = (1.05, -0.9, 0.7)  # [m] world, looks at origin
     repetitions: int = 1000  # animation loops before it stops
-
-
-def pose_matrix(pose: Any, what: str = "pose") -> np.ndarray:
-    """A (4, 4) homogeneous matrix from a pinocchio SE3, a (4, 4) array or 7 numbers
-    ``[x, y, z, qx, qy, qz, qw]`` (scalar-last quaternion, as in ``metrics.json``; checked by
-    ``core.pose.check_pose7``)."""
-    if hasattr(pose, "homogeneous"):
-        return np.array(pose.homogeneous, dtype=float)
-    arr = np.asarray(pose, dtype=float)
-    if arr.shape == (4, 4):
-        return arr.copy()
-    position, quat = check_pose7(arr, what)
-    matrix = np.eye(4)
-    matrix[:3, :3] = Rotation.from_quat(quat).as_matrix()
-    matrix[:3, 3] = position
-    return matrix
 
 
 class SceneRecorder:
@@ -597,57 +582,3 @@ def build_replay_scene(
         recorder.legend.append(("support (under the base)", config.surface_color))
     vis.set_animation(anim, play=True, repetitions=config.repetitions)
     return scene
-
-
-# ----- obstacles (collisions) -----------------------------------------------------------------
-OBSTACLE_COLOR = (0.55, 0.35, 0.30)
-COLLISION_COLOR = (0.90, 0.10, 0.10)
-
-
-def add_obstacles(
-    vis: Any,
-    obstacles: list[dict],
-    collisions: Mapping[str, dict] | None = None,
-    paths: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
-) -> None:
-    """Draw the world's obstacles (``tacit.scene`` entries, ``metrics.json``'s ``world``) under
-    ``task/obstacles/<id>``, and per method a red marker on its object path at the time of its
-    deepest collision (``collisions``: method -> its ``collisions`` entry; ``paths``: method ->
-    (t (N,) [s], object positions (N, 3) [m])) under ``task/collisions/<method>``."""
-    for o in obstacles:
-        node = vis["task"]["obstacles"][str(o["id"])]
-        opacity = 0.25 if o.get("role") == "support" else 0.6
-        material = mg.MeshLambertMaterial(color=_hex(OBSTACLE_COLOR), transparent=True,
-                                          opacity=opacity)  # fmt: skip
-        shape = o["shape"]
-        if shape == "plane":
-            frame = _plane_frame(np.asarray(o["normal"], float))
-            matrix = np.eye(4)
-            matrix[:3, :3] = frame
-            matrix[:3, 3] = np.asarray(o["point"], float) - frame[:, 2] * 0.0025
-            node.set_object(mg.Box([2.0, 2.0, 0.005]), material)
-            node.set_transform(matrix)
-            continue
-        matrix = pose_matrix(o["pose"], f"obstacle {o['id']}")
-        if shape == "box":
-            node.set_object(mg.Box(list(o["size"])), material)
-        elif shape == "sphere":
-            node.set_object(mg.Sphere(float(o["radius"])), material)
-        elif shape == "cylinder":  # meshcat's cylinder runs along its y axis
-            matrix = matrix @ np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])
-            node.set_object(mg.Cylinder(float(o["length"]), float(o["radius"])), material)
-        else:
-            from scipy.spatial import ConvexHull
-
-            points = np.asarray(o["vertices"], float)
-            hull = ConvexHull(points)
-            node.set_object(mg.TriangularMeshGeometry(points, hull.simplices), material)
-        node.set_transform(matrix)
-    for name, entry in (collisions or {}).items():
-        if not entry or not entry.get("samples") or paths is None or name not in paths:
-            continue
-        t, xyz = paths[name]
-        k = int(np.argmin(np.abs(np.asarray(t) - entry["worst"]["t"])))
-        node = vis["task"]["collisions"][name]
-        node.set_object(mg.Sphere(0.02), mg.MeshLambertMaterial(color=_hex(COLLISION_COLOR)))
-        node.set_transform(_translation(np.asarray(xyz[k], float)))

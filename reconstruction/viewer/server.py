@@ -17,12 +17,8 @@ import pinocchio as pin
 
 from tacit.core.errors import InputError
 from tacit.reconstruction.methods import Replay
-from tacit.reconstruction.viewer.scene import (
-    ReplayScene,
-    ViewerConfig,
-    build_replay_scene,
-    pose_matrix,
-)
+from tacit.reconstruction.viewer.scene import ReplayScene, ViewerConfig, build_replay_scene
+from tacit.reconstruction.viewer.shapes import pose_matrix
 
 
 # ----- a reconstruction folder, served live --------------------------------------------------

@@ -7,7 +7,9 @@ import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from tacit.core.pose import check_pose7
 from tacit.features.constraints.base import Cone, PlaneDrawing
 from tacit.reconstruction.methods import hex_color
 
@@ -127,4 +129,20 @@ def _draw_cone(node: Any, cone: Cone, apex: np.ndarray, color: tuple) -> None:
 def _translation(xyz: np.ndarray) -> np.ndarray:
     matrix = np.eye(4)
     matrix[:3, 3] = xyz
+    return matrix
+
+
+def pose_matrix(pose: Any, what: str = "pose") -> np.ndarray:
+    """A (4, 4) homogeneous matrix from a pinocchio SE3, a (4, 4) array or 7 numbers
+    ``[x, y, z, qx, qy, qz, qw]`` (scalar-last quaternion, as in ``metrics.json``; checked by
+    ``core.pose.check_pose7``)."""
+    if hasattr(pose, "homogeneous"):
+        return np.array(pose.homogeneous, dtype=float)
+    arr = np.asarray(pose, dtype=float)
+    if arr.shape == (4, 4):
+        return arr.copy()
+    position, quat = check_pose7(arr, what)
+    matrix = np.eye(4)
+    matrix[:3, :3] = Rotation.from_quat(quat).as_matrix()
+    matrix[:3, 3] = position
     return matrix
