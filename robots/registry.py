@@ -11,7 +11,7 @@ and a joint CSV holds plain radians.
 The example-robot-data prefix is found through the installed distribution's file list, then
 through ``cmeel.prefix`` beside any ``sys.path`` entry.
 
-Mesh files are resolved once, at load, the way ROS tools resolve them (:func:`package_roots`):
+Mesh files are resolved once, at load, the way ROS tools resolve them (``robots.meshes``):
 ``package://NAME/rest`` is ``rest`` inside the package folder NAME, found above the URDF (a
 folder named NAME, or whose ``package.xml`` names NAME), then in ``ROS_PACKAGE_PATH`` and
 ``AMENT_PREFIX_PATH``, then in example-robot-data's own share prefix (where
@@ -23,9 +23,6 @@ relative to the URDF's folder. A mesh that cannot be found is reported by
 from __future__ import annotations
 
 import functools
-import importlib.metadata
-import os
-import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -35,8 +32,8 @@ import pinocchio as pin
 
 from tacit.core.errors import InputError
 from tacit.robots.kinematics import SymbolicKinematics, frame_id
+from tacit.robots.meshes import _resolve_meshes, robots_dir
 
-_ROBOTS_SUBDIR = Path("share") / "example-robot-data" / "robots"
 _CONTINUOUS_LIMIT = 2.0 * np.pi  # [rad] range given to continuous joints
 _DEFAULT_VELOCITY = 2.0  # [rad/s] or [m/s] when a URDF gives no (or a zero) velocity limit
 
@@ -294,113 +291,6 @@ class Robot:
         """Per sample: all joints inside their position limits (+ ``tol``), (N,) bool."""
         q = np.atleast_2d(q)
         return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=1)
-
-
-def robots_dir() -> Path:
-    """The example-robot-data ``robots`` folder (``<prefix>/share/example-robot-data/robots``)."""
-    candidates: list[Path] = []
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-        candidates.append(Path(dist.locate_file("cmeel.prefix")) / _ROBOTS_SUBDIR)
-    except importlib.metadata.PackageNotFoundError:
-        pass
-    candidates += [Path(p) / "cmeel.prefix" / _ROBOTS_SUBDIR for p in sys.path if p]
-    candidates.append(Path(pin.__file__).resolve().parents[4] / _ROBOTS_SUBDIR)
-    for path in candidates:
-        if path.is_dir():
-            return path
-    raise InputError(
-        "example-robot-data is not installed (looked for cmeel.prefix/share/example-robot-data/"
-        "robots beside site-packages); install it with `pip install example-robot-data`",
-        "robot",
-    )
-
-
-def package_roots(name: str, urdf: Path) -> list[Path]:
-    """Candidate folders of ROS package ``name`` for a URDF at ``urdf``, in search order.
-
-    As ROS tools look for them: a folder above the URDF named ``name`` (or whose
-    ``package.xml`` says ``<name>name</name>``); ``ROS_PACKAGE_PATH`` entries (the entry itself
-    when so named, else ``entry/name``); ``AMENT_PREFIX_PATH`` prefixes (``prefix/share/name``);
-    example-robot-data's share prefix (``<prefix>/share/name``, and its ``robots/name``).
-    Only existing folders are returned.
-    """
-    found: list[Path] = []
-    for parent in urdf.parents:
-        if parent.name == name or _package_xml_name(parent) == name:
-            found.append(parent)
-    for entry in filter(None, os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)):
-        root = Path(entry).expanduser()
-        found += [root] if root.name == name else [root / name]
-    for entry in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
-        found.append(Path(entry).expanduser() / "share" / name)
-    try:
-        robots = robots_dir()
-    except InputError:  # example-robot-data absent: the other places may still have it
-        pass
-    else:
-        found += [robots.parents[1] / name, robots / name]
-    unique: list[Path] = []
-    for path in found:
-        if path.is_dir() and path not in unique:
-            unique.append(path)
-    return unique
-
-
-def _package_xml_name(folder: Path) -> str | None:
-    manifest = folder / "package.xml"
-    if not manifest.is_file():
-        return None
-    try:
-        return (ET.parse(manifest).getroot().findtext("name") or "").strip() or None
-    except (ET.ParseError, OSError):
-        return None
-
-
-def resolve_mesh(uri: str, urdf: Path) -> tuple[Path | None, str]:
-    """The file a URDF mesh ``filename`` names, or ``None`` and why it cannot be found.
-
-    ``package://NAME/rest``: ``rest`` in the first of :func:`package_roots` that has it;
-    ``file://path`` and plain paths: absolute, or relative to the URDF's folder.
-    """
-    if uri.startswith("package://"):
-        name, _, rest = uri[len("package://") :].partition("/")
-        roots = package_roots(name, urdf)
-        for root in roots:
-            if (root / rest).is_file():
-                return Path(os.path.abspath(root / rest)), ""
-        if not roots:
-            return None, (
-                f"mesh {uri}: package '{name}' not found (looked above the URDF, in "
-                "ROS_PACKAGE_PATH, AMENT_PREFIX_PATH and example-robot-data's share folder)"
-            )
-        return None, f"mesh {uri}: no file '{rest}' in package '{name}' ({roots[0]})"
-    path = Path(uri[len("file://") :] if uri.startswith("file://") else uri).expanduser()
-    if not path.is_absolute():
-        path = urdf.parent / path
-    if path.is_file():
-        return Path(os.path.abspath(path)), ""
-    return None, f"mesh {uri}: file not found ({path})"
-
-
-def _resolve_meshes(xml: str, urdf: Path) -> tuple[str, tuple[str, ...]]:
-    """The URDF with every mesh ``filename`` made an absolute path, and one reason per mesh
-    that cannot be found (those keep their original ``filename``)."""
-    root = ET.fromstring(xml)
-    missing: list[str] = []
-    changed = False
-    for mesh in root.iter("mesh"):
-        uri = mesh.get("filename")
-        if not uri:
-            continue
-        path, reason = resolve_mesh(uri, urdf)
-        if path is None:
-            if reason not in missing:
-                missing.append(reason)
-        elif str(path) != uri:
-            mesh.set("filename", str(path))
-            changed = True
-    return (ET.tostring(root, encoding="unicode") if changed else xml), tuple(missing)
 
 
 def known_robots() -> list[str]:
