@@ -328,7 +328,8 @@ def reconstruct(
     velocity = joint_limits(robot, options)[2]
     raise_failures(speed_failures(spec, robot, knots.t, q_init, judge, velocity))
     with watch.part("collision rows"):
-        rows = laid_out_rows(spec, robot, world, knots.t, q_init, config)
+        row_notes: list[str] = []
+        rows = laid_out_rows(spec, robot, world, knots.t, q_init, config, row_notes)
     problem, result, generation, effort_info, start, notes = _optimise(
         spec, robot, reference, cache, chosen, rows, q_init, previous, config, watch
     )
@@ -345,7 +346,7 @@ def reconstruct(
     others = {name: Replay(b.t, b.q, b.solve_time) for name, b in baselines.items()}
     run = Reconstruction(
         spec, robot, result, cloned, {}, baselines=others, demo=demo, surfaces=surfaces,
-        config=config, world=world, timings=watch, notes=tuple(notes),
+        config=config, world=world, timings=watch, notes=(*row_notes, *notes),
         placed=None if plan is None else plan.summary(),
     )  # fmt: skip
     with watch.part("metrics"):

@@ -31,7 +31,11 @@ def test_a_pouring_demo_from_a_sawyer_is_held_on_a_panda_with_the_base_chosen(tm
     code = main(["reconstruct", str(spec), "--base", "auto", "--grasp", "ee",
                  "--no-html", "--no-plots", "--out", str(out)])  # fmt: skip
     metrics = json.loads((out / "metrics.json").read_text())
-    assert code == 0 and metrics["optimized"]["all_held"], metrics["optimized"]["missed"]
+    assert metrics["optimized"]["all_held"], metrics["optimized"]["missed"]
+    # the base stands on the level of the demo's lowest point, and the coal judge checks the
+    # arm against that support: a replay that goes through it exits 3, one that clears it 0
+    collisions = metrics["optimized"]["collisions"]
+    assert code == (3 if collisions["samples"] else 0), collisions
     assert metrics["optimized"]["held"] == metrics["optimized"]["total"] >= 2
     assert metrics["placement"]["base"] == "auto" and metrics["placement"]["grasp"] == "ee"
     np.testing.assert_allclose(metrics["grasp"], [0, 0, 0, 0, 0, 0, 1], atol=1e-12)

@@ -53,6 +53,9 @@ class CollisionSettings:
     clearance: float = 0.01  # [m] every link from every obstacle and from the other links
     contact_clearance: float = 0.0  # [m] the gripper from an approved contact's support
     rows: bool = True  # False: no collision rows (the judge still reports)
+    # [1] rows laid out at the warm start beyond which the solve goes without them (a note
+    # says so; the judge still reports): building a solver of more rows costs minutes
+    max_rows: int = 2000
     broad: float = 0.03  # [m] entries nearer than this at the warm start get a row
     band: float = 0.001  # [m] ... when within this of their part's nearest sphere there
     rounds: int = 3  # [1] re-solves with the rows a solution was missing

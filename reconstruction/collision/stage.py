@@ -43,16 +43,27 @@ def checked_world(spec, robot, world, chosen_base: bool):
     return world
 
 
-def laid_out_rows(spec, robot, world, t, q_init, config: ReconstructionConfig):
-    """The collision rows laid out at the warm start, or None (``--no-collisions``, or an arm
-    without collision meshes)."""
+def laid_out_rows(spec, robot, world, t, q_init, config: ReconstructionConfig, notes=None):
+    """The collision rows laid out at the warm start, or None (``--no-collisions``, an arm
+    without collision meshes, or more rows than ``CollisionSettings.max_rows``: then a line in
+    ``notes`` says so, and the judge still reports every method's collisions)."""
     if not config.collisions.rows or robot._missing_meshes or not robot.collision_model.ngeoms:
         return None
     from tacit.reconstruction.collision.exempt import Exemptions
     from tacit.reconstruction.collision.rows import collision_rows
 
     exemptions = Exemptions.of(spec, world, robot.base.translation)
-    return collision_rows(robot, world, exemptions, config.collisions, t, q_init, config.carried)
+    rows = collision_rows(robot, world, exemptions, config.collisions, t, q_init, config.carried)
+    limit = config.collisions.max_rows
+    if rows is not None and rows.count > limit:
+        if notes is not None:
+            notes.append(
+                f"note: {rows.count} collision rows near the warm start exceed the budget of "
+                f"{limit}: solved without them (the judge still checks every method; "
+                "--no-collisions says the same without this note)"
+            )
+        return None
+    return rows
 
 
 def collision_metrics(metrics: dict, run: Reconstruction, generation: dict | None) -> None:
