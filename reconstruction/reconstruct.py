@@ -372,6 +372,8 @@ def _optimise(spec, robot, reference, cache, chosen, rows, q_init, previous, con
     the collision rows' figures, the effort rows' figures, the start used and notes."""
     options, judge = config.optimizer, config.judge
     warm_structure = None if previous is None else previous.structure
+    # one cache across the rounds: an effort round with fresh offsets only changes parameters
+    cache = cache if cache is not None else SolverCache(size=2)
 
     last: dict[str, Any] = {"collision": rows, "effort": None}  # what the last build had
 

@@ -63,3 +63,27 @@ def test_metrics_document_records_the_payload_and_the_table_has_an_effort_row(ro
     assert doc["optimized"]["effort"]["payload"] == 1.5
     row = [line for line in comparison_table(doc).splitlines() if line.startswith("peak effort")]
     assert len(row) == 1 and f"{doc['optimized']['effort']['max_share']:.2f}" in row[0]
+
+
+def test_an_effort_round_with_fresh_offsets_reuses_the_compiled_solver(robot, monkeypatch):
+    """The rounds of one optimisation share a solver cache even when the caller gives none:
+    rows at the same knots with other offsets change parameters only (no second build)."""
+    from dataclasses import replace
+
+    import tacit.reconstruction.reconstruct as rec
+    from tacit.reconstruction.reconstruct import ReconstructionConfig
+
+    cached = []
+    real = rec.enforce_efforts
+
+    def spy(problem, result, robot_, build, show_progress=False):
+        out = real(problem, result, robot_, build, show_progress)
+        rows = spline_offsets(problem.t, problem.joint_positions(result.x), np.arange(3))
+        moved = replace(rows, velocity=rows.velocity + 0.01)
+        cached.extend([build(rows).cached, build(moved).cached])
+        return out
+
+    monkeypatch.setattr(rec, "enforce_efforts", spy)
+    config = ReconstructionConfig(show_progress=False, replay_html=False, plots=False)
+    rec.reconstruct(_still_spec(robot, duration=1.0), robot, config=config)
+    assert cached == [False, True]
