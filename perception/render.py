@@ -445,6 +445,38 @@ def default_world_tag2world(traj: Trajectory) -> DualQuaternion:
     return DualQuaternion.from_pq(position, [0.0, 0.0, 0.0, 1.0])
 
 
+def _check_render(traj: Trajectory, level: str, object_tag_id: int, world_tag_id: int) -> None:
+    if level not in LEVELS:
+        raise InputError(f"unknown noise level {level!r}: expected one of {', '.join(LEVELS)}")
+    if object_tag_id == world_tag_id:
+        raise InputError("the object tag and the world tag need different ids")
+    if len(traj) < 2:
+        raise InputError("fewer than 2 samples to render", traj.source)
+
+
+def _film(scene, sub_poses: np.ndarray, out_dir: Path, fps: float, size, nuisance, rng) -> Path:
+    """Write every frame of ``sub_poses`` (n_frames, sub_frames, 4, 4) and return the video's
+    path; nothing half-written: the video appears only when complete."""
+    from tacit.core.progress import progress
+
+    writer, partial, video = _open_writer(out_dir, fps, size)
+    phase = rng.uniform(0.0, 2.0 * math.pi, 2)
+    n_frames = len(sub_poses)
+    done = False
+    try:
+        for k in progress(range(n_frames), "render", total=n_frames):
+            ideal = scene.frame(sub_poses[k])
+            writer.write(scene.finish(ideal, k / fps, nuisance, rng, phase))
+        done = True
+    finally:
+        writer.release()
+        if done:
+            os.replace(partial, video)
+        else:
+            partial.unlink(missing_ok=True)
+    return video
+
+
 def render_video(
     traj: Trajectory,
     out_dir: Path,
@@ -476,14 +508,8 @@ def render_video(
     -------
     RenderResult with the files, the camera, the tags and the ground truth at the frame times.
     """
-    from tacit.core.progress import progress
 
-    if level not in LEVELS:
-        raise InputError(f"unknown noise level {level!r}: expected one of {', '.join(LEVELS)}")
-    if object_tag_id == world_tag_id:
-        raise InputError("the object tag and the world tag need different ids")
-    if len(traj) < 2:
-        raise InputError("fewer than 2 samples to render", traj.source)
+    _check_render(traj, level, object_tag_id, world_tag_id)
     nuisance = LEVELS[level]
     rng = np.random.default_rng(seed)
     out_dir = Path(out_dir)
@@ -525,20 +551,7 @@ def render_video(
         rng,
     )
     camera_file = out_dir / CAMERA_NAME
-    writer, partial, video = _open_writer(out_dir, fps, camera.size)
-    phase = rng.uniform(0.0, 2.0 * math.pi, 2)
-    done = False
-    try:
-        for k in progress(range(n_frames), "render", total=n_frames):
-            ideal = scene.frame(sub_poses[k])
-            writer.write(scene.finish(ideal, k / fps, nuisance, rng, phase))
-        done = True
-    finally:
-        writer.release()
-        if done:  # nothing half-written: the video appears only when complete
-            os.replace(partial, video)
-        else:
-            partial.unlink(missing_ok=True)
+    video = _film(scene, sub_poses, out_dir, fps, camera.size, nuisance, rng)
     camera.write(camera_file)
     truth = Trajectory(t_frames - t_frames[0], truth_p, truth_q, source=f"{traj.source} (frames)")
     return RenderResult(

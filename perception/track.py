@@ -366,21 +366,7 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
     world_stride = max(1, (frames.total or 0) // config.world_frames)
     object_roi = world_roi = None  # search windows (x0, y0, x1, y1) in the rectified frame
     last_seen, rescued = -1, 0
-    # motion blur smears the bits of a moving tag: the contour-based ArUco candidates with full
-    # error correction still find it near where it was; the template alignment then checks it
-    rescue = (
-        TagDetector(
-            replace(
-                config.detector,
-                refine="none",
-                valid_bit_threshold=0.8,
-                error_correction_rate=1.0,
-                pixels_per_cell=6,
-            )
-        )
-        if config.blur_rescue
-        else None
-    )
+    rescue = _rescue_detector(config)
     for t, image in progress(frames, f"track {Path(source).name}", total=frames.total):
         n_frames += 1
         shape = image.shape[:2]
@@ -426,18 +412,7 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
                 world_seen += 1
                 if world_roi is None:  # the camera and the world tag do not move
                     world_roi = _window(corners, frame.shape, config.search_margin)
-    if not obj:
-        raise InputError(
-            f"object tag id {config.object_tag} ({config.detector.family}) never seen in "
-            f"{n_frames} frames",
-            str(source),
-        )
-    if len(obj) < 2:
-        raise InputError(
-            f"object tag id {config.object_tag} seen in only 1 of {n_frames} frames; "
-            "a trajectory needs at least 2",
-            str(source),
-        )
+    _check_object_seen(len(obj), n_frames, config, source)
     t_obj = np.asarray(t_obj)
     choice, flips = resolve_ambiguity(
         t_obj, obj, config.ambiguity_ratio, config.max_rotation_step, config.reseed_gap
@@ -448,24 +423,8 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
     errors = np.stack([c.error for c in obj])[rows, choice]
     object2camera = DualQuaternion.from_matrix(_to_matrices(rvec, tvec))
 
-    world_tag2camera, camera2world, inliers = None, None, 0
-    if config.world_tag is not None:
-        if not world:
-            raise InputError(
-                f"world tag id {config.world_tag} ({config.detector.family}) never seen in "
-                f"{n_frames} frames",
-                str(source),
-            )
-        world_tag2camera, inliers = estimate_static_pose(world, config.world_inlier_angle)
-        world_tag2world = (
-            DualQuaternion.from_pq(config.world_pose[:3], config.world_pose[3:])
-            if config.world_pose is not None
-            else DualQuaternion.identity()
-        )
-        camera2world = world_tag2world * world_tag2camera.inverse()
-        object2world = camera2world * object2camera
-    else:
-        object2world = object2camera
+    world_tag2camera, camera2world, inliers = _world_frame(world, n_frames, config, source)
+    object2world = object2camera if camera2world is None else camera2world * object2camera
     traj = Trajectory(t_obj, object2world.position, object2world.quat, source=str(source))
     traj = traj.continuous()
     if config.tool_offset is not None:
@@ -484,3 +443,55 @@ def track(source: str | os.PathLike, camera: Camera, config: TrackConfig) -> Tra
         rescued=rescued,
         frame_shape=shape,
     )
+
+
+def _rescue_detector(config: TrackConfig) -> TagDetector | None:
+    """Motion blur smears the bits of a moving tag: the contour-based ArUco candidates with full
+    error correction still find it near where it was; the template alignment then checks it."""
+    if not config.blur_rescue:
+        return None
+    return TagDetector(
+        replace(
+            config.detector,
+            refine="none",
+            valid_bit_threshold=0.8,
+            error_correction_rate=1.0,
+            pixels_per_cell=6,
+        )
+    )
+
+
+def _check_object_seen(seen: int, n_frames: int, config: TrackConfig, source) -> None:
+    """A trajectory needs the object tag in at least two frames."""
+    if not seen:
+        raise InputError(
+            f"object tag id {config.object_tag} ({config.detector.family}) never seen in "
+            f"{n_frames} frames",
+            str(source),
+        )
+    if seen < 2:
+        raise InputError(
+            f"object tag id {config.object_tag} seen in only 1 of {n_frames} frames; "
+            "a trajectory needs at least 2",
+            str(source),
+        )
+
+
+def _world_frame(world: list, n_frames: int, config: TrackConfig, source):
+    """``(world_tag2camera, camera2world, inliers)`` from the world tag's views; Nones and 0
+    without a world tag (the trajectory then stays in the camera frame)."""
+    if config.world_tag is None:
+        return None, None, 0
+    if not world:
+        raise InputError(
+            f"world tag id {config.world_tag} ({config.detector.family}) never seen in "
+            f"{n_frames} frames",
+            str(source),
+        )
+    world_tag2camera, inliers = estimate_static_pose(world, config.world_inlier_angle)
+    world_tag2world = (
+        DualQuaternion.from_pq(config.world_pose[:3], config.world_pose[3:])
+        if config.world_pose is not None
+        else DualQuaternion.identity()
+    )
+    return world_tag2camera, world_tag2world * world_tag2camera.inverse(), inliers

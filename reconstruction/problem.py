@@ -468,22 +468,12 @@ def build_problem(
     """
     options = options or OptimizerOptions()
     judge = judge or JudgeConfig()
-    kin = robot.kinematics
-    nq = int(robot.nq)
     t = knot_times(spec, options)
     k_count = len(t)
     h = np.diff(t)  # (K-1,) [s] knot spacings
 
-    x_q = ca.MX.sym("q", nq, k_count)
-    # the base placement is a parameter, or decision variables when the optimiser places the
-    # arm (reconstruction.placement); the grasp is part of the structure: its zeros make the
-    # Hessian 30 % cheaper
-    placement = BaseVariables(robot, base)
-    grasp = (ca.DM(robot.grasp.translation), ca.DM(robot.grasp.rotation))
-    pos, rot_h = kin.object_pose.map(k_count)(x_q, placement.position, placement.rotation, *grasp)
-    rv = ca.reshape(rot_h, 9, k_count)  # column k = vec(R_k)
-    ctx = KnotContext(t, pos, rv, options, judge)
-    placement.attach(ctx, pos)
+    x_q, placement, ctx = knot_poses(robot, base, t, options, judge)
+    pos, rv = ctx.position, ctx.rotation
 
     # --- the anchors and the constraints, each writing its own rows ---------------------------
     covered = task_rows(spec, ctx)
@@ -496,16 +486,14 @@ def build_problem(
 
     knots = Knots(t, pos, rv, qd, qdd)
     cost = objective(ctx, spec, options, judge, reference, knots, covered)
-    owners, slacks, scale, free, pulled = (
-        cost.owners, cost.slacks, cost.scale, cost.free, cost.pulled
-    )  # fmt: skip
+    owners = cost.owners
 
     extras = ctx.extras
-    x = ca.vertcat(ca.vec(x_q), slacks, *[e.symbol for e in extras], placement.symbol)
+    x = ca.vertcat(ca.vec(x_q), cost.slacks, *[e.symbol for e in extras], placement.symbol)
     p_all = ctx.parameter_symbol()
     g_all = ca.vertcat(*ctx.rows)
     signature, structure, options = structure_of(
-        robot, ctx, pulled, options, placement, collision, effort_key, warm_structure
+        robot, ctx, cost.pulled, options, placement, collision, effort_key, warm_structure
     )
     cache = cache if cache is not None else SolverCache(size=1)
     misses = cache.misses
@@ -516,14 +504,7 @@ def build_problem(
     owner_rows, slack_index = row_owners(ctx, owners)
     n_extra = sum(e.symbol.numel() for e in extras)
     offsets = np.r_[0, np.cumsum([e.symbol.numel() for e in extras])][:-1]
-    n_slack = len(owners)
-    x_lb = np.concatenate(
-        [np.tile(q_lo, k_count), np.zeros(n_slack), np.full(n_extra, -np.inf), placement.lb]
-    )
-    # slacks fixed at zero (IPOPT then removes them): the rows are hard at their aims
-    x_ub = np.concatenate(
-        [np.tile(q_hi, k_count), np.zeros(n_slack), np.full(n_extra, np.inf), placement.ub]
-    )
+    x_lb, x_ub = decision_bounds(q_lo, q_hi, k_count, len(owners), n_extra, placement)
     return Problem(
         spec=spec,
         solver=solver,
@@ -531,7 +512,7 @@ def build_problem(
         pose_function=ca.Function("poses", [x, p_all], [pos, rv]),
         rows_function=ca.Function("rows", [x, p_all], [g_all]),
         t=t,
-        nq=nq,
+        nq=int(robot.nq),
         joint_names=tuple(robot.joint_names),
         x_lb=x_lb,
         x_ub=x_ub,
@@ -543,17 +524,52 @@ def build_problem(
             Owner(o.id, o.kind, slack_index[o.id], tuple(owner_rows[o.id])) for o in owners
         ),
         slack_max=np.array([o.slack_upper for o in owners], float),
-        slack_scale=scale,
+        slack_scale=cost.scale,
         placement=placement,
         extras=tuple((e, int(off)) for e, off in zip(extras, offsets, strict=True)),
         n_extra=n_extra,
         options=options,
         judge=judge,
-        free_knots=free,
+        free_knots=cost.free,
         objective_function=ca.Function("objective", [x, p_all], [cost.f]),
         structure=structure,
         cached=cache.misses == misses,
     )
+
+
+def knot_poses(
+    robot: Robot, base: BasePlan | None, t: np.ndarray, options: OptimizerOptions, judge
+) -> tuple[ca.MX, BaseVariables, KnotContext]:
+    """The joint knots ``q`` (nq, K), the base (a parameter, or decision variables when the
+    optimiser places the arm: ``reconstruction.placement``) and the knot context over the
+    object's poses at the knots. The grasp is part of the structure: its zeros make the
+    Hessian cheaper."""
+    k_count = len(t)
+    x_q = ca.MX.sym("q", int(robot.nq), k_count)
+    placement = BaseVariables(robot, base)
+    grasp = (ca.DM(robot.grasp.translation), ca.DM(robot.grasp.rotation))
+    pose = robot.kinematics.object_pose.map(k_count)
+    pos, rot_h = pose(x_q, placement.position, placement.rotation, *grasp)
+    rv = ca.reshape(rot_h, 9, k_count)  # column k = vec(R_k)
+    ctx = KnotContext(t, pos, rv, options, judge)
+    placement.attach(ctx, pos)
+    return x_q, placement, ctx
+
+
+def decision_bounds(
+    q_lo: np.ndarray,
+    q_hi: np.ndarray,
+    k_count: int,
+    n_slack: int,
+    n_extra: int,
+    placement: BaseVariables,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of ``[vec(q), slacks, extras, base]``: the joint limits at every knot, the slacks
+    fixed at zero (IPOPT then removes them: the rows are hard at their aims), the extras free,
+    the base within its search box."""
+    lb = [np.tile(q_lo, k_count), np.zeros(n_slack), np.full(n_extra, -np.inf), placement.lb]
+    ub = [np.tile(q_hi, k_count), np.zeros(n_slack), np.full(n_extra, np.inf), placement.ub]
+    return np.concatenate(lb), np.concatenate(ub)
 
 
 def joint_limits(

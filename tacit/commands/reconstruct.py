@@ -70,6 +70,32 @@ def register(sub) -> None:
         "6 joints, a small arm); auto (default): full where the arm can hold it, else "
         "position, with a note",
     )
+    _add_world_flags(p)
+    knots = p.add_mutually_exclusive_group()
+    knots.add_argument("--knots", type=int, help="number of knots K (default: from --rate)")
+    knots.add_argument(
+        "--rate",
+        type=float,
+        default=defaults.KNOT_RATE,
+        help=f"knot rate [Hz] (default {defaults.KNOT_RATE:g}, at least {MIN_RATE:g})",
+    )
+    p.add_argument(
+        "--baselines",
+        metavar="LIST",
+        help="methods to compare the optimiser with, comma-separated: cloned (naive cloning), "
+        "dmp (a Cartesian dynamic movement primitive of the demonstration, to the spec's start "
+        "and goal), keyframes (minimum-jerk through start, waypoints and goal), or all, or "
+        "none; each is written as <method>.csv and judged alike (default: cloned with --demo; "
+        "cloned and dmp need --demo)",
+    )
+    _add_output_flags(p)
+    add_demo_flags(p)
+    p.set_defaults(run=run)
+
+
+def _add_world_flags(p: argparse.ArgumentParser) -> None:
+    """The scene, the carried object and the margins kept from them (docs/formats.md,
+    Collisions)."""
     p.add_argument(
         "--scene",
         metavar="SCENE",
@@ -102,23 +128,10 @@ def register(sub) -> None:
         action="store_true",
         help="no collision rows in the optimiser (the judge still reports collisions)",
     )
-    knots = p.add_mutually_exclusive_group()
-    knots.add_argument("--knots", type=int, help="number of knots K (default: from --rate)")
-    knots.add_argument(
-        "--rate",
-        type=float,
-        default=defaults.KNOT_RATE,
-        help=f"knot rate [Hz] (default {defaults.KNOT_RATE:g}, at least {MIN_RATE:g})",
-    )
-    p.add_argument(
-        "--baselines",
-        metavar="LIST",
-        help="methods to compare the optimiser with, comma-separated: cloned (naive cloning), "
-        "dmp (a Cartesian dynamic movement primitive of the demonstration, to the spec's start "
-        "and goal), keyframes (minimum-jerk through start, waypoints and goal), or all, or "
-        "none; each is written as <method>.csv and judged alike (default: cloned with --demo; "
-        "cloned and dmp need --demo)",
-    )
+
+
+def _add_output_flags(p: argparse.ArgumentParser) -> None:
+    """Where the replay goes, what is written beside it and what it starts from."""
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--no-html", action="store_true", help="do not write replay.html")
     p.add_argument("--no-plots", action="store_true", help="do not write speed.png, errors.png")
@@ -139,8 +152,6 @@ def register(sub) -> None:
         "folder (solver_state.npz), when the problem's structure is the same (a moved "
         "waypoint, a changed tolerance); otherwise a one-line note and the usual start",
     )
-    add_demo_flags(p)
-    p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
