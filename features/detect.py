@@ -26,7 +26,8 @@ from tacit.features.config import DetectionConfig
 from tacit.features.detectors.intermediary_point import grid_parameters
 from tacit.features.detectors.signals import Signals, prepare
 from tacit.features.detectors.surface_inference import infer_surfaces as infer_planes
-from tacit.features.io import Feature, assign_ids
+from tacit.features.feature import Feature
+from tacit.features.io import assign_ids
 from tacit.features.kind import Run, names, run_order
 from tacit.features.nesting import nest
 from tacit.perception.surfaces import face_demo

@@ -30,7 +30,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from typing import Any
 
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 from tacit.features.kind import registry
 
 INSIDE = 0.5  # [1] share of a detail's duration that lies inside its phase ...

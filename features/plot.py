@@ -20,7 +20,7 @@ from tacit.core.fileio import atomic_open
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.signals import Signals
 from tacit.features.detectors.surface_proximity import _plane
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 from tacit.features.kind import names, registry
 
 

@@ -29,9 +29,9 @@ from typing import Any
 
 from tacit.core.errors import InputError
 from tacit.core.pose import check_quaternion
+from tacit.features.checks import TIME_SLACK, check_nonzero, show_value
 
 SCHEMA_FILES = {"features": "features.schema.json", "spec": "spec.schema.json"}
-TIME_SLACK = 1e-6  # [s] rounding slack when comparing times
 
 
 @cache
@@ -120,7 +120,7 @@ def _check_types(feature: dict, path: str) -> None:
     for key in ("t_start", "t_end", "score"):
         value = feature.get(key, 0.0)
         if isinstance(value, bool) or not isinstance(value, number):
-            raise InputError(f"expected number, got {_show(value)}", f"{path}.{key}")
+            raise InputError(f"expected number, got {show_value(value)}", f"{path}.{key}")
     if feature["approved"] not in (True, False, None):
         raise InputError(f"expected true, false or null, got {feature['approved']!r}", path)
 
@@ -155,11 +155,11 @@ def _features_consistent(doc: dict, where: str) -> None:
         _check_interval(feature, path, where)
         for key in ("direction", "axis"):
             if key in feature:
-                _check_nonzero(feature[key], f"{path}.{key}", where)
+                check_nonzero(feature[key], f"{path}.{key}", where)
         if "orientation" in feature:
             _check_quaternion(feature["orientation"], f"{path}.orientation", where)
     for i, surface in enumerate(doc.get("surfaces", [])):
-        _check_nonzero(surface["normal"], f"$.surfaces[{i}].normal", where)
+        check_nonzero(surface["normal"], f"$.surfaces[{i}].normal", where)
     _check_parents(doc["features"], where)
 
 
@@ -183,7 +183,7 @@ def validate_spec(doc: Any, where: str = "spec") -> None:
             )
         for key in ("direction", "axis"):
             if key in c:
-                _check_nonzero(c[key], f"{path}.{key}", where)
+                check_nonzero(c[key], f"{path}.{key}", where)
         if "orientation" in c:
             _check_quaternion(c["orientation"], f"{path}.orientation", where)
         kinds[c["kind"]].validate(c, path, where)  # the kind's own checks
@@ -238,18 +238,6 @@ def _json_path(parts) -> str:
         else:
             out += f"[{json.dumps(part)}]"
     return out
-
-
-def _show(value: Any) -> str:
-    """A short rendering of a JSON value for messages."""
-    text = json.dumps(value)
-    if len(text) <= 40:
-        return text
-    if isinstance(value, dict):
-        return "an object"
-    if isinstance(value, list):
-        return f"a list of {len(value)} items"
-    return text[:37] + "..."
 
 
 _TYPE_WORDS = {
@@ -319,7 +307,7 @@ def _describe(err) -> tuple[str, str]:
     """(JSON path, message) for one ``jsonschema`` error, in the user's terms."""
     parts = list(err.absolute_path)
     value, schema, kind = err.instance, err.schema, err.validator
-    got = _show(value)
+    got = show_value(value)
     if kind == "type":
         types = schema["type"] if isinstance(schema["type"], list) else [schema["type"]]
         return _json_path(
@@ -352,9 +340,9 @@ def _describe(err) -> tuple[str, str]:
             f"unknown field{what}: {hint}expected one of {allowed}",
         )
     if kind == "const":
-        return _json_path(parts), f"expected {_show(err.validator_value)}, got {got}"
+        return _json_path(parts), f"expected {show_value(err.validator_value)}, got {got}"
     if kind == "enum":
-        options = ", ".join(_show(v) for v in err.validator_value)
+        options = ", ".join(show_value(v) for v in err.validator_value)
         return _json_path(parts), f"expected one of {options}, got {got}"
     if kind in ("minItems", "maxItems"):
         lo, hi = schema.get("minItems"), schema.get("maxItems")
@@ -424,15 +412,6 @@ def _check_parents(features: list[dict], where: str) -> None:
                 f"of {top[parent]!r}",
                 path,
             )
-
-
-def _norm(values: list[float]) -> float:
-    return math.sqrt(sum(v * v for v in values))
-
-
-def _check_nonzero(vector: list[float], path: str, where: str) -> None:
-    if _norm(vector) < 1e-9:
-        raise InputError(f"expected a non-zero direction, got {_show(vector)}", f"{where}: {path}")
 
 
 def _check_quaternion(quat: list[float], path: str, where: str) -> None:

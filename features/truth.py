@@ -26,11 +26,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tacit.core.trajectory import Trajectory
-from tacit.features import io
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors import common
 from tacit.features.detectors.axis_hold import mean_axes
 from tacit.features.detectors.band import longest_intervals
+from tacit.features.feature import FORMAT, VERSION
 from tacit.features.kind import Run, run_order
 from tacit.features.nesting import nest_dicts
 
@@ -90,8 +90,8 @@ def labels_document(
 ) -> dict:
     """A ground-truth labels file (the features format, docs/formats.md) around ``labels``."""
     return {
-        "format": io.FORMAT,
-        "version": io.VERSION,
+        "format": FORMAT,
+        "version": VERSION,
         "demo": demo,
         "parameters": (config or DetectionConfig()).to_dict(),
         "surfaces": list(surfaces),

@@ -181,19 +181,18 @@ def enforce_efforts(
     result: Result,
     robot: Robot,
     build: Callable[[EffortRows], Problem],
-    show_progress: bool = False,
+    solve: Callable[[Problem, np.ndarray], Result],
 ) -> tuple[Problem, Result, dict]:
     """``effort_rows="active"``: while the solution asks more than ``effort_share`` of a limit
     at some knots, add the effort rows there (and at :data:`EFFORT_SPREAD` knots either side)
     and solve again from it; while the rows' offsets are stale by more than :data:`EFFORT_GAP`,
-    solve again with fresh ones; at most :data:`EFFORT_ROUNDS` times. The rows cost much to build
+    solve again with fresh ones; at most :data:`EFFORT_ROUNDS` times. ``build`` makes the
+    problem with those rows, ``solve(problem, q_start)`` solves it. The rows cost much to build
     (the inverse dynamics' exact Hessian at every knot): most replays never need one. Returns
     the last problem, its result and ``{"effort_knots": the number of knots with rows,
     "effort_rows_gap": the largest difference, over those knots and the joints, between the
     rows' efforts and the spline's at the solution, as a share of the limit (None: no rows)}``."""
     from dataclasses import replace
-
-    from tacit.reconstruction.solve import solve
 
     if problem.options.effort_rows != "active":
         count = problem.knots if problem.options.effort_rows == "all" else 0
@@ -213,7 +212,7 @@ def enforce_efforts(
         previous = result
         rows = spline_offsets(problem.t, problem.joint_positions(result.x), active)
         problem = build(rows)
-        result = solve(problem, problem.joint_positions(result.x), show_progress=show_progress)
+        result = solve(problem, problem.joint_positions(result.x))
         result = replace(
             result,
             solve_time=previous.solve_time + result.solve_time,

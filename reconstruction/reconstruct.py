@@ -34,7 +34,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.signal import savgol_filter
 
 from tacit.core.errors import InputError
 from tacit.core.fileio import staged_folder
@@ -64,6 +63,7 @@ from tacit.reconstruction.problem import (
     joint_limits,
     knot_times,
 )
+from tacit.reconstruction.reference import demo_in_spec_time, smoothed_reference
 from tacit.reconstruction.resume import applies, read_state
 from tacit.reconstruction.solve import Result, solve
 from tacit.reconstruction.timing import Stopwatch
@@ -77,8 +77,6 @@ from tacit.reconstruction.warm_start import (
 if TYPE_CHECKING:
     from tacit.reconstruction.cloning import CloneResult
     from tacit.robots.registry import Robot
-
-MIN_REPLAY_RATE = 20.0  # [Hz] docs/formats.md: replays are written at least this densely
 
 
 @dataclass(frozen=True)
@@ -201,26 +199,6 @@ class Reconstruction:
                 f"{unit}"
             )
         return out
-
-
-# ----- the demonstration --------------------------------------------------------------------
-def demo_in_spec_time(demo: Trajectory) -> Trajectory:
-    """The demonstration with its first sample at ``t = 0`` (spec times count from there)."""
-    return replace(demo, t=demo.t - demo.t[0])
-
-
-def smoothed_reference(demo: Trajectory, window: float = 0.5) -> Trajectory:
-    """The smoothed demonstration: glitches rejected, resampled at its own rate, positions by a
-    Savitzky-Golay filter of ``window`` [s], quaternions filtered alike and renormalised."""
-    uniform = demo.preprocess()
-    kin = uniform.kinematics(window=window)
-    n_win = max(5, int(round(window * uniform.rate)) | 1)
-    n_win = min(n_win, len(uniform) if len(uniform) % 2 else len(uniform) - 1)
-    quat = uniform.quat
-    if n_win >= 5:
-        quat = savgol_filter(quat, n_win, min(2, n_win - 1), axis=0, mode="interp")
-    quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
-    return Trajectory(uniform.t, kin.position, quat, uniform.valid, demo.source)
 
 
 # ----- the baselines ------------------------------------------------------------------------
@@ -417,8 +395,9 @@ def _optimise(spec, robot, reference, cache, chosen, rows, q_init, previous, con
             problem = build(None)
             result = solve(problem, q_init, show_progress=config.show_progress)
         problem, result, effort_info = enforce_efforts(
-            problem, result, robot, build_effort, config.show_progress
-        )
+            problem, result, robot, build_effort,
+            lambda p, q: solve(p, q, show_progress=config.show_progress),
+        )  # fmt: skip
         result = result.raise_for_status()
     if start is not None:
         watch.notes["solve"] = "from the previous solution"

@@ -10,7 +10,7 @@ options (plain data): it writes its outputs into ``OUT/<demo>/`` and, last, the 
 ``OUT/<demo>/result.json`` (status, error, counts, the input stamp, and the SHA-256 of every
 output). The outputs are those of the single verbs, through the same functions:
 
-- ``features.json``: :func:`tacit.commands.detect.detect_demo`, byte for byte what
+- ``features.json``: :func:`tacit.steps.detect_demo`, byte for byte what
   ``tacit detect DEMO --scene SCENE [--config FILE] --out features.json`` writes;
 - ``evaluation.json`` where ``labels.json`` exists: ``tacit evaluate --json`` of it;
 - with ``reconstruct``: ``approved.json`` (the detections the truth approves,
@@ -339,8 +339,8 @@ def _process_demo(
     }
     written: list[Path] = []
     try:
-        from tacit.commands.detect import detect_demo
         from tacit.features.config import DetectionConfig
+        from tacit.steps import detect_demo
 
         config = DetectionConfig.from_dict(dict(opts.config), "--config")
         notes: list[str] = []
@@ -411,11 +411,11 @@ def _reconstruct(
 ) -> dict[str, Any]:
     """approve (by the kind rules, else by the truth) -> compile -> reconstruct (placed by
     ``opts.base`` and ``opts.grasp``), through the verbs' own functions."""
-    from tacit.commands.reconstruct import parse_placement
     from tacit.features.compile import compile_file
     from tacit.features.io import FeatureSet, write_features
     from tacit.features.spec import save_spec
     from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct_files
+    from tacit.steps import parse_placement
 
     detected = FeatureSet.from_dict(document, str(out / FEATURES))
     if opts.by_rule:

@@ -11,7 +11,7 @@ import pytest
 
 from tacit.cli import main
 from tacit.core.trajectory import Trajectory
-from tacit.features.io import _plain
+from tacit.features.feature import _plain
 from tacit.perception.readers import read_recording
 from tacit.perception.synthetic import simulate
 

@@ -76,8 +76,8 @@ def test_an_effort_round_with_fresh_offsets_reuses_the_compiled_solver(robot, mo
     cached = []
     real = rec.enforce_efforts
 
-    def spy(problem, result, robot_, build, show_progress=False):
-        out = real(problem, result, robot_, build, show_progress)
+    def spy(problem, result, robot_, build, solve):
+        out = real(problem, result, robot_, build, solve)
         rows = spline_offsets(problem.t, problem.joint_positions(result.x), np.arange(3))
         moved = replace(rows, velocity=rows.velocity + 0.01)
         cached.extend([build(rows).cached, build(moved).cached])

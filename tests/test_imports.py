@@ -51,3 +51,16 @@ def test_a_broken_layer_is_caught(tmp_path):
     done = lint_imports(namespace_tree(tmp_path / "namespace", root=fake), tmp_path)
     assert done.returncode == 1
     assert "tacit.core.errors -> tacit.reconstruction.metrics" in done.stdout
+
+
+def test_an_import_circle_is_caught(tmp_path):
+    """The check can fail: the feature type importing the file reader that imports it back."""
+    fake = tmp_path / "repo"
+    for name in STAGES:
+        shutil.copytree(ROOT / name, fake / name, ignore=shutil.ignore_patterns("__pycache__"))
+    with open(fake / "features" / "feature.py", "a", encoding="utf-8") as f:
+        f.write("\n\ndef _bad():\n    from tacit.features.io import FeatureSet  # noqa\n")
+    done = lint_imports(namespace_tree(tmp_path / "namespace", root=fake), tmp_path)
+    assert done.returncode == 1
+    assert "no import circles among siblings BROKEN" in done.stdout
+    assert "No cycles are allowed in tacit.features" in done.stdout

@@ -19,7 +19,7 @@ from test_placement import elsewhere  # noqa: F401 (the moved carry_glass, a mod
 from tacit.features.constraints.base import JudgeConfig
 from tacit.reconstruction.placement import PlacementConfig, plan_base, support_of
 from tacit.reconstruction.problem import OptimizerOptions
-from tacit.reconstruction.reconstruct import demo_in_spec_time, smoothed_reference
+from tacit.reconstruction.reference import demo_in_spec_time, smoothed_reference
 
 
 def test_without_a_surface_the_base_stands_level_with_the_lowest_point(elsewhere):  # noqa: F811

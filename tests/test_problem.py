@@ -66,7 +66,7 @@ def hand_demo(seed: int = 0, rate: float = 30.0) -> Trajectory:
 @pytest.fixture(scope="module")
 def solved(robot):
     from tacit.reconstruction.cloning import clone
-    from tacit.reconstruction.reconstruct import smoothed_reference
+    from tacit.reconstruction.reference import smoothed_reference
 
     spec = hand_spec()
     reference = smoothed_reference(hand_demo())

@@ -203,9 +203,9 @@ class SurfaceContact(Constraint):
     # ----- the spec file --------------------------------------------------------------------
     @classmethod
     def validate(cls, doc: dict, path: str, where: str) -> None:
-        from tacit.features.schemas import TIME_SLACK, _check_nonzero
+        from tacit.features.checks import TIME_SLACK, check_nonzero
 
-        _check_nonzero(doc["plane"]["normal"], f"{path}.plane.normal", where)
+        check_nonzero(doc["plane"]["normal"], f"{path}.plane.normal", where)
         samples = doc["path"]
         for j, sample in enumerate(samples):
             t = sample[0]

@@ -39,7 +39,7 @@ from tacit.features.config import DetectionConfig
 from tacit.features.detectors.band import chains, decimation, greedy_intervals, longest_intervals
 from tacit.features.detectors.common import margin_score
 from tacit.features.detectors.signals import Signals
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 
 K_ANGLE = 3.0  # [1] noise slack of the cone, in smoothed orientation-noise sigmas
 RATE = 20.0  # [Hz] the searches run at most at this rate (holds last 2 s; the rotations are

@@ -22,7 +22,7 @@ from tacit.features.detectors.band import decimation, greedy_intervals
 from tacit.features.detectors.common import margin_score, moving_mask
 from tacit.features.detectors.signals import Signals
 from tacit.features.detectors.speed import BAND_RATE
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 
 K_ANGLE = 1.0  # [1] angle slack in noise sigmas (unbiased band edges)
 K_HARD = 3.0  # [1] no sample may leave the band by more than this many noise sigmas ...

@@ -39,7 +39,7 @@ import numpy as np
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.common import close_gaps, margin_score, runs, to_mask
 from tacit.features.detectors.signals import Signals
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 
 DENSE_FRACTION = 0.8  # [1] of min_dwell * rate samples per 3x3x3 block
 PIECE = 0.25  # [1] of min_dwell: shorter rests are not halts

@@ -28,7 +28,7 @@ import numpy as np
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.common import close_gaps, margin_score, runs
 from tacit.features.detectors.signals import Signals
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 
 
 def rest_mask(s: Signals, config: DetectionConfig, halts: Sequence[Feature]) -> np.ndarray:

@@ -20,7 +20,7 @@ from tacit.features.detectors.band import decimation, greedy_intervals
 from tacit.features.detectors.common import margin_score
 from tacit.features.detectors.signals import Signals
 from tacit.features.detectors.speed import BAND_RATE
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 
 K_ANGLE = 3.0  # [1]
 

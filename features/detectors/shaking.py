@@ -35,7 +35,7 @@ from scipy.signal import butter, find_peaks, sosfiltfilt
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.common import alternating_extrema, margin_score, moving_sum, runs
 from tacit.features.detectors.signals import Signals
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 
 AMPLITUDE_FLOOR = 0.5  # [1] of min_amplitude, candidate energy threshold
 NOISE_FLOOR = 2.0  # [1] of the band-passed noise power

@@ -30,7 +30,7 @@ from tacit.features.detectors.common import (
     runs,
 )
 from tacit.features.detectors.signals import Signals
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 
 K_PROMINENCE = 6.0  # [1] speed extrema must stand out by this many speed-noise sigmas
 K_EDGE = 2.5  # [1] rise/fall edges: this many speed-noise sigmas from the extreme values

@@ -43,23 +43,16 @@ from tacit.features.config import DetectionConfig
 from tacit.features.detectors.band import decimation
 from tacit.features.detectors.common import runs, to_mask
 from tacit.features.detectors.signals import Signals
+from tacit.features.detectors.surface_proximity import inferred_tolerance, near_surface
 from tacit.perception.surfaces import Surface
 
 RATE = 60.0  # [Hz] inference runs at most at this rate
 HYPOTHESES = 600  # [1] RANSAC triples
 MAX_SURFACES = 3  # [1]
-K_NOISE = 3.0  # [1] the tolerance is at least this many smoothed position-noise sigmas
 REFITS = 2  # [1] least-squares refits of the best plane
 OFF = 0.01  # [m] (or 5 tolerances) off the plane: where an approach comes from
 MIN_RELATIVE_SUPPORT = 0.5  # [1] of the first plane's support
 SEED = 0  # fixed: the same demo gives the same surfaces
-
-
-def inferred_tolerance(s: Signals, config: DetectionConfig) -> float:
-    """[m] how close to an inferred plane the object slides: ``infer_distance``, or
-    ``K_NOISE`` sigmas of the smoothed position noise when that is larger."""
-    sigma_s = s.sigma_p / math.sqrt(max(s.window_v / s.dt, 1.0))
-    return max(config.surface_proximity.infer_distance, K_NOISE * sigma_s)
 
 
 def _supported(near: np.ndarray, min_len: int) -> np.ndarray:
@@ -90,8 +83,6 @@ def infer_surfaces(
     """Planes the object slides on, as ``Surface`` objects (ids ``inferred-<k>``, ``inferred``
     true), largest support first; empty when the motion shows none. ``surfaces``: the scene's
     own surfaces, whose stretches are not inferred again."""
-    from tacit.features.detectors.surface_proximity import near_surface
-
     sp = config.surface_proximity
     step = decimation(s.dt, RATE)
     position = s.position[::step]

@@ -18,6 +18,7 @@ units of the smoothed position noise) and the duration margin.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -26,7 +27,7 @@ import numpy as np
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.common import close_gaps, hysteresis, margin_score, runs
 from tacit.features.detectors.signals import Signals
-from tacit.features.io import Feature
+from tacit.features.feature import Feature
 
 NOISE_SIGMAS = 2.0  # [1] hysteresis band on the distance, in smoothed-position sigmas
 
@@ -36,12 +37,20 @@ def _inferred(surface: Any) -> bool:
     return bool(get("inferred", False))
 
 
+K_NOISE = 3.0  # [1] an inferred plane's band is at least this many smoothed noise sigmas
+
+
+def inferred_tolerance(s: Signals, config: DetectionConfig) -> float:
+    """[m] how close to an inferred plane the object slides: ``infer_distance``, or
+    ``K_NOISE`` sigmas of the smoothed position noise when that is larger."""
+    sigma_s = s.sigma_p / math.sqrt(max(s.window_v / s.dt, 1.0))
+    return max(config.surface_proximity.infer_distance, K_NOISE * sigma_s)
+
+
 def _band(s: Signals, config: DetectionConfig, surface: Any) -> tuple[float, float]:
     """[m] (lowest, highest) signed distance that counts as near ``surface``."""
     sp = config.surface_proximity
     if _inferred(surface):
-        from tacit.features.detectors.surface_inference import inferred_tolerance
-
         tol = inferred_tolerance(s, config)
         return -tol, tol
     return -sp.behind, sp.d_max

@@ -25,7 +25,7 @@ class Cloned(Baseline):
     summary: ClassVar[str] = "naive cloning: IK of every raw demonstrated pose"
 
     def object_path(self, inputs: BaselineInputs) -> Trajectory:
-        from tacit.reconstruction.reconstruct import MIN_REPLAY_RATE
+        from tacit.reconstruction.reference import MIN_REPLAY_RATE
 
         demo = inputs.demo
         if demo is None:

@@ -145,7 +145,7 @@ class DMP(Baseline):
         self.config = config or DMPConfig()
 
     def object_path(self, inputs: BaselineInputs) -> Trajectory:
-        from tacit.reconstruction.reconstruct import smoothed_reference
+        from tacit.reconstruction.reference import smoothed_reference
 
         if inputs.demo is None or inputs.reference is None:
             raise ValueError("dmp needs a demonstration")

@@ -191,7 +191,7 @@ def sampled_disabled(
 ) -> set[frozenset[str]]:
     """Link pairs to skip found by sampling the joint space: adjacent (parent and child
     joints), always in contact (in every sample), or never within ``never_margin`` [m]."""
-    from tacit.reconstruction.collision.judge import hull_shape, pair_distance
+    from tacit.reconstruction.collision.coal_shapes import hull_shape, pair_distance
 
     rng = np.random.default_rng(seed)
     lo, hi = robot.lower, robot.upper

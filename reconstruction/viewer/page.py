@@ -13,19 +13,14 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
 import warnings
-from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from tacit.core.fileio import atomic_open
-from tacit.reconstruction.methods import Replay
-from tacit.reconstruction.viewer.scene import SceneRecorder, ViewerConfig, build_replay_scene
 from tacit.reconstruction.viewer.shapes import _hex
 
 if TYPE_CHECKING:
-    from tacit.robots.registry import Robot
+    from tacit.reconstruction.viewer.scene import SceneRecorder
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -135,28 +130,3 @@ def static_html(recorder: SceneRecorder, title: str = "tacit replay") -> str:
         title=html.escape(title), bundle=bundle, commands=commands, legend=legend,
         arms=json.dumps(recorder.arms),
     )  # fmt: skip
-
-
-def write_replay_html(
-    out_dir: str | os.PathLike,
-    robot: Robot,
-    replays: Mapping[str, Replay | tuple],
-    spec: Any = None,
-    demo: Any = None,
-    surfaces: Any = None,
-    config: ViewerConfig | None = None,
-    obstacles: list[dict] | None = None,
-    collisions: Mapping[str, dict] | None = None,
-) -> Path:
-    """Write ``<out_dir>/replay.html``: every method's replay, the demo path, the constraints'
-    drawings and the surfaces, animated at real timing, in one self-contained page.
-
-    Arguments as in :func:`reconstruction.viewer.scene.build_replay_scene`. Returns the path of
-    the page. Starts no server and no process.
-    """
-    scene = build_replay_scene(robot, replays, spec, demo, surfaces, config, obstacles, collisions)
-    out = Path(out_dir) / "replay.html"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(out, "w", encoding="utf-8") as f:  # the page says charset utf-8
-        f.write(static_html(scene.recorder))
-    return out

@@ -3,42 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import math
 
-import numpy as np
-
-from tacit.core.errors import InputError
-
-
-def floats(text: str, count: int, flag: str) -> tuple[float, ...]:
-    """``"x,y,z"`` -> ``count`` finite floats; anything else is an InputError naming the flag."""
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError as err:
-        raise InputError(f"expected {count} comma-separated numbers, got {text!r}", flag) from err
-    if len(values) != count or not all(math.isfinite(v) for v in values):
-        raise InputError(f"expected {count} comma-separated finite numbers, got {text!r}", flag)
-    return values
-
-
-def pose(text: str, flag: str, alternative: str = "") -> np.ndarray:
-    """``"x,y,z,qx,qy,qz,qw"`` -> a homogeneous matrix (4, 4) (metres, scalar-last unit
-    quaternion, normalised as ``core.pose.check_pose7`` does); anything else is an InputError
-    naming the flag (and the ``alternative`` keyword it also takes)."""
-    from scipy.spatial.transform import Rotation
-
-    from tacit.core.pose import check_pose7
-
-    expected = "x,y,z,qx,qy,qz,qw" + (f" or {alternative}" if alternative else "")
-    try:
-        values = floats(text, 7, flag)
-    except InputError as err:
-        raise InputError(f"expected {expected}, got {text!r}", flag) from err
-    position, quat = check_pose7(values, flag)
-    matrix = np.eye(4)
-    matrix[:3, :3] = Rotation.from_quat(quat).as_matrix()
-    matrix[:3, 3] = position
-    return matrix
+from tacit.steps import floats, pose  # noqa: F401 - the verbs' own parsers
 
 
 # ----- demonstration sources (perception.readers) ------------------------------------------

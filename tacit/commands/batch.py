@@ -154,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
             "by rule instead: give one or the other",
             "--approve-kinds",
         )
-    from tacit.commands.reconstruct import parse_placement
+    from tacit.steps import parse_placement
 
     parse_placement(args.base, "auto", "--base")  # refused before any work
     parse_placement(args.grasp, "ee", "--grasp")

@@ -150,12 +150,12 @@ def run(args: argparse.Namespace) -> int:
     base = args.base or ("auto" if move is not None else None)
     placing = []
     if base is not None:
-        from tacit.commands.reconstruct import parse_placement
+        from tacit.steps import parse_placement
 
         parse_placement(base, "auto", "--base")  # refused before any work
         placing += ["--base", base]
     if args.grasp is not None:
-        from tacit.commands.reconstruct import parse_placement
+        from tacit.steps import parse_placement
 
         parse_placement(args.grasp, "ee", "--grasp")
         placing += ["--grasp", args.grasp]

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from tacit.commands._args import add_demo_flags
 from tacit.core import defaults
+from tacit.steps import parse_placement
 
 MIN_RATE = 20.0  # [Hz] docs/formats.md: replays at their own rate, at least 20 Hz
 EXIT_MISSED = 3  # docs/formats.md, exit codes: ran, but the independent check misses one
@@ -322,17 +323,3 @@ def ee_grasp_warning(spec_path: str, demo=None, share: float = 0.5) -> str | Non
         f"{what}: ee is for a recording of the end effector's own pose (kinesthetic teaching, "
         "a robot's logged TCP); a tracked object whose z is up takes the default top grasp"
     )
-
-
-def parse_placement(text: str | None, word: str, flag: str):
-    """``None``, the keyword ``word`` (``auto``, ``ee``), or a pose ``x,y,z,qx,qy,qz,qw`` as a
-    ``pinocchio.SE3``; anything else is an ``InputError`` naming ``flag``."""
-    if text is None:
-        return None
-    if text.strip().lower() == word:
-        return word
-    import pinocchio as pin
-
-    from tacit.commands._args import pose
-
-    return pin.SE3(pose(text, flag, word))

@@ -1,0 +1,57 @@
+"""coal's shapes of the arm's parts and of the obstacles, and their signed distance: what the
+collision judge measures and the sampling of self-collision pairs (``collision.arm``) uses."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from tacit.perception.world import Obstacle
+    from tacit.reconstruction.collision.arm import Part
+
+
+def hull_shape(part: Part):
+    """The coal shape of a part: its box, else the convex hull of its points."""
+    import coal
+
+    if part.box is not None and part.name != "object":
+        return coal.Box(*part.box)
+    points = coal.StdVec_Vec3s()
+    points.extend([np.asarray(p, float) for p in part.hull])
+    return coal.Convex.convexHull(points, False, "Qt")
+
+
+def obstacle_shape(obstacle: Obstacle):
+    """The coal shape and its world transform (4, 4) of an obstacle."""
+    import coal
+
+    if obstacle.shape == "plane":
+        n = np.asarray(obstacle.normal, float)
+        return coal.Halfspace(n, float(n @ obstacle.point)), np.eye(4)
+    if obstacle.shape == "box":
+        return coal.Box(*np.asarray(obstacle.size, float)), obstacle.pose
+    if obstacle.shape == "sphere":
+        return coal.Sphere(float(obstacle.radius)), obstacle.pose
+    if obstacle.shape == "cylinder":
+        return coal.Cylinder(float(obstacle.radius), float(obstacle.length)), obstacle.pose
+    points = coal.StdVec_Vec3s()
+    points.extend([np.asarray(p, float) for p in obstacle.vertices])
+    return coal.Convex.convexHull(points, False, "Qt"), obstacle.pose
+
+
+def _transform(matrix: np.ndarray):
+    import coal
+
+    return coal.Transform3s(
+        np.ascontiguousarray(matrix[:3, :3]), np.ascontiguousarray(matrix[:3, 3])
+    )
+
+
+def pair_distance(a, pose_a: np.ndarray, b, pose_b: np.ndarray) -> float:
+    """coal's signed distance [m] between two shapes at world poses (4, 4)."""
+    import coal
+
+    request, result = coal.DistanceRequest(), coal.DistanceResult()
+    return float(coal.distance(a, _transform(pose_a), b, _transform(pose_b), request, result))
