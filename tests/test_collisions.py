@@ -290,3 +290,54 @@ def test_the_optimiser_goes_around_a_box_that_the_straight_path_hits(robot):
     assert clear["min_clearance"] > 0.0
     assert runs[True].held
     assert runs[True].metrics["optimized"]["collision_rows"]["rows"] > 0
+
+
+def _rows_at_home(robot, floor_z, max_rows):
+    from dataclasses import replace
+
+    from tacit.features.spec import TaskSpec
+    from tacit.reconstruction.collision.exempt import Exemptions
+    from tacit.reconstruction.collision.rows import CollisionSettings, collision_rows
+
+    floor = Obstacle("floor", "plane", normal=np.array([0, 0, 1.0]),
+                     point=np.array([0, 0, floor_z]), role="obstacle")  # fmt: skip
+    world = World((floor,))
+    t = np.linspace(0, 2.0, 11)
+    q = np.tile(robot.q_home, (len(t), 1))
+    ex = Exemptions.of(TaskSpec.from_dict(_spec()), world, robot.base.translation)
+    settings = replace(CollisionSettings(), max_rows=max_rows)
+    return collision_rows(robot, world, ex, settings, t, q), q
+
+
+def test_rows_beyond_the_budget_are_the_nearest(robot):
+    """A floor 2 cm under the hand's lowest sphere: every near entry is outside its margin; a
+    budget of 12 rows lays out at most 12 of them, none farther than one left out."""
+    probe, q = _rows_at_home(robot, -10.0, 2000)
+    centres = probe.spheres.world_centres(robot, q[:1])[0]
+    lowest = float(np.min(centres[:, 2] - probe.spheres.radius))
+    everything, _ = _rows_at_home(robot, lowest - 0.02, 2000)
+    rows, _ = _rows_at_home(robot, lowest - 0.02, 12)
+    assert everything.count > 12 and not everything.trimmed
+    assert 0 < rows.count <= 12 and not rows.over_budget
+    assert rows.trimmed == [(everything.count, rows.count)]
+    gap = centres[:, 2] - probe.spheres.radius - (lowest - 0.02) - 0.01  # (S,) [m] to margin
+    kept = {s for s, _ in rows.obstacle_rows}
+    left = {s for s, _ in everything.obstacle_rows} - kept
+    assert max(gap[list(kept)]) <= min(gap[list(left)]) + 1e-9
+
+
+def test_a_warm_start_deep_in_an_obstacle_is_over_the_budget(robot):
+    """A floor through the arm: more entries inside their margin than the budget; the stage
+    then lays out no rows, and a note says so."""
+    from tacit.features.spec import TaskSpec
+    from tacit.reconstruction.collision.rows import CollisionSettings
+    from tacit.reconstruction.collision.stage import laid_out_rows
+    from tacit.reconstruction.reconstruct import ReconstructionConfig
+
+    rows, q = _rows_at_home(robot, 0.4, 12)
+    assert rows.over_budget and rows.count > 12
+    config = ReconstructionConfig(collisions=CollisionSettings(max_rows=12))
+    t, notes = rows.t, []
+    spec = TaskSpec.from_dict(_spec())
+    assert laid_out_rows(spec, robot, rows.world, t, q, config, notes) is None
+    assert len(notes) == 1 and "over the budget of 12 rows" in notes[0]

@@ -53,8 +53,9 @@ class CollisionSettings:
     clearance: float = 0.01  # [m] every link from every obstacle and from the other links
     contact_clearance: float = 0.0  # [m] the gripper from an approved contact's support
     rows: bool = True  # False: no collision rows (the judge still reports)
-    # [1] rows laid out at the warm start beyond which the solve goes without them (a note
-    # says so; the judge still reports): building a solver of more rows costs minutes
+    # [1] at most this many rows are laid out near a motion, the nearest first (a note says
+    # when the budget cut; rows a solution is found missing still come): building a solver of
+    # more rows costs minutes
     max_rows: int = 2000
     broad: float = 0.03  # [m] entries nearer than this at the warm start get a row
     band: float = 0.001  # [m] ... when within this of their part's nearest sphere there
@@ -109,6 +110,8 @@ class CollisionRows:
     object_position: np.ndarray  # (K, 3) [m] of the motion the exemptions were judged on
     obstacle_rows: dict[tuple[int, int], set[int]] = field(default_factory=dict)  # (s, o) -> k
     self_rows: dict[tuple[int, int], set[int]] = field(default_factory=dict)  # (s1, s2) -> k
+    # (entries near, entries laid out) of every layout the budget cut (CollisionSettings.max_rows)
+    trimmed: list[tuple[int, int]] = field(default_factory=list)
 
     kind = "collision"
 
@@ -165,31 +168,75 @@ class CollisionRows:
         return obstacles, selves
 
     def select(self, q: np.ndarray) -> None:
-        """Lay out the entries within ``broad`` (plus each sphere's travel) of contact at ``q``."""
+        """Lay out the entries within ``broad`` (plus each sphere's travel) of contact at ``q``;
+        beyond ``max_rows`` of them, the nearest (a smaller share of that slack, found by
+        bisection), and :attr:`trimmed` says how many were near. When more than ``max_rows``
+        are inside their margin already, all of those (:attr:`over_budget`)."""
         centres = self.spheres.world_centres(self.robot, q)  # (K, S, 3)
         step = np.linalg.norm(np.diff(centres, axis=0), axis=-1)  # (K-1, S)
         travel = np.maximum(np.r_[step[:1], step], np.r_[step, step[-1:]]).T  # (S, K)
-        obstacles, selves = self._near(q, self.settings.broad + travel, self.settings.band)
-        self._merge(obstacles, selves)
+        self._merge(*self._budgeted(q, self.settings.broad + travel, self.settings.max_rows))
 
     def missing(self, q: np.ndarray) -> int:
-        """Add the entries ``q`` brings inside their margin that have no row; how many."""
+        """Add the entries ``q`` brings inside their margin that have no row, and the entries
+        near ``q`` within the budget left; return how many were missing."""
         obstacles, selves = self._near(q, -self.settings.tolerance)
         added = 0
         for key, ks in obstacles.items():
             added += len(ks - self.obstacle_rows.get(key, set()))
         for key, ks in selves.items():
             added += len(ks - self.self_rows.get(key, set()))
-        if added:  # keep everything near the new solution, too
-            self._merge(*self._near(q, self.settings.broad, self.settings.band))
+        if added:  # keep what is near the new solution too, as far as the budget goes
             self._merge(obstacles, selves)
+            left = max(0, self.settings.max_rows - self.count)
+            self._merge(*self._budgeted(q, self.settings.broad, left, count_new=True))
         return added
+
+    def _budgeted(
+        self, q: np.ndarray, slack: np.ndarray | float, budget: int, count_new: bool = False
+    ) -> tuple[dict, dict]:
+        """:meth:`_near` at ``slack``, or at the largest share of it whose entries (``count_new``:
+        those without a row yet) fit in ``budget``; entries already within their margin always
+        come. Records the entries near at the whole slack in :attr:`trimmed` when cut."""
+        band = self.settings.band
+
+        def size(found: tuple[dict, dict]) -> int:
+            rows = (self.obstacle_rows, self.self_rows)
+            return sum(
+                len(ks - (rows[i].get(key, set()) if count_new else set()))
+                for i, entries in enumerate(found)
+                for key, ks in entries.items()
+            )
+
+        found = self._near(q, slack, band)
+        near = size(found)
+        if near <= budget:
+            return found
+        lo, best = 0.0, self._near(q, 0.0, band)
+        if size(best) > budget:  # more entries already inside their margin than the budget
+            self.trimmed.append((near, size(best)))
+            return best
+        hi = 1.0
+        for _ in range(8):  # the share of the slack, to 0.4 %
+            mid = 0.5 * (lo + hi)
+            trial = self._near(q, slack * mid, band)
+            if size(trial) <= budget:
+                lo, best = mid, trial
+            else:
+                hi = mid
+        self.trimmed.append((near, size(best)))
+        return best
 
     def _merge(self, obstacles: dict, selves: dict) -> None:
         for key, ks in obstacles.items():
             self.obstacle_rows.setdefault(key, set()).update(ks)
         for key, ks in selves.items():
             self.self_rows.setdefault(key, set()).update(ks)
+
+    @property
+    def over_budget(self) -> bool:
+        """More rows than ``max_rows`` laid out: the motion is deep in collision there."""
+        return self.count > self.settings.max_rows
 
     @property
     def count(self) -> int:

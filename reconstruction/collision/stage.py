@@ -45,8 +45,9 @@ def checked_world(spec, robot, world, chosen_base: bool):
 
 def laid_out_rows(spec, robot, world, t, q_init, config: ReconstructionConfig, notes=None):
     """The collision rows laid out at the warm start, or None (``--no-collisions``, an arm
-    without collision meshes, or more rows than ``CollisionSettings.max_rows``: then a line in
-    ``notes`` says so, and the judge still reports every method's collisions)."""
+    without collision meshes, or more entries inside their margin there than
+    ``CollisionSettings.max_rows``). More entries near the warm start than that: the nearest.
+    A line in ``notes`` says when the budget decided."""
     if not config.collisions.rows or robot._missing_meshes or not robot.collision_model.ngeoms:
         return None
     from tacit.reconstruction.collision.exempt import Exemptions
@@ -55,14 +56,22 @@ def laid_out_rows(spec, robot, world, t, q_init, config: ReconstructionConfig, n
     exemptions = Exemptions.of(spec, world, robot.base.translation)
     rows = collision_rows(robot, world, exemptions, config.collisions, t, q_init, config.carried)
     limit = config.collisions.max_rows
-    if rows is not None and rows.count > limit:
+    if rows.over_budget:  # the warm start deep in collision: rows would cost minutes
         if notes is not None:
             notes.append(
-                f"note: {rows.count} collision rows near the warm start exceed the budget of "
-                f"{limit}: solved without them (the judge still checks every method; "
-                "--no-collisions says the same without this note)"
+                f"note: {rows.count} collision entries are inside their margin at the warm "
+                f"start, over the budget of {limit} rows: solved without collision rows (the "
+                "judge still checks every method; --no-collisions says the same without this "
+                "note)"
             )
         return None
+    if rows.trimmed and notes is not None:
+        near, kept = rows.trimmed[0]
+        notes.append(
+            f"note: {near} collision entries near the warm start exceed the budget of "
+            f"{limit} rows: the {kept} nearest laid out (more are added where the solution "
+            "comes too close; the judge checks every sample)"
+        )
     return rows
 
 
