@@ -382,22 +382,27 @@ def _optimise(spec, robot, reference, cache, chosen, rows, q_init, previous, con
     with watch.part("solve"):
         result = solve(problem, q_init, config.show_progress, start)
         generation = None
-        if rows is not None and result.success:
+        # converged but relaxed: the spec cannot be held as it stands, and raise_for_status
+        # says which constraint; more rows or effort rounds would only take longer to say it
+        refused = result.success and bool(result.violations)
+        if rows is not None and result.success and not refused:
             from tacit.reconstruction.collision.pipeline import generate
 
             result, generation = generate(
                 rows, build, lambda p, q: solve(p, q, show_progress=config.show_progress), result
             )
             problem = result.problem
-        elif rows is not None:  # the task cannot be held clear of the world: held, and judged
+        elif rows is not None and not result.success:  # not clear of the world: held, judged
             generation = {"rows": rows.count, "rounds": 0, "held": False,
                           "status": result.status, "solve_time": result.solve_time}  # fmt: skip
             problem = build(None)
             result = solve(problem, q_init, show_progress=config.show_progress)
-        problem, result, effort_info = enforce_efforts(
-            problem, result, robot, build_effort,
-            lambda p, q: solve(p, q, show_progress=config.show_progress),
-        )  # fmt: skip
+        effort_info = {"effort_knots": 0, "effort_rows_gap": None}
+        if not refused:
+            problem, result, effort_info = enforce_efforts(
+                problem, result, robot, build_effort,
+                lambda p, q: solve(p, q, show_progress=config.show_progress),
+            )  # fmt: skip
         result = result.raise_for_status()
     if start is not None:
         watch.notes["solve"] = "from the previous solution"
