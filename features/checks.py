@@ -1,5 +1,6 @@
 """Small checks of a JSON document's values shared by the schemas' consistency checks
-(``features.schemas``) and the constraint kinds' own (``features.constraints``)."""
+(``features.schemas``) and the constraint kinds' own (``features.constraints``), and the
+JSON Schema definitions the features file and the task spec share."""
 
 from __future__ import annotations
 
@@ -10,6 +11,20 @@ from typing import Any
 from tacit.core.errors import InputError
 
 TIME_SLACK = 1e-6  # [s] rounding slack when comparing times
+
+# JSON Schema $defs both documents use (the features file and the task spec)
+SCHEMA_DEFS: dict[str, Any] = {
+    "nonnegative": {"type": "number", "minimum": 0},
+    "positive": {"type": "number", "exclusiveMinimum": 0},
+    "vector3": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+    "quaternion": {
+        "type": "array",
+        "items": {"type": "number"},
+        "minItems": 4,
+        "maxItems": 4,
+        "description": "unit quaternion (qx, qy, qz, qw)",
+    },
+}
 
 
 def show_value(value: Any) -> str:

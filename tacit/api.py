@@ -282,13 +282,21 @@ def _scene_world(scene: Any, positions) -> tuple[list | None, Any]:
     """Surfaces (dicts) and obstacles of a scene file, of several (a list of paths), or of
     surfaces given as they are (no obstacles but their slabs)."""
     from tacit.features.io import surface_to_dict
-    from tacit.perception.obstacles import scene_obstacles
     from tacit.perception.world import World, slab
 
     paths = [scene] if isinstance(scene, str | os.PathLike) else list(scene)
     if paths and not all(isinstance(p, str | os.PathLike) for p in paths):
         found = _scene_surfaces(scene, positions)
         return [surface_to_dict(s) for s in found], World(tuple(slab(s) for s in found))
+    return load_scenes(paths, positions)
+
+
+def load_scenes(paths: Sequence[str | os.PathLike], positions):
+    """Surfaces (``surfaces.json`` entries) and obstacles (a ``World``) of every ``--scene``."""
+    from tacit.features.io import surface_to_dict
+    from tacit.perception.obstacles import scene_obstacles
+    from tacit.perception.world import World
+
     surfaces, world = [], World()
     for path in paths:
         obstacles, found = scene_obstacles(path, demo=positions)

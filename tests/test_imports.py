@@ -41,26 +41,29 @@ def test_the_import_contracts_are_kept(tmp_path):
     assert "0 broken" in done.stdout
 
 
-def test_a_broken_layer_is_caught(tmp_path):
-    """The check can fail: core importing a stage, even inside a function, breaks the layers."""
+def lint_with_import(tmp_path: Path, module: str, target: str) -> subprocess.CompletedProcess:
+    """import-linter on a copy of the repository where ``module`` (a path under it) gains a
+    function-local ``import`` line of ``target``."""
     fake = tmp_path / "repo"
     for name in STAGES:
         shutil.copytree(ROOT / name, fake / name, ignore=shutil.ignore_patterns("__pycache__"))
-    with open(fake / "core" / "errors.py", "a", encoding="utf-8") as f:
-        f.write("\n\ndef _bad():\n    from tacit.reconstruction import metrics  # noqa\n")
-    done = lint_imports(namespace_tree(tmp_path / "namespace", root=fake), tmp_path)
+    with open(fake / module, "a", encoding="utf-8") as f:
+        f.write(f"\n\ndef _bad():\n    {target}  # noqa\n")
+    return lint_imports(namespace_tree(tmp_path / "namespace", root=fake), tmp_path)
+
+
+def test_a_broken_layer_is_caught(tmp_path):
+    """The check can fail: core importing a stage, even inside a function, breaks the layers."""
+    done = lint_with_import(tmp_path, "core/errors.py", "from tacit.reconstruction import metrics")
     assert done.returncode == 1
     assert "tacit.core.errors -> tacit.reconstruction.metrics" in done.stdout
 
 
 def test_an_import_circle_is_caught(tmp_path):
     """The check can fail: the feature type importing the file reader that imports it back."""
-    fake = tmp_path / "repo"
-    for name in STAGES:
-        shutil.copytree(ROOT / name, fake / name, ignore=shutil.ignore_patterns("__pycache__"))
-    with open(fake / "features" / "feature.py", "a", encoding="utf-8") as f:
-        f.write("\n\ndef _bad():\n    from tacit.features.io import FeatureSet  # noqa\n")
-    done = lint_imports(namespace_tree(tmp_path / "namespace", root=fake), tmp_path)
+    done = lint_with_import(
+        tmp_path, "features/feature.py", "from tacit.features.io import FeatureSet"
+    )
     assert done.returncode == 1
     assert "no import circles among siblings BROKEN" in done.stdout
     assert "No cycles are allowed in tacit.features" in done.stdout

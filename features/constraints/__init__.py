@@ -23,6 +23,7 @@ for _module in pkgutil.iter_modules(__path__):
     if _module.name not in _NOT_KINDS:
         importlib.import_module(f"{__name__}.{_module.name}")
 
+from tacit.features.checks import SCHEMA_DEFS  # noqa: E402
 from tacit.features.constraints.angular_velocity import AngularVelocity  # noqa: E402
 from tacit.features.constraints.axis_hold import AxisHold  # noqa: E402
 from tacit.features.constraints.base import (  # noqa: E402
@@ -62,16 +63,7 @@ __all__ = [
 ]
 
 _SPEC_DEFS: dict[str, Any] = {
-    "nonnegative": {"type": "number", "minimum": 0},
-    "positive": {"type": "number", "exclusiveMinimum": 0},
-    "vector3": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
-    "quaternion": {
-        "type": "array",
-        "items": {"type": "number"},
-        "minItems": 4,
-        "maxItems": 4,
-        "description": "unit quaternion (qx, qy, qz, qw)",
-    },
+    **SCHEMA_DEFS,
     "pose": {
         "type": "object",
         "required": ["position", "orientation"],

@@ -19,6 +19,7 @@ from typing import Any
 for _module in pkgutil.iter_modules(__path__):
     importlib.import_module(f"{__name__}.{_module.name}")
 
+from tacit.features.checks import SCHEMA_DEFS  # noqa: E402
 from tacit.features.kind import FeatureKind, Run, registry  # noqa: E402
 
 KINDS: dict[str, FeatureKind] = registry()
@@ -27,16 +28,7 @@ __all__ = ["KINDS", "FeatureKind", "Run", "features_schema", "registry"]
 
 _DEFS: dict[str, Any] = {
     "number": {"type": "number"},
-    "nonnegative": {"type": "number", "minimum": 0},
-    "positive": {"type": "number", "exclusiveMinimum": 0},
-    "vector3": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
-    "quaternion": {
-        "type": "array",
-        "items": {"type": "number"},
-        "minItems": 4,
-        "maxItems": 4,
-        "description": "unit quaternion (qx, qy, qz, qw)",
-    },
+    **SCHEMA_DEFS,
     "surface_id": {"type": ["string", "integer"]},
     "interval": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2},
     "surface": {

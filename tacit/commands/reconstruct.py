@@ -209,6 +209,8 @@ def _run(args: argparse.Namespace):
     surfaces, world = None, None
     if args.scene:
         positions = None if demo is None else demo.position[demo.valid]
+        from tacit.api import load_scenes
+
         surfaces, world = load_scenes(args.scene, positions)
     run = reconstruct_files(
         args.spec,
@@ -278,20 +280,6 @@ def parse_object(text: str):
     from tacit.reconstruction.collision.arm import parse_object as parse
 
     return parse(text)
-
-
-def load_scenes(paths: list[Path], positions):
-    """Surfaces (``surfaces.json`` entries) and obstacles (a ``World``) of every ``--scene``."""
-    from tacit.features.io import surface_to_dict
-    from tacit.perception.obstacles import scene_obstacles
-    from tacit.perception.world import World
-
-    surfaces, world = [], World()
-    for path in paths:
-        obstacles, found = scene_obstacles(path, demo=positions)
-        surfaces += [surface_to_dict(s) for s in found]
-        world = world.with_obstacles(obstacles)
-    return surfaces or None, world
 
 
 def ee_grasp_warning(spec_path: str, demo=None, share: float = 0.5) -> str | None:
