@@ -5,17 +5,22 @@ unit dual quaternion ``q = r + eps d`` with the rotation ``r`` and ``d = 1/2 (t,
 scalar last ``(x, y, z, w)`` like SciPy and ROS. Every array has a leading sample axis ``N``; a
 single pose is ``N = 1``. ``q`` and ``-q`` are the same pose.
 
-The rotation parts use SciPy's ``Rotation``/``Slerp``; only the dual part needs the Hamilton
-product written out. ``log`` returns the se(3) twist ``(v, w)`` in Pinocchio's ``log6`` order
-(linear first), so ``exp(log(X)) == X`` and ScLERP is ``A exp(tau log(A^-1 B))``.
+The rotation parts use SciPy's ``Rotation`` (imported where it is used: the checks and the
+products here are needed by commands that never turn a matrix into a quaternion, and SciPy's
+``spatial`` package takes a noticeable part of a second to import); only the dual part needs
+the Hamilton product written out. ``log`` returns the se(3) twist ``(v, w)`` in Pinocchio's
+``log6`` order (linear first), so ``exp(log(X)) == X`` and ScLERP is ``A exp(tau log(A^-1 B))``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 _EPS = 1e-9
 # [1] a quaternion whose norm is outside this range is an error, not rounding (docs/formats.md)
@@ -169,6 +174,8 @@ class DualQuaternion:
     @classmethod
     def from_matrix(cls, matrix: np.ndarray) -> DualQuaternion:
         """From homogeneous matrices (N, 4, 4) or (4, 4)."""
+        from scipy.spatial.transform import Rotation
+
         matrix = np.asarray(matrix, dtype=float)
         if matrix.ndim == 2:
             matrix = matrix[None]
@@ -185,6 +192,8 @@ class DualQuaternion:
     @classmethod
     def exp(cls, twist: np.ndarray) -> DualQuaternion:
         """SE(3) exponential of twists (N, 6) = (v, w), Pinocchio's ``exp6`` convention."""
+        from scipy.spatial.transform import Rotation
+
         twist = np.atleast_2d(np.asarray(twist, dtype=float))
         v, w = twist[:, :3], twist[:, 3:]
         theta = np.linalg.norm(w, axis=-1)
@@ -204,6 +213,8 @@ class DualQuaternion:
 
     @property
     def rotation(self) -> Rotation:
+        from scipy.spatial.transform import Rotation
+
         return Rotation.from_quat(self.real)
 
     @property
