@@ -3,8 +3,9 @@ are held by the optimiser as the original is.
 
 For every built-in task (``perception.synthetic.TASKS``; ``--tasks`` for fewer): simulate a
 demonstration (60 Hz, noise ``default``, seed 0), approve the ground-truth labels of the kinds
-that matter (``RELEVANT``), compile the spec and reconstruct it on the Panda (``--base auto`` for
-the tasks off the table in front of the arm, ``TABLE_TASKS``). Then edit spec and demonstration
+that matter (``RELEVANT``), compile the spec and reconstruct it on the Panda, its base at the
+world origin (``--base auto`` or ``split``: chosen for every task, or for the tasks off the table,
+``TABLE_TASKS``). Then edit spec and demonstration
 with ``features.edit`` (what ``tacit edit`` runs) and reconstruct again:
 
 - ``moved``: ``--transform`` a turn of ``--yaw`` (default 20 deg) about z and a shift of
@@ -82,6 +83,12 @@ def main() -> int:
     parser.add_argument("--tasks", help="comma-separated built-in tasks (default all)")
     parser.add_argument("--yaw", type=float, default=20.0, help="[deg] turn about z")
     parser.add_argument("--shift", default="0.03,-0.02,0.01", help="[m] x,y,z")
+    parser.add_argument(
+        "--base", choices=("origin", "auto", "split"), default="origin",
+        help="origin: the world origin, where the generator lays every task out in front of the "
+        "arm (default); auto: --base auto for every task; split: auto for the tasks off the "
+        "table (TABLE_TASKS)",
+    )  # fmt: skip
     args = parser.parse_args()
     tasks = args.tasks.split(",") if args.tasks else [t for t in TASKS if t != "mixed"]
     half = math.radians(args.yaw) / 2
@@ -90,9 +97,11 @@ def main() -> int:
     robot = load_robot("panda")
     rows = [["task", "case", "held", "same verdicts", "constant speeds (measured/spec) [m/s]",
              "wall [s]"]]  # fmt: skip
+    base = args.base
     for task in tasks:
         demo, spec, surfaces = task_spec(task)
-        placement = None if task in TABLE_TASKS else PlacementConfig()
+        auto = base == "auto" or (base == "split" and task not in TABLE_TASKS)
+        placement = PlacementConfig() if auto else None
         cases = {
             "original": (spec, demo, surfaces),
             "moved": (edit_task(spec, Edit(transform=move)),

@@ -4,8 +4,9 @@ exported ones, and the time a 1 kHz export takes.
 For every built-in task (``perception.synthetic.TASKS``; ``--tasks`` for fewer): simulate a
 demonstration (60 Hz, noise ``default``, seed 0), approve the ground-truth labels of the kinds
 that matter (``RELEVANT``, the oracle of ``tacit demo``), compile the spec and reconstruct it on
-the Panda with a ``--payload`` (default 1 kg) at the object frame; the tasks that are not on the
-table in front of the arm (``TABLE_TASKS``) with ``--base auto``. Per task:
+the Panda with a ``--payload`` (default 1 kg) at the object frame, its base at the world origin
+(``--base auto`` or ``split``: chosen for every task, or for the tasks off the table,
+``TABLE_TASKS``). Per task:
 
 - ``held``: the optimised replay's constraints held by the independent check;
 - ``peak effort``: the largest peak |effort| / limit over the joints (``metrics.json``'s
@@ -22,7 +23,7 @@ Then the export of the longest replay (carry_glass, about 16 s) at 1000 Hz: ``cs
 write; best of 3; target under 1 s each) and as a ``tacit export`` subprocess (imports
 included).
 
-Run: ``.venv/bin/python benchmarks/export.py [--tasks a,b] [--payload 1.0]``.
+Run: ``.venv/bin/python benchmarks/export.py [--tasks a,b] [--payload 1.0] [--base origin]``.
 """
 
 from __future__ import annotations
@@ -76,14 +77,15 @@ def nlp_vs_export(robot, t: np.ndarray, q: np.ndarray, payload: float) -> float:
     return float(np.max(np.abs(tau_nlp - tau_export) / export.effort_limits(robot)))
 
 
-def task_rows(tasks: list[str], payload: float, keep: Path) -> list[list[str]]:
+def task_rows(tasks: list[str], payload: float, keep: Path, base: str) -> list[list[str]]:
     robot = load_robot("panda")
     rows = [["task", "held", "peak effort [share]", "over", "effort rows [knots]",
              "rows vs export [share]", "differences vs export [share]", "duration [s]",
              "wall [s]"]]  # fmt: skip
     for task in tasks:
         demo, spec, surfaces = task_spec(task)
-        placement = None if task in TABLE_TASKS else PlacementConfig()
+        auto = base == "auto" or (base == "split" and task not in TABLE_TASKS)
+        placement = PlacementConfig() if auto else None
         config = ReconstructionConfig(
             optimizer=OptimizerOptions(payload=payload), replay_html=False, plots=False,
             baselines=(), placement=placement, show_progress=False,
@@ -145,6 +147,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", help="comma-separated built-in tasks (default all)")
     parser.add_argument("--payload", type=float, default=1.0, help="[kg] (default 1)")
+    parser.add_argument(
+        "--base", choices=("origin", "auto", "split"), default="origin",
+        help="origin: the world origin, where the generator lays every task out in front of the "
+        "arm (default); auto: --base auto for every task; split: auto for the tasks off the "
+        "table (TABLE_TASKS)",
+    )  # fmt: skip
     args = parser.parse_args()
     tasks = args.tasks.split(",") if args.tasks else [t for t in TASKS if t != "mixed"]
     if "carry_glass" not in tasks:
@@ -152,7 +160,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as work:
         keep = Path(work) / "carry_glass"
         print(f"Built-in tasks on the Panda with a {args.payload:g} kg payload")
-        print(table(task_rows(tasks, args.payload, keep)))
+        print(table(task_rows(tasks, args.payload, keep, args.base)))
         print()
         print("Export of carry_glass's optimised replay at 1000 Hz")
         print(table(export_rows(keep, Path(work))))

@@ -28,6 +28,20 @@ from tacit.core.errors import InputError
 FORMATS = ("csv", "yaml", "bag")
 DEFAULT_TOPIC = "/joint_trajectory"
 JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
+# The message's definition and type hash as ROS 2 Humble's typestore (rosbags) gives them,
+# written out so that a bag is written without loading every ROS 2 message type; a test
+# compares them with the typestore's own.
+JOINT_TRAJECTORY_RIHS01 = "RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e"
+_SEPARATOR = "=" * 80
+JOINT_TRAJECTORY_MSGDEF = "\n".join([
+    "std_msgs/Header header", "string[] joint_names",
+    "trajectory_msgs/JointTrajectoryPoint[] points", _SEPARATOR,
+    "MSG: std_msgs/Header", "builtin_interfaces/Time stamp", "string frame_id", _SEPARATOR,
+    "MSG: builtin_interfaces/Time", "int32 sec", "uint32 nanosec", _SEPARATOR,
+    "MSG: trajectory_msgs/JointTrajectoryPoint", "float64[] positions", "float64[] velocities",
+    "float64[] accelerations", "float64[] effort", "builtin_interfaces/Duration time_from_start",
+    _SEPARATOR, "MSG: builtin_interfaces/Duration", "int32 sec", "uint32 nanosec", "",
+])  # fmt: skip
 # [rad/s^3] when a robot has no jerk limits of its own: half the Panda datasheet's smallest
 # wrist value, a conservative figure for a small electric arm's joint controller
 DEFAULT_JERK_LIMIT = 5000.0
@@ -314,17 +328,18 @@ def write_bag(path: str | os.PathLike, exported: Exported, topic: str = DEFAULT_
     """A ROS 2 bag folder (sqlite3 storage, rosbags) with the one JointTrajectory message on
     ``topic`` at bag time 0; staged beside ``path`` and moved into place when complete."""
     from rosbags.rosbag2 import Writer
-    from rosbags.typesys import Stores, get_typestore
 
     from tacit.core.fileio import staged_folder
 
-    store = get_typestore(Stores.ROS2_HUMBLE)
     data = joint_trajectory_cdr(exported)
     path = Path(path)
     with staged_folder(path) as stage:
         bag = stage / "bag"
         with Writer(bag, version=8) as writer:
-            connection = writer.add_connection(topic, JOINT_TRAJECTORY, typestore=store)
+            connection = writer.add_connection(
+                topic, JOINT_TRAJECTORY, msgdef=JOINT_TRAJECTORY_MSGDEF,
+                rihs01=JOINT_TRAJECTORY_RIHS01,
+            )  # fmt: skip
             writer.write(connection, 0, data)
         for item in bag.iterdir():
             item.rename(stage / item.name)

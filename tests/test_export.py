@@ -174,6 +174,15 @@ def test_bad_requests_are_one_line_exit_2(tmp_path, robot, replay, capsys, extra
     assert not out.exists()
 
 
+def test_the_bag_definition_is_the_typestore_own():
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    msgdef, _ = store.generate_msgdef(export.JOINT_TRAJECTORY, ros_version=2)
+    assert export.JOINT_TRAJECTORY_MSGDEF == msgdef
+    assert export.JOINT_TRAJECTORY_RIHS01 == store.hash_rihs01(export.JOINT_TRAJECTORY)
+
+
 @pytest.mark.parametrize(
     "names",
     [("a", "bb", "ccc"), ("joint_1", "joint_2"), tuple(f"panda_joint{i}" for i in range(1, 8))],

@@ -44,3 +44,23 @@ def test_few_knots_and_bad_times():
     assert np.allclose(spline.at(np.array([0.0, 1.0, 2.0])).q.ravel(), [0, 1, 0])
     with pytest.raises(ValueError):
         KnotSpline.through([0.0, 0.0, 1.0], np.zeros((3, 1)))
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 6, 7, 41, 320, 1600])
+def test_the_spline_is_scipys_make_interp_spline(n):
+    """The NumPy spline is SciPy's interpolating B-spline with the rest conditions, to rounding,
+    on irregular knots (below and above the size where the solve turns banded)."""
+    from scipy.interpolate import make_interp_spline
+
+    rng = np.random.default_rng(n)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.001, 0.2, n - 1)])
+    q = np.cumsum(rng.normal(0, 0.05, (n, 3)), axis=0)
+    k = 3 if n < 6 else 5
+    rest = [(nu, np.zeros(3)) for nu in range(1, (k + 1) // 2)]
+    reference = make_interp_spline(t, q, k=k, bc_type=(rest, rest))
+    spline = KnotSpline.through(t, q).spline
+    x = np.r_[t, rng.uniform(t[0], t[-1], 400)]
+    for nu in range(4):
+        expected = reference(x, nu=nu)
+        scale = max(1.0, np.abs(expected).max())
+        assert np.abs(spline(x, nu) - expected).max() <= 1e-11 * scale, nu
