@@ -79,7 +79,7 @@ class Result:
     objective: float
     slacks: dict[str, float]
     verdicts: tuple[ConstraintVerdict, ...]
-    phases: int = 1  # 2 when the first (hard) solve failed and the slacks were freed
+    phases: int = 1  # 2: the hard solve failed and the slacks were freed; 3: hard again
     lam_x: np.ndarray | None = None  # (nx,) IPOPT's bound multipliers at the solution
     lam_g: np.ndarray | None = None  # (ng,) its row multipliers (with x: a warm start)
 
@@ -152,11 +152,15 @@ def solve(
     the same structure (``reconstruction.resume``), IPOPT's starting point and multipliers
     instead (for a problem built with ``OptimizerOptions.warm_start``).
 
-    Two phases. First the slacks are fixed at zero: every task constraint is hard (at its
-    margin), so the solution holds it however the smoothness would trade against an L1 penalty.
-    Only if that fails (IPOPT finds no such point) are the slacks freed up to
-    ``problem.slack_max`` and the problem solved again from the same warm start: the constraints
-    whose errors then exceed their tolerances are the ones that cannot be held.
+    Up to three phases. First the slacks are fixed at zero: every task constraint is hard (at
+    its margin), so the solution holds it however the smoothness would trade against an L1
+    penalty. Only if that fails (IPOPT finds no such point from the warm start) are the slacks
+    freed up to ``problem.slack_max`` and the problem solved again from the same warm start.
+    Where that relaxed solution still misses constraints, the hard problem is solved once more
+    from it: a point that nearly holds every constraint is a better start than the inverse
+    kinematics was, and a hard solve that now converges holds them all (``phases`` 3). Where it
+    does not, the relaxed solution is the answer: the constraints whose errors exceed their
+    tolerances are the ones that cannot be held.
     """
     x0 = problem.initial_guess(q_init) if start is None else np.asarray(start[0], float)
     lam = None if start is None else (start[1], start[2])
@@ -165,11 +169,22 @@ def solve(
         return first
     x_lb, x_ub = problem.relaxed_bounds()
     second = _run(problem, x0, x_lb, x_ub, show_progress, "diagnosing", lam)
+    runs = [first, second]
+    if second.success and second.violations:
+        third = _run(problem, second.x, problem.x_lb, problem.x_ub, show_progress, "retrying")
+        runs.append(third)
+        if third.success:
+            return _phases(third, runs)
+    return _phases(second, runs)
+
+
+def _phases(answer: Result, runs: list[Result]) -> Result:
+    """``answer`` with the time and iterations of every run, and their number as ``phases``."""
     return replace(
-        second,
-        solve_time=first.solve_time + second.solve_time,
-        iterations=first.iterations + second.iterations,
-        phases=2,
+        answer,
+        solve_time=sum(r.solve_time for r in runs),
+        iterations=sum(r.iterations for r in runs),
+        phases=len(runs),
     )
 
 

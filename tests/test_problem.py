@@ -268,3 +268,47 @@ def test_a_cached_solver_holds_each_spec_at_its_own_tolerance(robot, order):
     # the 20 deg replay turns only as far as it must: 70 % of 20 deg, not 70 % of 2 deg
     (loose,) = runs[20.0].metrics["optimized"]["constraints"]
     assert loose["max_angle"] == pytest.approx(math.radians(14.0), abs=math.radians(0.5))
+
+
+@pytest.mark.parametrize("third_holds", [True, False])
+def test_a_relaxed_solution_that_misses_is_tried_hard_once_more(monkeypatch, third_holds):
+    """The phases of ``solve``: the hard solve fails, the relaxed one converges but misses a
+    constraint, and the hard problem is solved again from the relaxed point; its answer is kept
+    only when it converges, with the time and iterations of all three runs."""
+    from dataclasses import dataclass, field
+
+    import tacit.reconstruction.solve as solving
+
+    @dataclass(frozen=True)
+    class Run:
+        success: bool
+        x: np.ndarray
+        violations: list = field(default_factory=list)
+        solve_time: float = 1.0
+        iterations: int = 10
+        phases: int = 1
+
+    class Bounds:  # what solve asks of the problem
+        x_lb, x_ub = np.zeros(2), np.ones(2)
+
+        def initial_guess(self, q):
+            return np.zeros(2)
+
+        def relaxed_bounds(self):
+            return np.zeros(2), np.full(2, 2.0)
+
+    runs = iter([Run(False, np.zeros(2)), Run(True, np.full(2, 0.5), ["missed"]),
+                 Run(third_holds, np.full(2, 0.7))])  # fmt: skip
+    starts = []
+
+    def scripted(problem, x0, x_lb, x_ub, show_progress, what, lam=None):
+        starts.append((what, x0.copy(), x_ub.copy()))
+        return next(runs)
+
+    monkeypatch.setattr(solving, "_run", scripted)
+    result = solving.solve(Bounds(), np.zeros((2, 1)), show_progress=False)
+    assert [w for w, _, _ in starts] == ["optimising", "diagnosing", "retrying"]
+    assert np.allclose(starts[2][1], 0.5) and np.allclose(starts[2][2], 1.0)  # hard, relaxed x
+    assert (result.phases, result.solve_time, result.iterations) == (3, 3.0, 30)
+    assert np.allclose(result.x, 0.7 if third_holds else 0.5)
+    assert result.violations == ([] if third_holds else ["missed"])
