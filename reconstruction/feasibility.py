@@ -4,17 +4,21 @@ Every constraint states what holding it demands of any arm, in neutral terms
 (``Constraint.demands``: places, paces, turns, headings, attitudes; the anchors' ``demands``
 for the start and the goal). Here they are held against
 
-1. the arm's reach (:func:`reach_failures`, a fixed base): every place inside the ball about the
-   shoulder that the ee never leaves (``robots.reach``), widened by the grasp's offset and the
-   place's tolerance;
-2. each other (:func:`conflict_failures`, no robot): a speed cap between two places that are
-   too far apart for it in the time between them; a heading cone that the displacement between
-   two places leaves (the slow motion the judge does not judge, and both tolerances, allowed);
-   two attitudes, or an axis and an attitude, that overlap in time and cannot both hold;
-3. the joint velocity limits at the warm start's poses (:func:`speed_failures`): a pace or a
-   turn faster than any joint velocity within the optimiser's limits can give at every pose the
-   warm start visits in its interval (the largest ``|J q_dot|`` over the box of joint speeds,
-   at the box's vertices).
+1. the arm's reach (:func:`reach_failures`, a fixed base): every position a demand fixes
+   (``Demand.pins``) inside the ball about the shoulder that the ee never leaves
+   (``robots.reach``), widened by the grasp's offset and the place's tolerance;
+2. each other (:func:`conflict_failures`, no robot): each demand against the positions every
+   demand fixes (``Demand.against_pins``: a speed cap between two places that are too far apart
+   for it in the time between them; a heading cone that the displacement between two places
+   leaves, the slow motion the judge does not judge and both tolerances allowed), and two holds
+   of the orientation that overlap in time and cannot both hold (``Hold.misfit``);
+3. the joint velocity limits at the warm start's poses (:func:`speed_failures`): the speed a
+   demand needs (``Demand.need``: a pace's, a turn's) above any that joint velocities within the
+   optimiser's limits can give at every pose the warm start visits in its interval (the
+   largest ``|J q_dot|`` over the box of joint speeds, at the box's vertices).
+
+The demands answer these questions themselves (``features.constraints.base.demands``): nothing
+here branches on a demand's type.
 
 Each failure names the constraint that asks for the impossible, the words of the message
 ``constraint ID (KIND) cannot be held: ...`` that the relaxed solve would give otherwise, and
@@ -27,25 +31,14 @@ relaxed solve, which ranks its slacks relative to each constraint's tolerance.
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from tacit.core.errors import InputError
-from tacit.features.constraints.base import (
-    Attitude,
-    AxisAttitude,
-    Heading,
-    JudgeConfig,
-    Pace,
-    Place,
-    Turn,
-    inside,
-)
+from tacit.features.constraints.base import Demand, Hold, JudgeConfig, inside
 
 if TYPE_CHECKING:
     from tacit.features.constraints.knots import Aims
@@ -77,7 +70,7 @@ class Owned:
 
     id: str
     kind: str
-    demand: object
+    demand: Demand
 
 
 def owned_demands(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> list[Owned]:
@@ -121,12 +114,15 @@ def reach_failures(
     worst: dict[str, tuple[float, float]] = {}
     kinds: dict[str, str] = {}
     for o in owned_demands(spec, aims, judge):
-        if not isinstance(o.demand, Place):
+        pins = o.demand.pins(o.id)
+        if not pins:
             continue
-        d = np.linalg.norm(np.asarray(o.demand.points, float) - shoulder, axis=1)
-        excess = float(d.max()) - o.demand.tolerance - limit
+        d = np.linalg.norm(np.array([p.point for p in pins]) - shoulder, axis=1)
+        beyond = d - np.array([p.tolerance for p in pins])
+        k = int(np.argmax(beyond))
+        excess, distance = float(beyond[k]) - limit, float(d[k])
         if excess > 0 and excess > worst.get(o.id, (-1.0, 0.0))[0]:
-            worst[o.id] = (excess, float(d.max()))
+            worst[o.id] = (excess, distance)
             kinds[o.id] = o.kind
     for cid, (excess, distance) in worst.items():
         out.append(
@@ -142,54 +138,7 @@ def reach_failures(
 
 
 # ----- 2. demands against each other ---------------------------------------------------------
-@dataclass(frozen=True)
-class _Pin:
-    t: float
-    point: np.ndarray
-    tolerance: float
-    owner: str
-
-
-def _pins(demands: list[Owned]) -> list[_Pin]:
-    out = []
-    for o in demands:
-        if isinstance(o.demand, Place):
-            for t, p in zip(o.demand.t, o.demand.points, strict=True):
-                out.append(_Pin(float(t), np.asarray(p, float), o.demand.tolerance, o.id))
-    return sorted(out, key=lambda p: p.t)
-
-
-def _within(pins: list[_Pin], t_start: float, t_end: float) -> list[_Pin]:
-    return [p for p in pins if t_start - TIME_EPS <= p.t <= t_end + TIME_EPS]
-
-
-def _pairs(pins: list[_Pin]):
-    """Every pair of pins ``(a, b)`` with ``a`` strictly earlier, as arrays: dt (P,), the
-    displacement (P, 3), both tolerances summed (P,), and the pins."""
-    pairs = [(a, b) for a, b in itertools.combinations(pins, 2) if b.t - a.t > TIME_EPS]
-    if not pairs:
-        return None
-    dt = np.array([b.t - a.t for a, b in pairs])
-    delta = np.array([b.point - a.point for a, b in pairs])
-    tol = np.array([a.tolerance + b.tolerance for a, b in pairs])
-    return dt, delta, tol, pairs
-
-
-def _cone_distance(x: np.ndarray, direction: np.ndarray, angle: float) -> np.ndarray:
-    """Distance (P,) [m] of vectors x (P, 3) from the cone of half-angle ``angle`` about the
-    unit ``direction``."""
-    norm = np.linalg.norm(x, axis=1)
-    cos = np.clip(x @ direction / np.maximum(norm, 1e-12), -1.0, 1.0)
-    theta = np.arccos(cos)
-    beside = np.where(theta >= angle + math.pi / 2, norm, norm * np.sin(theta - angle))
-    return np.where(theta <= angle, 0.0, beside)
-
-
-def _angle_between(q1, q2) -> float:
-    return float((Rotation.from_quat(q1).inv() * Rotation.from_quat(q2)).magnitude())
-
-
-def _overlap(a, b) -> bool:
+def _overlap(a: Hold, b: Hold) -> bool:
     return a.t_start <= b.t_end + TIME_EPS and b.t_start <= a.t_end + TIME_EPS
 
 
@@ -198,85 +147,26 @@ def conflict_failures(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> list[Fa
     that caps or steers the motion is named, not the places it runs between; of two attitudes,
     a constraint before an anchor, and the first in the spec between two constraints."""
     demands = owned_demands(spec, aims, judge)
-    pins = _pins(demands)
+    pins = sorted((p for o in demands for p in o.demand.pins(o.id)), key=lambda p: p.t)
     out: list[Failure] = []
     for o in demands:
-        d = o.demand
-        if isinstance(d, Pace) and math.isfinite(d.max_speed):
-            pairs = _pairs(_within(pins, d.t_start, d.t_end))
-            if pairs is None:
-                continue
-            dt, delta, tol, which = pairs
-            need = np.maximum(np.linalg.norm(delta, axis=1) - tol, 0.0) / dt  # [m/s]
-            k = int(np.argmax(need))
-            if need[k] > d.max_speed * (1.0 + 1e-6):
-                a, b = which[k]
-                out.append(
-                    Failure(
-                        o.id,
-                        o.kind,
-                        f"between {a.owner} at {a.t:.3g} s and {b.owner} at {b.t:.3g} s the "
-                        f"object must move at {need[k]:.3g} m/s on average, above the "
-                        f"{d.max_speed:.3g} m/s it allows",
-                        need[k] / d.max_speed - 1.0,
-                    )
-                )
-        elif isinstance(d, Heading):
-            pairs = _pairs(_within(pins, d.t_start, d.t_end))
-            if pairs is None:
-                continue
-            dt, delta, tol, which = pairs
-            slop = tol + judge.v_rest * dt  # unjudged slow motion may go any way
-            off = _cone_distance(delta, np.asarray(d.direction, float), d.angle) - slop
-            k = int(np.argmax(off))
-            if off[k] > 0:
-                a, b = which[k]
-                angle = math.degrees(
-                    math.acos(
-                        float(np.clip(delta[k] @ d.direction / np.linalg.norm(delta[k]), -1, 1))
-                    )
-                )
-                out.append(
-                    Failure(
-                        o.id,
-                        o.kind,
-                        f"from {a.owner} at {a.t:.3g} s to {b.owner} at {b.t:.3g} s the object "
-                        f"moves {np.linalg.norm(delta[k]):.3g} m at {angle:.3g} deg from its "
-                        f"direction, outside its {math.degrees(d.angle):.3g} deg cone by "
-                        f"{off[k]:.3g} m",
-                        float(off[k] / max(slop[k], 1e-9)),
-                    )
-                )
+        misfit = o.demand.against_pins(pins, judge)
+        if misfit is not None:
+            out.append(Failure(o.id, o.kind, misfit.why, misfit.severity))
     out += _attitude_failures(demands, spec)
     return out
 
 
 def _attitude_failures(demands: list[Owned], spec: TaskSpec) -> list[Failure]:
     order = {"start": -2, "goal": -1} | {c.id: i for i, c in enumerate(spec.constraints)}
-    held = [o for o in demands if isinstance(o.demand, Attitude | AxisAttitude)]
+    held = [o for o in demands if o.demand.holds_attitude]
     out = []
     for a, b in itertools.combinations(held, 2):
-        if a.id == b.id or not _overlap(a.demand, b.demand):
-            continue
-        if isinstance(a.demand, AxisAttitude) and not isinstance(b.demand, AxisAttitude):
-            a, b = b, a  # an attitude first, then an axis
         da, db = a.demand, b.demand
+        if a.id == b.id or not _overlap(da, db):
+            continue
+        off, what = da.misfit(db, a.id, b.id)
         allowed = da.tolerance + db.tolerance
-        if isinstance(da, Attitude) and isinstance(db, Attitude):
-            off = _angle_between(da.orientation, db.orientation)
-            what = f"{a.id}'s and {b.id}'s orientations are {off:.3g} rad apart"
-        elif isinstance(da, Attitude):
-            axis = Rotation.from_quat(da.orientation).apply(db.axis)
-            off = math.acos(float(np.clip(axis @ np.asarray(db.direction), -1.0, 1.0)))
-            what = f"{a.id}'s orientation puts {b.id}'s axis {off:.3g} rad from its direction"
-        else:
-            axes = math.acos(float(np.clip(np.dot(da.axis, db.axis), -1.0, 1.0)))
-            dirs = math.acos(float(np.clip(np.dot(da.direction, db.direction), -1.0, 1.0)))
-            off = abs(axes - dirs)
-            what = (
-                f"{a.id}'s and {b.id}'s axes are {axes:.3g} rad apart, their directions "
-                f"{dirs:.3g} rad"
-            )
         if off <= allowed + 1e-9:
             continue
         # name a constraint before an anchor, the first of two constraints
@@ -295,6 +185,13 @@ def _attitude_failures(demands: list[Owned], spec: TaskSpec) -> list[Failure]:
 
 
 # ----- 3. joint velocity limits at the poses -------------------------------------------------
+# the object Jacobian's rows, the unit and the words of each part of a demand's need
+_PARTS = {
+    "linear": (slice(0, 3), "m/s", "a speed"),
+    "angular": (slice(3, 6), "rad/s", "an angular speed"),
+}
+
+
 def _vertex_speeds(jacobian: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """The largest ``|J q_dot|`` (K,) over the box ``|q_dot_i| <= limit_i`` for Jacobians
     (K, 3, nq): a convex function's maximum over a box is at one of its vertices."""
@@ -314,18 +211,15 @@ def speed_failures(
     """Paces and turns faster than joint speeds within ``velocity_limit`` (nq,) [rad/s] allow
     at every pose ``q`` (K, nq) the replay's warm start visits at the knots ``t`` (K,) of
     their intervals (the object's Jacobian, ``robot.kinematics.object_jac``)."""
-    wanted = []
-    for c in spec.constraints:
-        for d in c.demands(judge):
-            if isinstance(d, Pace) and d.min_speed > 0:
-                wanted.append((c, d, d.min_speed, slice(0, 3), "m/s", "a speed"))
-            elif isinstance(d, Turn) and d.min_rate > 0:
-                wanted.append((c, d, d.min_rate, slice(3, 6), "rad/s", "an angular speed"))
+    wanted = [
+        (c, d, need) for c in spec.constraints for d in c.demands(judge) if (need := d.need())
+    ]
     if not wanted:
         return []
     jac = robot.kinematics.evaluate(np.asarray(q, float), "object_jac")  # (K, 6, nq)
     out = []
-    for c, d, need, rows, unit, what in wanted:
+    for c, d, (need, part) in wanted:
+        rows, unit, what = _PARTS[part]
         index = inside(t, d.t_start, d.t_end)
         best = float(_vertex_speeds(jac[index][:, rows, :], velocity_limit).max())
         if need > best * (1.0 + 1e-6):

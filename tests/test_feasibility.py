@@ -131,3 +131,33 @@ def test_a_speed_the_joints_allow_but_the_path_does_not_is_named_by_the_relaxed_
     assert err.value.reason.startswith("constraint fast (constant_speed) cannot be held"), (
         err.value.reason
     )
+
+
+def test_the_demands_answer_the_checks_themselves():
+    """The checks ask each demand, never its type: the positions it fixes, the speed it needs,
+    its check against the places, and a hold's against another hold (either way round)."""
+    from tacit.features.constraints.base import (
+        Attitude,
+        AxisAttitude,
+        Demand,
+        JudgeConfig,
+        Pace,
+        Place,
+        Turn,
+    )
+
+    pins = Place((0.0, 1.0), ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)), 0.01).pins("wp")
+    assert [(p.t, p.owner, p.tolerance) for p in pins] == [(0.0, "wp", 0.01), (1.0, "wp", 0.01)]
+    misfit = Pace(0.0, 1.0, max_speed=0.5).against_pins(pins, JudgeConfig())
+    assert misfit.why.startswith("between wp at 0 s and wp at 1 s the object must move at 0.98")
+    assert Pace(0.0, 1.0, max_speed=2.0).against_pins(pins, JudgeConfig()) is None
+    assert Pace(0.0, 1.0, min_speed=0.2).need() == (0.2, "linear")
+    assert Turn(0.0, 1.0, 0.0).need() is None
+    plain = Demand()
+    assert plain.pins("x") == [] and plain.need() is None and not plain.holds_attitude
+    upright = Attitude(0.0, 1.0, (0.0, 0.0, 0.0, 1.0), 0.1)
+    sideways = AxisAttitude(0.5, 2.0, (0.0, 0.0, 1.0), (1.0, 0.0, 0.0), 0.2)
+    off, what = upright.misfit(sideways, "a", "b")
+    assert (off, what) == sideways.misfit(upright, "b", "a")
+    assert off == pytest.approx(math.pi / 2)
+    assert what == "a's orientation puts b's axis 1.57 rad from its direction"

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tacit.features.constraints.base import Attitude, AxisAttitude, JudgeConfig, Place
+from tacit.features.constraints.base import Hold, JudgeConfig
 from tacit.reconstruction.feasibility import owned_demands
 from tacit.reconstruction.placement.plan import PlacementConfig
 
@@ -41,35 +41,31 @@ class Key:
     direction: np.ndarray | None = None
 
 
-def _project(
-    rotation: np.ndarray,
-    holds: list[Attitude | AxisAttitude],
-    then: list[Attitude | AxisAttitude] = (),
-) -> np.ndarray:
+def _project(rotation: np.ndarray, holds: list[Hold], then: list[Hold] = ()) -> np.ndarray:
     """The rotation (3, 3) nearest ``rotation`` that keeps ``holds`` (Wahba's problem, SciPy's
-    ``align_vectors``): an attitude's own orientation, else each held axis on its direction
-    (weight ``1e3``), the axis holds of ``then`` (the next holds) as far as those allow
-    (``1e2``), and the rest of the rotation as near ``rotation``'s axes as it can be (``1``):
-    a turn about a held axis is thereby chosen to be ready for the next holds, and ``rotation``
-    only settles what is still free (the smallest turn alone would swing the other axes)."""
+    ``align_vectors``): the first whole orientation held, else each held axis on its direction
+    (weight ``1e3``), the axes ``then`` (the next holds) hold as far as those allow (``1e2``),
+    and the rest of the rotation as near ``rotation``'s axes as it can be (``1``): a turn about
+    a held axis is thereby chosen to be ready for the next holds, and ``rotation`` only settles
+    what is still free (the smallest turn alone would swing the other axes)."""
     from scipy.spatial.transform import Rotation
 
     for h in holds:
-        if isinstance(h, Attitude):
-            return Rotation.from_quat(h.orientation).as_matrix()
-    axes = [(h, 1e3) for h in holds] + [(h, 1e2) for h in then if isinstance(h, AxisAttitude)]
+        orientation = h.held_orientation()
+        if orientation is not None:
+            return Rotation.from_quat(orientation).as_matrix()
+    axes = [(*pair, 1e3) for h in holds for pair in h.held_axes()]
+    axes += [(*pair, 1e2) for h in then for pair in h.held_axes()]
     if not axes:
         return np.asarray(rotation, float)
-    world = np.vstack([np.asarray(rotation, float).T] + [h.direction for h, _ in axes])
-    body = np.vstack([np.eye(3)] + [h.axis for h, _ in axes])
-    weights = np.r_[np.ones(3), [w for _, w in axes]]
+    world = np.vstack([np.asarray(rotation, float).T] + [d for _, d, _ in axes])
+    body = np.vstack([np.eye(3)] + [a for a, _, _ in axes])
+    weights = np.r_[np.ones(3), [w for _, _, w in axes]]
     turn, _ = Rotation.align_vectors(world, body, weights=weights)
     return turn.as_matrix()
 
 
-def attitude_reference(
-    holds: list[Attitude | AxisAttitude], times: np.ndarray, start: np.ndarray
-) -> np.ndarray:
+def attitude_reference(holds: list[Hold], times: np.ndarray, start: np.ndarray) -> np.ndarray:
     """Object2world rotations (N, 3, 3) at ``times`` (N,) [s] (sorted) that keep every attitude
     the spec holds there and turn smoothly between them, for the IK trial to turn the rotation
     the spec leaves free (about a held axis, between holds) ahead of time rather than at once
@@ -132,7 +128,7 @@ def keys_of(
 
     config = config or PlacementConfig()
     demands = owned_demands(spec, aims, judge)
-    holds = [o for o in demands if isinstance(o.demand, Attitude | AxisAttitude)]
+    holds = [o for o in demands if o.demand.holds_attitude]
     grasp = robot.grasp.homogeneous
     object2ee_inv = robot.grasp.inverse().homogeneous
     reference = {}  # key time [s] -> the attitude reference there (3, 3)
@@ -147,21 +143,22 @@ def keys_of(
         tight = min(held, key=lambda a: a.demand.tolerance)
         owner = owner if place else tight.id
         d = tight.demand
-        if isinstance(d, Attitude):
-            pose[:3, :3] = Rotation.from_quat(d.orientation).as_matrix()
+        orientation = d.held_orientation()
+        if orientation is not None:
+            pose[:3, :3] = Rotation.from_quat(orientation).as_matrix()
             return Key(t, pose @ object2ee_inv, "pose", d.tolerance, owner, place)
-        axis = grasp[:3, :3] @ np.asarray(d.axis, float)  # the object's axis in the ee frame
+        held_axis, direction = d.held_axes()[0]  # a Key keeps one axis
+        axis = grasp[:3, :3] @ np.asarray(held_axis, float)  # the object's axis in the ee frame
         return Key(t, pose @ object2ee_inv, "axis", d.tolerance, owner, place, axis,
-                    np.asarray(d.direction, float))  # fmt: skip
+                    np.asarray(direction, float))  # fmt: skip
 
     places = []  # (t, point, owner, place)
     for o in demands:
-        if not isinstance(o.demand, Place):
+        pins = o.demand.pins(o.id)
+        if not pins:
             continue
-        t_all = np.asarray(o.demand.t, float)
-        pick = np.unique(np.linspace(0, len(t_all) - 1, min(per_owner, len(t_all))).round())
-        for k in pick.astype(int):
-            places.append((float(t_all[k]), np.asarray(o.demand.points[k], float), o.id, True))
+        pick = np.unique(np.linspace(0, len(pins) - 1, min(per_owner, len(pins))).round())
+        places += [(pins[k].t, pins[k].point, o.id, True) for k in pick.astype(int)]
     times = np.arange(guide.t[0], guide.t[-1] + 1e-9, 1.0 / config.trial_rate)
     positions, _ = guide.sample(times)
     for t, p in zip(times, positions, strict=True):

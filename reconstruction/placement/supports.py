@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tacit.features.constraints.base import JudgeConfig, Place
+from tacit.features.constraints.base import JudgeConfig
 from tacit.reconstruction.feasibility import owned_demands
 from tacit.reconstruction.placement.plan import PlacementConfig, Support
 
@@ -21,8 +21,9 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Places:
-    """Every place the task holds the object to (``Constraint.demands``' ``Place``s, the
-    anchors'), flat: one row per point with its tolerance and owner."""
+    """Every place the task holds the object to (the positions the demands of the constraints
+    and the anchors fix, ``Demand.pins``), flat: one row per point with its tolerance and
+    owner; ``kinds``: each owner's kind."""
 
     points: np.ndarray  # (M, 3) [m]
     tolerance: np.ndarray  # (M,) [m]
@@ -31,14 +32,15 @@ class Places:
 
 
 def places_of(spec: TaskSpec, aims: Aims, judge: JudgeConfig) -> Places:
-
+    """The task's :class:`Places` at the judge's tolerances (the anchors' at ``aims``')."""
     points, tol, owner, kinds = [], [], [], {}
     for o in owned_demands(spec, aims, judge):
-        if isinstance(o.demand, Place):
-            for p in o.demand.points:
-                points.append(p)
-                tol.append(o.demand.tolerance)
-                owner.append(o.id)
+        pins = o.demand.pins(o.id)
+        for p in pins:
+            points.append(p.point)
+            tol.append(p.tolerance)
+            owner.append(p.owner)
+        if pins:
             kinds[o.id] = o.kind
     return Places(np.asarray(points, float), np.asarray(tol), np.asarray(owner), kinds)
 

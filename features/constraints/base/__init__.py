@@ -17,8 +17,10 @@ frozen dataclass subclass of :class:`Constraint` that owns, for its kind,
 - its independent judge (``judge``, NumPy, on an :class:`ObjectMotion`);
 - how it is drawn (``drawing``: a neutral :class:`Drawing` that the viewer and the plots render);
 - what it demands of any arm, in neutral terms (``demands``: places, paces, turns, headings,
-  attitudes), which ``reconstruction.feasibility`` checks against the robot and against each
-  other before the solve, and the unit its slack is ranked in (``slack_scale``).
+  attitudes, each of which answers the checks ``reconstruction.feasibility`` makes against the
+  robot and against each other before the solve: the positions it fixes, the speed it needs,
+  its check against the places, against another hold), and the unit its slack is ranked in
+  (``slack_scale``).
 
 A subclass that sets ``kind`` registers itself (``__init_subclass__``); the package's
 ``__init__`` imports every module in the package, so adding a kind is adding one file (plus its
@@ -35,7 +37,11 @@ from tacit.features.constraints.base.demands import (  # noqa: F401
     AxisAttitude,
     Demand,
     Heading,
+    Hold,
+    Misfit,
+    Need,
     Pace,
+    Pin,
     Place,
     Turn,
 )

@@ -221,7 +221,8 @@ class Constraint:
     def demands(self, config: JudgeConfig) -> tuple[Demand, ...]:
         """What holding this constraint asks of any arm, at the judge's tolerances
         (:class:`Place`, :class:`Pace`, :class:`Turn`, :class:`Heading`, :class:`Attitude`,
-        :class:`AxisAttitude`); none by default."""
+        :class:`AxisAttitude`, each answering the feasibility checks' questions itself:
+        ``features.constraints.base.demands``); none by default."""
         return ()
 
     # ----- editing the task (features.edit) ---------------------------------------------------
