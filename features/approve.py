@@ -202,7 +202,7 @@ class Session:
         validate_features(doc, where)
         self.doc = copy.deepcopy(doc)
         if any("parent" not in f for f in self.doc["features"]):
-            nest_dicts(self.doc["features"])  # a file from before nesting: phases found here
+            nest_dicts(self.doc["features"])  # a file without parent keys: nested here
         self.stdin, self.stdout = stdin, stdout
         # what detect saw: the reference point moved by the recorded tool offset
         self.demo = (

@@ -4,7 +4,7 @@ A ``FeatureSet`` holds the demo it came from, the parameters, the surfaces and i
 (``features.feature.Feature``, re-exported here).
 
 ``write_features`` checks the document (``features.schemas.check_features``: the fields the
-packaged JSON Schema requires, in milliseconds) and writes it atomically; ``read_features``
+packaged JSON Schema requires, a quick check) and writes it atomically; ``read_features``
 validates what it reads against the full schema. Ids are stable: ``<kind>-<k>`` with ``k``
 counting that kind's features in time order from 1.
 """

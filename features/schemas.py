@@ -74,7 +74,7 @@ def validate_features(doc: Any, where: str = "features") -> None:
 
 def check_features(doc: Any, where: str = "features") -> None:
     """The check of a features document that tacit writes itself: what a reader relies on,
-    in milliseconds where the full schema validation takes about a second on a long demo.
+    in a fraction of the time the full schema validation takes.
 
     The top-level fields, every feature's common fields and the fields its kind requires (read
     off the features schema, composed from the kinds, so that a new kind is checked here too),

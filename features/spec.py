@@ -12,7 +12,7 @@ feature ids a constraint came from. Each constraint kind is one module of
 ``features.constraints`` (its frozen dataclass, schema fragment, compile rules, optimiser rows,
 judge and drawing); ``KINDS`` maps the kind name to the class. Vectors are tuples of floats so
 that a spec is immutable and hashable. The kinds' fields are in each module's docstring and in
-README, "The oracle and the task spec".
+docs/formats.md (Task spec).
 
 Optional fields that are ``None`` are left out of the file. ``save_spec`` then ``load_spec`` then
 ``save_spec`` writes the same bytes (JSON, or YAML for ``.yaml``/``.yml``).

@@ -356,7 +356,7 @@ class _Scene:
         # area-sampled: drawn at SUPERSAMPLE x the resolution (the patch first resized to about
         # one patch pixel per fine pixel, a box filter), then averaged over each pixel's area
         # as a sensor integrates it; point-sampling the warp instead (one bilinear sample per
-        # pixel) aliases the minified side of a slanted tag and moved its corners by 0.1 px
+        # pixel) aliases the minified side of a slanted tag, which shifts its corners
         n = SUPERSAMPLE
         side = max(
             4, int(np.ceil(n * np.linalg.norm(quad - np.roll(quad, 1, axis=0), axis=-1).max()))

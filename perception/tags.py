@@ -10,10 +10,11 @@ A planar square seen by a camera has two poses that explain its corners almost e
 (the tag tilted towards or away from the camera). ``tag_pose_candidates`` returns both IPPE
 solutions with their reprojection errors, best first; the tracker picks between them over time.
 
-Defaults were chosen by measurement (see the README's perception section): the AprilTag corner
-refinement (the upstream AprilTag quad fit) locates the corners of rendered tags far better than
-``SUBPIX``/``CONTOUR``, and the decoding parameters below find every tag of the real test photos
-(real data ``apriltag/``, ``tests/test_tags_real.py``) without false detections.
+The defaults are the settings that locate the corners best and find every tag without false
+detections (docs/guide/perception.md gives the figures, ``benchmarks/tracking.py`` measures
+them): the AprilTag corner refinement (the upstream AprilTag quad fit) locates the corners of
+rendered tags more closely than ``SUBPIX``/``CONTOUR``, and the decoding parameters below find
+every tag of the real test photos (real data ``apriltag/``, ``tests/test_tags_real.py``).
 """
 
 from __future__ import annotations
@@ -207,7 +208,7 @@ class TagDetector:
 
         ``cv2.findTransformECC`` (homography, correlation coefficient: insensitive to lighting
         gain and offset) starts from the quad fit; it uses every pixel of the tag, not only its
-        edges, and locates the corners of rendered 30 px tags about four times better. A poor
+        edges, and locates the corners of small rendered tags more closely than it. A poor
         alignment (low correlation, or corners moved further than ``ecc_max_shift``) keeps the
         quad fit's corners. While the blur of a tag id is being estimated, each of its
         alignments is tried at every sigma of ``BLUR_GRID`` and the best one is kept.
@@ -249,7 +250,7 @@ class TagDetector:
         [px], default :meth:`blur`), all mapped through the local Jacobian of the homography
         (foreshortening makes it anisotropic). A sharp template fitted to a blurred tag of a
         few pixels per cell finds it too small: blur thins the one-cell black border, so its
-        outer edge moves inwards (the tag looked 0.2-0.5 % small, i.e. 2-5 mm too far at 1 m).
+        outer edge moves inwards, and a tag that looks too small looks too far away.
         """
         import cv2
 

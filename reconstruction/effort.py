@@ -10,7 +10,7 @@ plus a fixed offset: the one interpolation through the knots
 measures) minus those differences, at the solution the rows were added on. The differences keep
 each row local (three knots: a sparse, cheap Hessian; the spline's own derivatives at a knot
 depend on every knot); the offsets make the rows constrain the efforts the controller will be
-given, which a fast motion's differences underestimate (a shake's by a fifth of a limit).
+given, which a fast motion's differences underestimate (a shake's above all).
 Joints without a limit in the URDF get no row. Gravity is the world's turned into the base
 frame (a chosen base is upright).
 
@@ -18,7 +18,7 @@ The payload's mass, its position and gravity are parameters; the inertias are in
 :func:`effort_rows` returns a key for the solver cache.
 
 Where the rows go (``OptimizerOptions.effort_rows``): the exact Hessian of the inverse dynamics
-at every knot makes the NLP several times slower to build, and a replay within its velocity
+at every knot makes the NLP much costlier to build, and a replay within its velocity
 and acceleration limits rarely comes near an effort limit, so by default ("active") the first
 solve has none; the solution's efforts along the spline are then computed (``pinocchio.rnea``
 at the knots and at :data:`DENSE_RATE`) and, where one exceeds ``effort_share`` of its limit,

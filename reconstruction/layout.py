@@ -4,8 +4,8 @@ The knots are as sparse as the replay allows everywhere (``OptimizerOptions.rate
 default: ``optimized.csv`` is written at the knots, and a replay must be at least 20 Hz
 everywhere) and finer only over the interval of a constraint that needs it
 (``Constraint.min_knot_rate``: a shake's ``knots_per_shake`` knots per period), with a short
-geometric blend between the two. A 2.7 s shake at 4.65 Hz in a 22.6 s task then costs 125 fine
-knots, not 46.5 Hz over the whole task (1053 knots instead of about 530).
+geometric blend between the two: a short shake in a long task costs fine knots over the shake
+and its blends only, not its rate over the whole task.
 
 The rule (:func:`refined_times`). Each constraint ``c`` that needs a rate ``r_c`` above the base
 rate ``r`` asks for a spacing of at most ``h_c = 1 / r_c`` over its interval ``[a_c, b_c]``; away
@@ -20,9 +20,9 @@ the density, so it is at most the target spacing over it: every spacing is at mo
 (the replay's rate everywhere), the knots inside a constraint's interval are uniform at most
 ``h_c`` apart (the density is constant there, so the shake's judge, which resamples onto the
 median spacing, sees the knots themselves), and neighbouring spacings differ by at most about
-``growth``. Without such a constraint the knots are uniform at ``r``, as they always were; with
-``knots`` given, ``K`` uniform knots; with ``refine_knots`` off, uniform at the highest rate any
-constraint needs (the layout before refinement, kept for comparison).
+``growth``. Without such a constraint the knots are uniform at ``r``; with ``knots`` given, ``K``
+uniform knots; with ``refine_knots`` off, uniform at the highest rate any constraint needs (for
+comparison: ``benchmarks/reconstruction.py`` runs both).
 """
 
 from __future__ import annotations

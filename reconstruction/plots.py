@@ -153,7 +153,8 @@ def constraint_tolerance(entry: dict, constraint: Any, config: PlotConfig) -> fl
 
 
 def _measures(entry: dict, constraint: Any, config: PlotConfig) -> list[dict]:
-    """The measures of a metrics entry (``measures``; an older entry: its one ``error``)."""
+    """The measures of a metrics entry (``measures``; an entry without them: its one
+    ``error``)."""
     if entry.get("measures"):
         return list(entry["measures"])
     return [{"what": "error", "value": entry.get("error"), "unit": entry.get("unit", ""),

@@ -11,8 +11,9 @@ Decision variables: the joint positions ``q_k`` (nq) at every knot, one slack ``
 constraint (in that constraint's unit) and the extra variables a kind asks for (a shake's centre
 and phase). The object pose at every knot is the robot's CasADi forward kinematics
 (``robots.kinematics``), mapped over the knots, with the base placement (base2world) a
-*parameter*, so that a later variant can make it a decision variable; the grasp (object2ee) is
-part of the graph's structure (numeric: its zeros make the Hessian about 30 % cheaper).
+*parameter* (decision variables when the optimiser places the base:
+``reconstruction.placement``); the grasp (object2ee) is part of the graph's structure (numeric:
+its zeros make the Hessian cheaper).
 
 The loop is short: the start and goal anchors (``features.constraints.anchor``), then every
 constraint of the spec writes its own rows (``Constraint.rows``, one module per kind in

@@ -548,7 +548,7 @@ def reconstruct_spec(
     run, mode, note = with_ends(once, ends, len(arm.joint_names))
     placement = {
         **run.metrics["placement"],
-        **({"ends": mode} if mode != "full" else {}),  # full: as every result was before
+        **({"ends": mode} if mode != "full" else {}),  # full, the default: not written
         **({"ends_note": note} if note else {}),
         **({} if base is not None or config.placement else {"base": "default"}),
         "grasp": grasp if isinstance(grasp, str) else ("top" if grasp is None else "given"),

@@ -168,9 +168,8 @@ def warm_start(
     their acceleration limits, and the whole shift scaled down until its own joint
     accelerations stay within ``config.warm_start_shift_share`` of every limit. The warm start
     then shakes at the spec's frequency but, where the full shake would exceed the limits, at a
-    fraction of its amplitude; the optimiser adds the rest. (IK of the path plus the shift
-    drove shake_bottle's shoulder, elbow and wrist to 1.4 to 3.3 times their acceleration
-    limits, seeds 0 to 2.)
+    fraction of its amplitude; the optimiser adds the rest (IK of the path plus the full shift
+    can exceed the joints' acceleration limits).
 
     The IK is cloning's, each knot warm-started from the last (from ``q_start``, else from the
     IK of the first pose); with ``seeds`` (K, nq) [rad] (a chosen base: the configurations its

@@ -56,8 +56,8 @@ class RobotSpec:
     acceleration_limit: tuple[float, ...] | None = None
 
 
-# Home configurations were found once by damped least-squares IK to a top-down ee pose in the
-# workspace (see tests/test_robots.py, which checks ee position, orientation and limits).
+# Home configurations: damped least-squares IK solutions for a top-down ee pose in the
+# workspace (tests/test_robots.py checks their ee position, orientation and limits).
 REGISTRY: dict[str, RobotSpec] = {
     spec.name: spec
     for spec in [

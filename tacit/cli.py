@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
             module = importlib.import_module(name)
         except ModuleNotFoundError as err:
             if err.name == name:
-                continue  # verb not built yet
+                continue  # a verb without its module has no parser
             raise
         module.register(sub)
         verb_parser = sub.choices[verb]

@@ -1,10 +1,10 @@
 """Constraint kinds of the task spec: one module per kind behind one small protocol.
 
-``base.py`` holds the protocol (:class:`~features.constraints.base.Constraint`) and what the
+``base/`` holds the protocol (:class:`~features.constraints.base.Constraint`) and what the
 kinds share; ``knots.py`` the knot context their optimiser rows are written against;
 ``anchor.py`` the start and goal poses. Every other module here is one kind and registers itself
 on import; this package imports them all, so adding a kind is adding one file (plus its
-detector and its tests): see README, "Adding a constraint kind".
+detector and its tests): see docs/guide/extending.md.
 
 ``KINDS`` maps each kind's name to its class, in ``ORDER``; :func:`spec_schema` composes the
 spec's JSON Schema from the kinds' fragments (the shipped ``features/schemas/spec.schema.json``

@@ -11,22 +11,22 @@ Settings (:class:`DMPConfig`):
 
 - it imitates the same smoothed demonstration the optimiser is pulled toward
   (``reconstruct.smoothed_reference``, Savitzky-Golay over 0.5 s), which also smooths a 3 Hz
-  shake away; ``smoothing_window`` sets another window (the reconstruction benchmark's
-  ``--dmp-window`` measures 0.15 s, which keeps the shake and more of the tracker's noise);
+  shake away; ``smoothing_window`` sets another window (a shorter one keeps the shake and more
+  of the tracker's noise; ``benchmarks/reconstruction.py --dmp-window`` compares them);
 - **weights per dimension**: 10 per second of demonstration (at least 10): one radial basis
   function every 0.1 s of the canonical phase, so that it can follow a few hertz (a 20 s
-  demonstration: 200 weights per dimension, 1200 in all). At 5 per second a 3 Hz shake cannot
-  be represented even from a lightly smoothed demonstration; the library's default of 10 per
-  dimension rounds the pauses away (seed 0 of carry_glass, checkout_scan and pour: waypoints
-  missed by 2.1-3.2 cm, against 1.7-3.0 mm with 10 per second);
+  demonstration: 200 weights per dimension, 1200 in all). Fewer per second cannot represent a
+  3 Hz shake even from a lightly smoothed demonstration, and the library's default of 10 per
+  dimension rounds the pauses away, missing the waypoints (docs/guide/reconstruction.md has the
+  figures);
 - ``smooth_scaling`` (Pastor et al. 2009): a moved goal is blended in as the phase decays
   rather than pulled toward from the first instant; the library's ``alpha_y = 25`` and
   ``beta_y = alpha_y / 4`` (critically damped);
-- it imitates that demonstration resampled at 30 Hz (the smoothing leaves nothing near 15 Hz;
-  the fit's per-sample orientation loop then costs half of what 60 Hz does) and is rolled out
-  at 10 ms steps, also the orientation's Euler step (5 ms changed the judged figures of four
-  tasks by at most a tenth and took half as long again); the roll-out lags the imitated path
-  by a few millimetres at speed (the library's integration), whatever the number of weights.
+- it imitates that demonstration resampled at 30 Hz (the smoothing leaves nothing near 15 Hz,
+  and the fit's per-sample orientation loop costs in proportion to the samples) and is rolled
+  out at 10 ms steps, also the orientation's Euler step (finer steps cost time and change the
+  judged figures little); the roll-out lags the imitated path by a few millimetres at speed
+  (the library's integration), whatever the number of weights.
 
 pytransform3d's quaternions are scalar first (w, x, y, z), tacit's scalar last: they are
 converted here, at this edge, and nowhere else. A DMP knows nothing of waypoints, contact,
@@ -101,8 +101,8 @@ def fit_dmp(reference: Trajectory, config: DMPConfig | None = None):
         beta_y=config.alpha_y / 4.0,
     )
     y = np.hstack([reference.position, reference.quat[:, WXYZ]])  # (N, 7) pytransform3d order
-    # the fit's matrices are small (weights x weights): threaded BLAS only costs there, ten
-    # times over on a loaded two-core machine
+    # the fit's matrices are small (weights x weights): threaded BLAS only adds the threads'
+    # overhead there, the more so on a loaded machine
     with threadpool_limits(limits=1, user_api="blas"):
         dmp.imitate(t, y, regularization_coefficient=config.regularization)
     return dmp

@@ -39,9 +39,9 @@ How
    (:meth:`BasePlan.joint_path`).
 3. With ``optimise`` (off by default), the base's x, y, z and yaw are decision variables of the
    same NLP (:class:`BaseVariables`): the reach and clearance rows at every knot, the support
-   plane as an equality row, started at the guess. Measured on the benchmark's moved tasks,
-   this made the solves several times longer and left the base at the edge of the reach
-   margin, so the search's base stands by default.
+   plane as an equality row, started at the guess. Off by default: the solves take longer and
+   the base drifts to the edge of the reach margin, away from the comfortable middle the
+   search chose it in (docs/guide/reconstruction.md has the benchmark's figures).
 
 The NLP side is :class:`BaseVariables`, which ``reconstruction.problem.build_problem`` asks for
 the base placement's symbols: parameters for a fixed base (one compiled solver for every base),

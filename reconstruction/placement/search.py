@@ -233,8 +233,8 @@ def _spread(candidates: list[np.ndarray], spacing: float) -> list[np.ndarray]:
     """The candidates (best first) reordered so that each is at least ``spacing`` [m] from every
     better one kept (greedily, in their order), then the rest in their order. The grid's best
     are neighbours, and a base from which the arm cannot follow the task usually has neighbours
-    from which it cannot either: trying the next twelve of them wasted the whole budget on one
-    spot (a real pouring demo whose 49th candidate was the first the arm could follow)."""
+    from which it cannot either: trying them in grid order can spend the whole budget of
+    candidates on one spot."""
     kept: list[np.ndarray] = []
     rest: list[np.ndarray] = []
     for c in candidates:

@@ -89,7 +89,7 @@ class ViewerConfig:
     """How the replay scene looks (the methods' colours: ``reconstruction.methods.STYLES``)."""
 
     ghost_opacity: float = 0.35  # [1] of the translucent arms
-    # meshes of the translucent arms: "collision" (coarse, ~100x smaller page) or "visual"
+    # meshes of the translucent arms: "collision" (coarse, a far smaller page) or "visual"
     ghost_meshes: str = "collision"
     # [m] grid of the vertex clustering of the solid arm's meshes (``viewer.meshes``); 0 sends
     # the mesh files verbatim (a Panda's Collada files are 10 MB of text)

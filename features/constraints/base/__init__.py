@@ -5,7 +5,8 @@ The package holds one concern per module: ``protocol`` (the registry and :class:
 measures and the motion it measures), ``drawing`` and ``demands``; every name is re-exported
 here, so a kind imports what it needs from ``tacit.features.constraints.base``.
 
-A constraint kind is one module of this package, as mink's ``tasks/`` and ``limits/`` are: a
+A constraint kind is one module of ``features.constraints``, as mink's ``tasks/`` and
+``limits/`` are: a
 frozen dataclass subclass of :class:`Constraint` that owns, for its kind,
 
 - its spec fields (the dataclass fields) and its JSON-Schema fragment (``SCHEMA``, ``DEFS``);
@@ -22,9 +23,9 @@ frozen dataclass subclass of :class:`Constraint` that owns, for its kind,
   its check against the places, against another hold), and the unit its slack is ranked in
   (``slack_scale``).
 
-A subclass that sets ``kind`` registers itself (``__init_subclass__``); the package's
-``__init__`` imports every module in the package, so adding a kind is adding one file (plus its
-detector and its tests).
+A subclass that sets ``kind`` registers itself (``__init_subclass__``); the package
+``features.constraints`` imports every module in it, so adding a kind is adding one file (plus
+its detector and its tests).
 
 Conventions: world frame, z up; metres, seconds, radians; quaternions unit, scalar last. Times
 are seconds from the first demonstration sample (spec time).
