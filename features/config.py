@@ -1,11 +1,18 @@
-"""Feature definitions' parameters: one typed config per detector, defaults from docs/formats.md.
+"""Feature definitions' parameters: one section per feature kind, found by registration.
 
 Every threshold is a default and a parameter; the contract's defaults come from
 ``core.defaults`` (the one table the optimiser, the judge and the command-line help read too).
-``DetectionConfig.load(path)`` reads a TOML or YAML file whose top-level tables are the detector
-names below (e.g. ``[speed_below] threshold = 0.05``); ``with_overrides`` applies command-line
-flags. The same dataclasses define the
-ground truth (``features.truth``) and parameterise the detectors, so both share one definition.
+Each feature kind owns its settings: a frozen dataclass in its module of ``features/kinds/``
+(``FeatureKind.SETTINGS``), under the table ``FeatureKind.SECTION`` (default the kind's name;
+kinds read off one segmentation share one). The two sections no single kind owns live here:
+``motion`` (``v_rest``, which every kind reads) and ``truth`` (labelling only).
+:class:`DetectionConfig` holds one settings object per section (:func:`sections`: ``motion``,
+the kinds' in ``ORDER``, ``truth``).
+
+``DetectionConfig.load(path)`` reads a TOML or YAML file whose top-level tables are the section
+names (e.g. ``[speed_below] threshold = 0.05``); ``with_overrides`` applies command-line flags.
+The same settings define the ground truth (``features.truth``) and parameterise the detectors,
+so both share one definition.
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import FrozenInstanceError, asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,109 +35,66 @@ class MotionConfig:
 
 
 @dataclass(frozen=True)
-class IntermediaryPointConfig:
-    min_dwell: float = defaults.MIN_DWELL  # [s] shortest halt that counts
-    min_separation: float = defaults.MIN_SEPARATION  # [m] halts closer than this, adjacent, are one
-
-
-@dataclass(frozen=True)
-class SurfaceProximityConfig:
-    d_max: float = defaults.D_MAX  # [m] largest distance above the plane
-    behind: float = 0.005  # [m] tolerated distance behind the plane (sensor noise)
-    margin: float = 0.02  # [m] margin around the surface extent
-    min_duration: float = 0.5  # [s]
-    # surfaces inferred from the motion (``tacit detect --infer-surfaces``; the contract is
-    # silent): the object slides within this of one plane (or 3 smoothed-noise sigmas) ...
-    infer_distance: float = 0.003  # [m]
-    infer_spread: float = 0.01  # [m] ... over stretches spanning this (rms) in both directions
-
-
-@dataclass(frozen=True)
-class SpeedBelowConfig:
-    threshold: float = defaults.SPEED_BELOW  # [m/s]
-    min_duration: float = 1.0  # [s]
-
-
-@dataclass(frozen=True)
-class ConstantSpeedConfig:
-    tolerance: float = defaults.CONSTANT_SPEED_TOLERANCE  # [1] relative band around the mean
-    min_duration: float = 1.5  # [s]
-
-
-@dataclass(frozen=True)
-class ConstantAngularVelocityConfig:
-    axis_tolerance: float = defaults.AXIS_TOLERANCE  # [rad] angle to the mean axis
-    rate_tolerance: float = defaults.RATE_TOLERANCE  # [1] relative band around the mean rate
-    min_rate: float = defaults.MIN_RATE  # [rad/s] smallest mean rate
-    min_duration: float = 1.5  # [s]
-
-
-@dataclass(frozen=True)
-class AccelerationConfig:
-    min_acceleration: float = 0.1  # [m/s^2] smallest mean rate of speed change
-    min_duration: float = 0.3  # [s]
-
-
-@dataclass(frozen=True)
-class ConstantDirectionConfig:
-    tolerance: float = defaults.DIRECTION_TOLERANCE  # [rad] angle to the mean direction
-    min_duration: float = 0.6  # [s]
-
-
-@dataclass(frozen=True)
-class ShakingConfig:
-    reversal_angle: float = math.radians(120.0)  # [rad] a turn sharper than this is a reversal
-    min_reversals: int = 4  # [1]
-    min_frequency: float = defaults.SHAKE_MIN_FREQUENCY  # [Hz]
-    max_frequency: float = defaults.SHAKE_MAX_FREQUENCY  # [Hz]
-    min_amplitude: float = defaults.SHAKE_MIN_AMPLITUDE  # [m]
-    min_duration: float = 1.0  # [s]
-
-
-@dataclass(frozen=True)
-class OrientationHoldConfig:
-    tolerance: float = defaults.ORIENTATION_TOLERANCE  # [rad] angle to the mean orientation
-    min_duration: float = 2.0  # [s]
-    min_travel: float = 0.05  # [m] the object must travel at least this far meanwhile
-
-
-@dataclass(frozen=True)
-class AxisHoldConfig:
-    tolerance: float = math.radians(15.0)  # [rad] cone about the interval's mean direction
-    min_duration: float = 2.0  # [s]
-    min_travel: float = 0.05  # [m] the object must travel at least this far meanwhile
-    # world "up" [unit vector, world frame]: where the orientation is held so that every axis
-    # stays in the cone, the held axis reported is the one pointing up ("keep it upright");
-    # (0, 0, 0): no preference, always the axis that varies least. The contract's world is z up.
-    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
-
-
-@dataclass(frozen=True)
 class TruthConfig:
     optional_margin: float = 0.15  # [1] truth within 15 % of a threshold is optional
 
 
-@dataclass(frozen=True)
-class DetectionConfig:
-    """All detector parameters. Field names are the config-file table names."""
+def sections() -> dict[str, type]:
+    """Section name -> its settings dataclass, in the config file's order: ``motion``, every
+    registered feature kind's (``FeatureKind.SECTION``, in ``ORDER``; kinds that share a
+    section share its class), then ``truth``."""
+    from tacit.features.kind import registry
 
-    motion: MotionConfig = field(default_factory=MotionConfig)
-    intermediary_point: IntermediaryPointConfig = field(default_factory=IntermediaryPointConfig)
-    surface_proximity: SurfaceProximityConfig = field(default_factory=SurfaceProximityConfig)
-    speed_below: SpeedBelowConfig = field(default_factory=SpeedBelowConfig)
-    constant_speed: ConstantSpeedConfig = field(default_factory=ConstantSpeedConfig)
-    constant_angular_velocity: ConstantAngularVelocityConfig = field(
-        default_factory=ConstantAngularVelocityConfig
-    )
-    acceleration: AccelerationConfig = field(default_factory=AccelerationConfig)
-    constant_direction: ConstantDirectionConfig = field(default_factory=ConstantDirectionConfig)
-    shaking: ShakingConfig = field(default_factory=ShakingConfig)
-    orientation_hold: OrientationHoldConfig = field(default_factory=OrientationHoldConfig)
-    axis_hold: AxisHoldConfig = field(default_factory=AxisHoldConfig)
-    truth: TruthConfig = field(default_factory=TruthConfig)
+    out: dict[str, type] = {"motion": MotionConfig}
+    for kind in registry().values():
+        if kind.SETTINGS is None:
+            continue
+        known = out.setdefault(kind.section, kind.SETTINGS)
+        if known is not kind.SETTINGS:
+            raise TypeError(
+                f"feature kind {kind.kind!r} gives section {kind.section!r} the settings "
+                f"{kind.SETTINGS.__name__}, another kind {known.__name__}"
+            )
+    out["truth"] = TruthConfig
+    return out
+
+
+class DetectionConfig:
+    """All detector parameters: one frozen settings dataclass per section (:func:`sections`),
+    an attribute each (``config.speed_below.threshold``). Attribute names are the config-file
+    table names. Immutable, as its sections are: :meth:`replace` gives a changed copy."""
+
+    def __init__(self, **given: Any) -> None:
+        known = sections()
+        for name in given:
+            if name not in known:
+                raise TypeError(f"DetectionConfig has no section {name!r}")
+        self.__dict__.update({n: given[n] if n in given else cls() for n, cls in known.items()})
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise FrozenInstanceError(f"cannot assign to field {name!r}")
+
+    def __delattr__(self, name: str) -> None:
+        raise FrozenInstanceError(f"cannot delete field {name!r}")
+
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return vars(self) == vars(other)
+
+    def __hash__(self) -> int:
+        return hash(tuple(vars(self).items()))
+
+    def __repr__(self) -> str:
+        inside = ", ".join(f"{name}={value!r}" for name, value in vars(self).items())
+        return f"{type(self).__qualname__}({inside})"
+
+    def replace(self, **changes: Any) -> DetectionConfig:
+        """A copy with the sections ``changes`` (name -> settings object) in place."""
+        return DetectionConfig(**{**vars(self), **changes})
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        return asdict(self)
+        return {name: asdict(value) for name, value in vars(self).items()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "config") -> DetectionConfig:
@@ -139,7 +103,7 @@ class DetectionConfig:
             raise InputError("expected a table of detector settings", where)
         base = cls()
         updates = {}
-        known = {f.name: f for f in fields(cls)}
+        known = sections()
         for name, table in data.items():
             if name not in known:
                 raise InputError(
@@ -169,7 +133,7 @@ class DetectionConfig:
                     )
                 values[key] = type(default)(value)
             updates[name] = replace(section, **values)
-        return replace(base, **updates)
+        return base.replace(**updates)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> DetectionConfig:

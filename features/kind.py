@@ -15,8 +15,11 @@ module of ``features/constraints/``: a subclass of :class:`FeatureKind` that own
   ``LONGER``: its phase must be longer than it);
 - what the oracle sees: its key figures (``key_figures``), the tolerances it may change
   (``TOLERANCES``), the series its definition measures (``measure``), its colour and plot axis;
-- its ``tacit detect`` summary figure (``SUMMARY``) and its ``tacit tune`` settings (``TUNE``,
-  scored in the group ``TUNE_GROUP`` with the other kinds of that group).
+- its detection settings (``SETTINGS``: a frozen dataclass in its module, the thresholds its
+  detector and its ground-truth rule read; ``SECTION``: its table in a config file and in
+  ``features.config.DetectionConfig``, default the kind's name), its ``tacit detect`` summary
+  figure (``SUMMARY``) and its ``tacit tune`` settings (``TUNE``, scored in the group
+  ``TUNE_GROUP`` with the other kinds of that group).
 
 A subclass that sets ``kind`` registers itself (``__init_subclass__``); the package
 ``features.kinds`` imports every module in it, so adding a kind is adding one file there (plus
@@ -138,6 +141,9 @@ class FeatureKind:
     TOLERANCES: ClassVar[tuple[Tolerance, ...]] = ()
     TUNE: ClassVar[tuple[Setting, ...]] = ()
     TUNE_GROUP: ClassVar[str] = ""  # default: the kind's own name
+    # its settings (a frozen dataclass of defaults; None: it reads only others') and their table
+    SETTINGS: ClassVar[type | None] = None
+    SECTION: ClassVar[str] = ""  # default: the kind's own name
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -155,6 +161,11 @@ class FeatureKind:
     @property
     def tune_group(self) -> str:
         return self.TUNE_GROUP or self.kind
+
+    @property
+    def section(self) -> str:
+        """The table of its settings (``DetectionConfig`` attribute, config-file table)."""
+        return self.SECTION or self.kind
 
     def detect(self, run: Run) -> list[Any]:
         """This kind's features (``features.io.Feature``, ids unassigned) on ``run.signals``."""

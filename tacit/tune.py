@@ -1,9 +1,10 @@
 """``tacit tune``: fit the detector settings of a config file to a labelled dataset.
 
 What is tuned: per group of kinds (:func:`groups`, read off the kinds' ``TUNE`` and
-``TUNE_GROUP``), the settings of ``features.config`` that
-define those kinds alone (thresholds, tolerances, minimum durations). ``motion.v_rest`` is not
-tuned (every kind reads it: no single kind's F1 may move it), nor ``truth`` (labelling only).
+``TUNE_GROUP``), the settings of ``features.config.DetectionConfig`` that define those kinds
+alone (thresholds, tolerances, minimum durations: the kinds' own ``SETTINGS``).
+``motion.v_rest`` is not tuned (every kind reads it: no single kind's F1 may move it), nor
+``truth`` (labelling only).
 
 The search is a coordinate (pattern) search on a grid: every setting's candidates are its
 current value times :data:`FACTORS` (integers: plus :data:`INT_STEPS`), clipped to the

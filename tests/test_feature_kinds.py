@@ -5,10 +5,13 @@ fragments."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
 from tacit.commands.detect import summary
+from tacit.core.errors import InputError
 from tacit.features import approve, plot, truth
 from tacit.features.config import DetectionConfig
 from tacit.features.detect import detect
@@ -25,13 +28,20 @@ from tacit.perception.synthetic.noise import noise_model, observe
 MIN_RISE = 0.05  # [m] the throwaway kind's definition: the object rises this much while moving
 
 
-def rises(t, z, moving) -> list[tuple[float, float, float]]:
-    """(t_start, t_end, rise) of every moving stretch whose net rise is at least MIN_RISE."""
+@dataclass(frozen=True)
+class LiftingConfig:
+    """The throwaway kind's settings, as a kind module defines them."""
+
+    min_rise: float = MIN_RISE  # [m]
+
+
+def rises(t, z, moving, min_rise: float = MIN_RISE) -> list[tuple[float, float, float]]:
+    """(t_start, t_end, rise) of every moving stretch whose net rise is at least ``min_rise``."""
     start, stop = runs(moving)
     return [
         (float(t[a]), float(t[b - 1]), float(z[b - 1] - z[a]))
         for a, b in zip(start, stop, strict=True)
-        if z[b - 1] - z[a] >= MIN_RISE
+        if z[b - 1] - z[a] >= min_rise
     ]
 
 
@@ -47,17 +57,18 @@ def lifting():
         COLOR = "#8c6d31"
         PLOT_AXIS = "linear"
         SUMMARY = ("rise", "m")
-        TUNE = (Setting("motion", "v_rest"),)  # any setting: the test reads the group
+        SETTINGS = LiftingConfig
+        TUNE = (Setting("lifting", "min_rise"),)
 
         def detect(self, run):
-            s, v_rest = run.signals, run.config.motion.v_rest
-            moving = (s.speed >= v_rest) & s.valid
-            found = rises(s.t, s.position[:, 2], moving)
+            s, c = run.signals, run.config
+            moving = (s.speed >= c.motion.v_rest) & s.valid
+            found = rises(s.t, s.position[:, 2], moving, c.lifting.min_rise)
             return [Feature("", self.kind, a, b, 1.0, fields={"rise": r}) for a, b, r in found]
 
         def truth(self, run):
-            ex, v_rest = run.signals, run.config.motion.v_rest
-            found = rises(ex.t, ex.position[:, 2], ex.speed >= v_rest)
+            ex, c = run.signals, run.config
+            found = rises(ex.t, ex.position[:, 2], ex.speed >= c.motion.v_rest, c.lifting.min_rise)
             return [{"kind": self.kind, "t_start": a, "t_end": b, "rise": r} for a, b, r in found]
 
         def key_figures(self, feature):
@@ -113,7 +124,16 @@ def test_a_registered_kind_is_picked_up_everywhere(lifting, lift):
     assert plot.colors()["lifting"] == "#8c6d31" and "lifting" in plot.axis_kinds("linear")
     from tacit.tune import groups
 
-    assert [g.kinds for g in groups() if g.name == "lifting"] == [("lifting",)]
+    tuned = [(g.kinds, [s.name for s in g.settings]) for g in groups() if g.name == "lifting"]
+    assert tuned == [(("lifting",), ["lifting.min_rise"])]
+    # its settings: a section of the configuration, of the config file, of the features file
+    assert list(DetectionConfig().to_dict())[-2:] == ["lifting", "truth"]
+    assert DetectionConfig().lifting == LiftingConfig()
+    high = DetectionConfig.from_dict({"lifting": {"min_rise": 0.3}}, "c.toml")
+    assert high.lifting.min_rise == 0.3
+    with pytest.raises(InputError, match="'lifting.rise' is not a setting: expected one of min_"):
+        DetectionConfig.from_dict({"lifting": {"rise": 0.3}}, "c.toml")
+    assert not [f for f in detect(demo, config=high) if f.kind == "lifting"]  # 20 cm < 30 cm
     # detection: one lift of 20 cm, named, ordered and nested like every kind
     everything = detect(demo)
     found = [f for f in everything if f.kind == "lifting"]
@@ -135,3 +155,18 @@ def test_a_registered_kind_is_picked_up_everywhere(lifting, lift):
 
 def test_unregistered_kind_is_gone_after_the_test():
     assert "lifting" not in registry()
+    assert "lifting" not in DetectionConfig().to_dict()
+
+
+def test_every_kind_owns_its_settings():
+    """A kind's settings are a section of the configuration (its own, or the one it shares with
+    the kind it is read off), and what the oracle and tune change are settings there."""
+    config = DetectionConfig()
+    sections = list(config.to_dict())
+    assert sections[0] == "motion" and sections[-1] == "truth"
+    for name, k in registry().items():
+        if k.SETTINGS is not None:
+            assert isinstance(getattr(config, k.section), k.SETTINGS), name
+        for s in (*k.TUNE, *k.TOLERANCES):
+            assert s.section in (k.section, "motion"), (name, s)
+            assert s.key in config.to_dict()[s.section], (name, s)

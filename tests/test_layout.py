@@ -128,8 +128,9 @@ def _string_lists(path: Path, names: set[str]) -> list[str]:
 
 def test_a_feature_kind_is_one_module():
     """Every module of features/kinds/ is exactly one feature kind, named after its file and
-    registered by being there; no other module of the code base lists the feature kinds or
-    branches on them (they read the registry, ``features.kind``)."""
+    registered by being there, with its settings (a kind that has its own defines them there,
+    the one other class of its module); no other module of the code base lists the feature
+    kinds or branches on them (they read the registry, ``features.kind``)."""
     from tacit.features.kind import FeatureKind, registry
 
     folder = ROOT / "features" / "kinds"
@@ -140,12 +141,13 @@ def test_a_feature_kind_is_one_module():
         module = type(k).__module__
         assert module == f"tacit.features.kinds.{name}", (name, module)
         assert k.kind == name and "detect" in dir(type(k)) and "truth" in dir(type(k)), name
-        own = [
-            node
+        own = {
+            node.name
             for node in ast.parse((folder / f"{name}.py").read_text(encoding="utf-8")).body
             if isinstance(node, ast.ClassDef)
-        ]
-        assert len(own) == 1, f"{name}.py defines {len(own)} classes"
+        }
+        settings = k.SETTINGS if k.SETTINGS and k.SETTINGS.__module__ == module else None
+        assert own == {type(k).__name__} | ({settings.__name__} if settings else set()), own
         assert issubclass(type(k), FeatureKind)
     bad = [
         line

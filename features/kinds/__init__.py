@@ -2,8 +2,9 @@
 
 ``features/kind.py`` holds the protocol (:class:`~features.kind.FeatureKind`), the registry and
 the :class:`~features.kind.Run` the kinds of one detection share. Every module here is one kind
-and registers itself on import; this package imports them all, so adding a kind is adding one
-file (plus its tests): see docs/guide/extending.md.
+(and its settings, ``FeatureKind.SETTINGS``, which ``features.config.DetectionConfig`` is
+assembled from) and registers itself on import; this package imports them all, so adding a kind
+is adding one file (plus its tests): see docs/guide/extending.md.
 
 ``KINDS`` maps each kind's name to its kind object, in ``ORDER``; :func:`features_schema`
 composes the features file's JSON Schema from the kinds' fragments (the shipped

@@ -3,12 +3,21 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from tacit.features import truth
 from tacit.features.detectors.speed import detect_acceleration
 from tacit.features.kind import FeatureKind, Run, Setting
 from tacit.features.measure import Measure, View, inside, speed_series
+
+
+@dataclass(frozen=True)
+class AccelerationConfig:
+    """How fast a ramp of the speed profile changes the speed, how long."""
+
+    min_acceleration: float = 0.1  # [m/s^2] smallest mean rate of speed change
+    min_duration: float = 0.3  # [s]
 
 
 class Accelerating(FeatureKind):
@@ -24,6 +33,8 @@ class Accelerating(FeatureKind):
     COLOR = "#ff7f0e"
     PLOT_AXIS = "linear"
     SUMMARY = ("acceleration", "m/s^2")
+    SETTINGS = AccelerationConfig
+    SECTION = "acceleration"
     TUNE = (Setting("acceleration", "min_acceleration"), Setting("acceleration", "min_duration"))
     TUNE_GROUP = "acceleration"
 

@@ -4,6 +4,7 @@ while the object travels at least ``min_travel`` ("keep it upright"); always a p
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,19 @@ from tacit.features.kind import FeatureKind, Run, Setting, Tolerance, sig, vec
 from tacit.features.measure import Measure, View, angle_deg
 
 _DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class AxisHoldConfig:
+    """How still a held axis is, how long, over how much travel; which is up."""
+
+    tolerance: float = math.radians(15.0)  # [rad] cone about the interval's mean direction
+    min_duration: float = 2.0  # [s]
+    min_travel: float = 0.05  # [m] the object must travel at least this far meanwhile
+    # world "up" [unit vector, world frame]: where the orientation is held so that every axis
+    # stays in the cone, the held axis reported is the one pointing up ("keep it upright");
+    # (0, 0, 0): no preference, always the axis that varies least. The contract's world is z up.
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
 
 class AxisHold(FeatureKind):
@@ -33,6 +47,7 @@ class AxisHold(FeatureKind):
     }
     COLOR = "#393b79"
     SUMMARY = ("direction", "")
+    SETTINGS = AxisHoldConfig
     TOLERANCES = (Tolerance("axis_hold", "tolerance", "cone half-angle", "deg", _DEG, None),)
     TUNE = (
         Setting("axis_hold", "tolerance", high=80 * _DEG),

@@ -4,8 +4,10 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
+from tacit.core import defaults
 from tacit.features import truth
 from tacit.features.detectors.angular import detect_constant_angular_velocity
 from tacit.features.kind import FeatureKind, Run, Setting, Tolerance, vec
@@ -13,6 +15,16 @@ from tacit.features.measure import Measure, View
 
 _DEG = math.pi / 180.0
 _SECTION = "constant_angular_velocity"
+
+
+@dataclass(frozen=True)
+class ConstantAngularVelocityConfig:
+    """How steady a turn's axis and rate are, how fast, how long."""
+
+    axis_tolerance: float = defaults.AXIS_TOLERANCE  # [rad] angle to the mean axis
+    rate_tolerance: float = defaults.RATE_TOLERANCE  # [1] relative band around the mean rate
+    min_rate: float = defaults.MIN_RATE  # [rad/s] smallest mean rate
+    min_duration: float = 1.5  # [s]
 
 
 class ConstantAngularVelocity(FeatureKind):
@@ -25,6 +37,7 @@ class ConstantAngularVelocity(FeatureKind):
     COLOR = "#9467bd"
     PLOT_AXIS = "angular"
     SUMMARY = ("rate", "rad/s")
+    SETTINGS = ConstantAngularVelocityConfig
     TOLERANCES = (
         Tolerance(_SECTION, "axis_tolerance", "axis tolerance", "deg", _DEG, "axis_tolerance"),
         Tolerance(_SECTION, "rate_tolerance", "rate band +-", "%", 0.01, "rate_tolerance"),

@@ -4,16 +4,26 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from tacit.core import defaults
 from tacit.features import truth
 from tacit.features.detectors.direction import detect_constant_direction
 from tacit.features.kind import FeatureKind, Run, Setting, Tolerance, vec
 from tacit.features.measure import Measure, View, angle_deg
 
 _DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class ConstantDirectionConfig:
+    """How straight a constant direction is, and for how long."""
+
+    tolerance: float = defaults.DIRECTION_TOLERANCE  # [rad] angle to the mean direction
+    min_duration: float = 0.6  # [s]
 
 
 class ConstantDirection(FeatureKind):
@@ -26,6 +36,7 @@ class ConstantDirection(FeatureKind):
     PARENTS = ("movement",)
     COLOR = "#17becf"
     SUMMARY = ("direction", "")
+    SETTINGS = ConstantDirectionConfig
     TOLERANCES = (
         Tolerance("constant_direction", "tolerance", "tolerance", "deg", _DEG, "tolerance"),
     )

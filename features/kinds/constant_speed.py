@@ -3,12 +3,22 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
+from tacit.core import defaults
 from tacit.features import truth
 from tacit.features.detectors.speed import detect_constant_speed
 from tacit.features.kind import FeatureKind, Run, Setting, Tolerance, sig
 from tacit.features.measure import Measure, View, speed_series
+
+
+@dataclass(frozen=True)
+class ConstantSpeedConfig:
+    """How steady a constant speed is, and for how long."""
+
+    tolerance: float = defaults.CONSTANT_SPEED_TOLERANCE  # [1] relative band around the mean
+    min_duration: float = 1.5  # [s]
 
 
 class ConstantSpeed(FeatureKind):
@@ -25,6 +35,7 @@ class ConstantSpeed(FeatureKind):
     COLOR = "#2ca02c"
     PLOT_AXIS = "linear"
     SUMMARY = ("speed", "m/s")
+    SETTINGS = ConstantSpeedConfig
     TOLERANCES = (
         Tolerance("constant_speed", "tolerance", "speed band +-", "%", 0.01, "tolerance"),
     )

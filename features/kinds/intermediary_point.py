@@ -3,11 +3,21 @@ at one place between the start and the goal ("hold it there"); always a phase.""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
+from tacit.core import defaults
 from tacit.features import truth
 from tacit.features.detectors.intermediary_point import detect_intermediary_points
 from tacit.features.kind import FeatureKind, Run, Setting, vec
+
+
+@dataclass(frozen=True)
+class IntermediaryPointConfig:
+    """What a halt is: how long the object rests, how far apart two halts lie."""
+
+    min_dwell: float = defaults.MIN_DWELL  # [s] shortest halt that counts
+    min_separation: float = defaults.MIN_SEPARATION  # [m] halts closer than this, adjacent, are one
 
 
 class IntermediaryPoint(FeatureKind):
@@ -19,6 +29,7 @@ class IntermediaryPoint(FeatureKind):
     PLOT_AXIS = "linear"
     POINT = "position"
     SUMMARY = ("position", "m")
+    SETTINGS = IntermediaryPointConfig
     TUNE = (
         Setting("intermediary_point", "min_dwell"),
         Setting("intermediary_point", "min_separation"),

@@ -5,17 +5,28 @@ lies in."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from tacit.core import defaults
 from tacit.features import truth
 from tacit.features.detectors.orientation_hold import detect_orientation_hold
 from tacit.features.kind import FeatureKind, Run, Setting, Tolerance, sig, vec
 from tacit.features.measure import Measure, View
 
 _DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class OrientationHoldConfig:
+    """How still a held orientation is, how long, over how much travel."""
+
+    tolerance: float = defaults.ORIENTATION_TOLERANCE  # [rad] angle to the mean orientation
+    min_duration: float = 2.0  # [s]
+    min_travel: float = 0.05  # [m] the object must travel at least this far meanwhile
 
 
 class OrientationHold(FeatureKind):
@@ -32,6 +43,7 @@ class OrientationHold(FeatureKind):
     LONGER = True  # the upright carry held the whole orientation for a while
     COLOR = "#7f7f7f"
     SUMMARY = ("max_angle", "rad")
+    SETTINGS = OrientationHoldConfig
     TOLERANCES = (Tolerance("orientation_hold", "tolerance", "tolerance", "deg", _DEG, None),)
     TUNE = (
         Setting("orientation_hold", "tolerance", high=80 * _DEG),

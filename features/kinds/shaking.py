@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
+from tacit.core import defaults
 from tacit.features import truth
 from tacit.features.detectors.shaking import band_activity, detect_shaking
 from tacit.features.detectors.signals import Signals
@@ -19,6 +20,18 @@ from tacit.features.kind import FeatureKind, Run, Setting
 from tacit.features.measure import Measure, View, inside
 
 _DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class ShakingConfig:
+    """What a shake is: its reversals, frequencies, amplitude and duration."""
+
+    reversal_angle: float = math.radians(120.0)  # [rad] a turn sharper than this is a reversal
+    min_reversals: int = 4  # [1]
+    min_frequency: float = defaults.SHAKE_MIN_FREQUENCY  # [Hz]
+    max_frequency: float = defaults.SHAKE_MAX_FREQUENCY  # [Hz]
+    min_amplitude: float = defaults.SHAKE_MIN_AMPLITUDE  # [m]
+    min_duration: float = 1.0  # [s]
 
 
 class Shaking(FeatureKind):
@@ -35,6 +48,7 @@ class Shaking(FeatureKind):
     }
     COLOR = "#e377c2"
     SUMMARY = ("frequency", "Hz")
+    SETTINGS = ShakingConfig
     TUNE = (
         Setting("shaking", "reversal_angle", low=60 * _DEG, high=175 * _DEG),
         Setting("shaking", "min_reversals", low=2),

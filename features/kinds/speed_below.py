@@ -3,12 +3,22 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
+from tacit.core import defaults
 from tacit.features import truth
 from tacit.features.detectors.speed import detect_speed_below
 from tacit.features.kind import FeatureKind, Run, Setting, Tolerance, sig
 from tacit.features.measure import Measure, View, speed_series
+
+
+@dataclass(frozen=True)
+class SpeedBelowConfig:
+    """The speed a slow stretch stays below, and for how long."""
+
+    threshold: float = defaults.SPEED_BELOW  # [m/s]
+    min_duration: float = 1.0  # [s]
 
 
 class SpeedBelow(FeatureKind):
@@ -25,6 +35,7 @@ class SpeedBelow(FeatureKind):
     COLOR = "#1f77b4"
     PLOT_AXIS = "linear"
     SUMMARY = ("max_speed", "m/s")
+    SETTINGS = SpeedBelowConfig
     TOLERANCES = (Tolerance("speed_below", "threshold", "threshold", "m/s", 1.0, None),)
     TUNE = (Setting("speed_below", "threshold"), Setting("speed_below", "min_duration"))
 

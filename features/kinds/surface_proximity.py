@@ -3,14 +3,30 @@ its extent, for at least ``min_duration`` ("wipe the table"); always a phase."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from tacit.core import defaults
 from tacit.features import truth
 from tacit.features.detectors.surface_proximity import detect_surface_proximity
 from tacit.features.kind import FeatureKind, Run, Setting
 from tacit.features.measure import Measure, View
+
+
+@dataclass(frozen=True)
+class SurfaceProximityConfig:
+    """How near a surface's plane, and for how long, is contact."""
+
+    d_max: float = defaults.D_MAX  # [m] largest distance above the plane
+    behind: float = 0.005  # [m] tolerated distance behind the plane (sensor noise)
+    margin: float = 0.02  # [m] margin around the surface extent
+    min_duration: float = 0.5  # [s]
+    # surfaces inferred from the motion (``tacit detect --infer-surfaces``; the contract is
+    # silent): the object slides within this of one plane (or 3 smoothed-noise sigmas) ...
+    infer_distance: float = 0.003  # [m]
+    infer_spread: float = 0.01  # [m] ... over stretches spanning this (rms) in both directions
 
 
 class SurfaceProximity(FeatureKind):
@@ -25,6 +41,7 @@ class SurfaceProximity(FeatureKind):
     }
     COLOR = "#8c564b"
     SUMMARY = ("distance", "m")
+    SETTINGS = SurfaceProximityConfig
     TUNE = tuple(
         Setting("surface_proximity", k) for k in ("d_max", "behind", "margin", "min_duration")
     )

@@ -7,7 +7,7 @@ import sys
 
 DESCRIPTION = """\
 Fit the detector settings a config file can set (thresholds, tolerances, minimum durations of
-features/config.py; not motion.v_rest, which every kind shares) to a labelled dataset, maximising
+the feature kinds; not motion.v_rest, which every kind shares) to a labelled dataset, maximising
 each kind's F1 against the demos' labels.json, and write them as a TOML file that
 `tacit detect --config` and `tacit batch --config` read.
 

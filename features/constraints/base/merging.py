@@ -72,7 +72,7 @@ class CompileContext:
 
     def default(self, section: str, key: str) -> float:
         """A tolerance a feature does not carry: the file's detector parameters, else the
-        detector defaults (``features.config``)."""
+        detector defaults (``features.config.DetectionConfig``: the feature kinds' settings)."""
         table = self.parameters.get(section)
         if isinstance(table, dict) and isinstance(table.get(key), int | float):
             return float(table[key])
