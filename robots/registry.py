@@ -176,8 +176,9 @@ class Robot:
             base=self.base if base is None else pin.SE3(base),
             grasp=self.grasp if grasp is None else pin.SE3(grasp),
         )
-        if "_geometry" in self.__dict__:  # meshes do not depend on the placement
-            moved.__dict__["_geometry"] = self.__dict__["_geometry"]
+        for name in ("visual_model", "collision_model"):  # meshes do not move with the base
+            if name in self.__dict__:
+                moved.__dict__[name] = self.__dict__[name]
         return moved
 
     # ----- model facts -----------------------------------------------------------------------
@@ -227,29 +228,28 @@ class Robot:
             extra = f" (and {more} more mesh(es))" if more else ""
             raise InputError(self._missing_meshes[0] + extra, str(self.urdf))
 
-    @functools.cached_property
-    def _geometry(self) -> tuple[pin.GeometryModel, pin.GeometryModel]:
+    def _reduced_geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
+        """The URDF's geometry of ``kind`` on the reduced model (mesh paths resolved); each kind
+        is loaded only when asked for (the visual meshes take a second, the collision checks
+        do not need them)."""
         self.require_meshes()
         full = pin.buildModelFromXML(self._urdf_xml)
         if self._tcp is not None:
             _add_tcp_frame(full, *self._tcp)
-        geoms = [
-            pin.buildGeomFromUrdfString(full, self._urdf_xml, kind, None, list(self.package_dirs))
-            for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION)
-        ]
+        geom = pin.buildGeomFromUrdfString(full, self._urdf_xml, kind, None,
+                                           list(self.package_dirs))  # fmt: skip
         lock_ids, q_ref = _lock_list(full, self._locked_in_xml)
-        _, reduced = pin.buildReducedModel(full, geoms, lock_ids, q_ref)
-        return reduced[0], reduced[1]
+        return pin.buildReducedModel(full, [geom], lock_ids, q_ref)[1][0]
 
-    @property
+    @functools.cached_property
     def visual_model(self) -> pin.GeometryModel:
         """Visual geometry of the reduced model (mesh paths resolved)."""
-        return self._geometry[0]
+        return self._reduced_geometry(pin.GeometryType.VISUAL)
 
-    @property
+    @functools.cached_property
     def collision_model(self) -> pin.GeometryModel:
         """Collision geometry of the reduced model."""
-        return self._geometry[1]
+        return self._reduced_geometry(pin.GeometryType.COLLISION)
 
     # ----- Pinocchio forward kinematics (the reference the CasADi kinematics is tested against)
     def ee_placements(self, q: np.ndarray) -> np.ndarray:
