@@ -154,17 +154,26 @@ class CollisionRows:
             for s, k in zip(*np.nonzero(near), strict=True):
                 obstacles.setdefault((int(s), o), set()).add(int(k))
         selves: dict[tuple[int, int], set[int]] = {}
+        members = {i: np.flatnonzero(self.spheres.part == i) for i in np.unique(self.spheres.part)}
+        bounds = {i: _bound(centres[:, m], radius[m]) for i, m in members.items()}
+        widest = float(np.max(slack))
         for i, j in self.pairs:
-            si, sj = np.flatnonzero(self.spheres.part == i), np.flatnonzero(self.spheres.part == j)
+            si, sj = members.get(i, ()), members.get(j, ())
             if len(si) == 0 or len(sj) == 0:
                 continue
-            diff = centres[:, si, None, :] - centres[:, None, sj, :]  # (K, a, b, 3)
-            gap = np.linalg.norm(diff, axis=-1) - radius[si][None, :, None] - radius[sj][None, None]
+            # broad phase: the knots where the two parts' bounding spheres come that near
+            (ci, ri), (cj, rj) = bounds[i], bounds[j]
+            apart = np.sqrt(((ci - cj) ** 2).sum(-1)) - ri - rj - self.settings.clearance
+            ks = np.flatnonzero(apart < widest)
+            if len(ks) == 0:
+                continue
+            diff = centres[ks][:, si, None, :] - centres[ks][:, None, sj, :]  # (k, a, b, 3)
+            gap = np.sqrt((diff**2).sum(-1)) - radius[si][None, :, None] - radius[sj][None, None]
             gap = gap - self.settings.clearance
             slack_here = slack if np.isscalar(slack) else np.minimum(
-                slack[si].T[:, :, None], slack[sj].T[:, None, :])  # fmt: skip
+                slack[si][:, ks].T[:, :, None], slack[sj][:, ks].T[:, None, :])  # fmt: skip
             for k, a, b in zip(*np.nonzero(gap < slack_here), strict=True):
-                selves.setdefault((int(si[a]), int(sj[b])), set()).add(int(k))
+                selves.setdefault((int(si[a]), int(sj[b])), set()).add(int(ks[k]))
         return obstacles, selves
 
     def select(self, q: np.ndarray) -> None:
@@ -349,3 +358,11 @@ def collision_rows(
     )  # fmt: skip
     rows.select(q)
     return rows
+
+
+def _bound(centres: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A sphere about a part's spheres at every knot: centres (K, 3) and radii (K,), from the
+    spheres' centres (K, S, 3) and radii (S,)."""
+    middle = centres.mean(axis=1)
+    reach = np.sqrt(((centres - middle[:, None]) ** 2).sum(-1)) + radius[None]
+    return middle, reach.max(axis=1)
