@@ -264,6 +264,15 @@ class SymbolicKinematics:
         out = ca.horzcat(*columns) if columns else ca.SX.zeros(3, 0)
         return ca.Function("joint_points", [self.q], [out], ["q"], ["points"])
 
+    def joint_frames(self, joints: list[int]) -> ca.Function:
+        """``q -> (12, J)``: the pose of each of ``joints`` (joint indices) in the base frame,
+        a column each: ``vec(R)`` (column-major) then ``p``. Points on many joints at one
+        configuration share one evaluation of the chain (the collision spheres)."""
+        columns = [ca.vertcat(ca.vec(self._joint2base[int(j)][0]), self._joint2base[int(j)][1])
+                   for j in joints]  # fmt: skip
+        out = ca.horzcat(*columns) if columns else ca.SX.zeros(12, 0)
+        return ca.Function("joint_frames", [self.q], [out], ["q"], ["frames"])
+
     def _jacobian_sx(self, p: ca.SX, rot: ca.SX) -> ca.SX:
         """LOCAL_WORLD_ALIGNED Jacobian (6, nv): ``dp/dv`` and ``vee(dR/dv_k R^T)``."""
         jp = ca.mtimes(ca.jacobian(p, self.q), self._dq_dv)

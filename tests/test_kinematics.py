@@ -135,3 +135,26 @@ def test_rejects_unsupported_joint_and_unknown_frame():
         SymbolicKinematics(model)
     with pytest.raises(InputError, match="no_such_frame"):
         SymbolicKinematics(load_robot("panda"), frame="no_such_frame")
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_joint_frames_and_points_are_pinocchios_joint_placements(name):
+    """``joint_frames`` (what the collision rows share per knot) and ``joint_points`` give
+    Pinocchio's ``oMi`` of every joint, and points on them, to 1e-12."""
+    robot = load_robot(name)
+    model = robot.model
+    kin = SymbolicKinematics(model)
+    joints = list(range(1, model.njoints))
+    point = np.array([0.03, -0.02, 0.05])
+    frames = kin.joint_frames(joints)
+    points = kin.joint_points([(j, point) for j in joints])
+    data = model.createData()
+    for q in _random_configurations(model, 20, seed=3):
+        pin.forwardKinematics(model, data, q)
+        f = np.asarray(frames(q))
+        got = np.asarray(points(q))
+        for c, j in enumerate(joints):
+            rot, p = data.oMi[j].rotation, data.oMi[j].translation
+            assert np.allclose(f[:9, c].reshape(3, 3, order="F"), rot, atol=1e-12)
+            assert np.allclose(f[9:, c], p, atol=1e-12)
+            assert np.allclose(got[:, c], rot @ point + p, atol=1e-12)

@@ -264,16 +264,23 @@ class CollisionRows:
         """Write the rows into ``ctx``: ``q`` (nq, K) the joint knots, the base placement."""
         if not self.count:
             return
-        kin = self.robot.kinematics
-        functions: dict[int, ca.Function] = {}
+        # every joint frame a sphere needs, once per knot that has rows: the spheres on one
+        # link at one knot share its chain (the graph, and the derivatives built from it, stay
+        # proportional to the knots, not to the rows)
+        used = {s for s, _ in self.obstacle_rows} | {s for pair in self.self_rows for s in pair}
+        joints = sorted({int(self.spheres.joint[s]) for s in used})
+        knots_used = sorted(set().union(*self.obstacle_rows.values(), *self.self_rows.values()))
+        frames_of = self.robot.kinematics.joint_frames(joints).map(len(knots_used))
+        frames = frames_of(q[:, knots_used])  # (12, J n): knot-major blocks of J columns
+        knot_at = {k: i for i, k in enumerate(knots_used)}
+        joint_at = {j: i for i, j in enumerate(joints)}
 
         def centres(s: int, knots: list[int]) -> ca.MX:
-            """Sphere ``s``'s world centres (3, n) at ``knots``: only the spheres and knots
-            that have rows are computed (the graph stays small)."""
-            if s not in functions:
-                point = [(int(self.spheres.joint[s]), self.spheres.centre[s])]
-                functions[s] = kin.joint_points(point)
-            base = functions[s].map(len(knots))(q[:, knots])
+            """Sphere ``s``'s world centres (3, n) at ``knots``."""
+            j = joint_at[int(self.spheres.joint[s])]
+            f = frames[:, [knot_at[k] * len(joints) + j for k in knots]]
+            c = self.spheres.centre[s]
+            base = c[0] * f[0:3, :] + c[1] * f[3:6, :] + c[2] * f[6:9, :] + f[9:12, :]
             return ca.mtimes(base_rotation, base) + ca.repmat(base_position, 1, len(knots))
 
         margins = self.margins()
