@@ -53,6 +53,8 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
+import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -179,6 +181,10 @@ class SolverCache:
         self._entries: OrderedDict[tuple, tuple[ca.Function, IterationCallback]] = OrderedDict()
         self.hits = 0
         self.misses = 0
+        self.disabled = False  # builds afresh every time (TACIT_SOLVER_CACHE=0)
+
+    def clear(self) -> None:
+        self._entries.clear()
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -186,6 +192,9 @@ class SolverCache:
     def get(
         self, key: tuple, build: Callable[[], tuple[ca.Function, IterationCallback]]
     ) -> tuple[ca.Function, IterationCallback]:
+        if self.disabled:
+            self.misses += 1
+            return build()
         if key in self._entries:
             self.hits += 1
             self._entries.move_to_end(key)
@@ -195,6 +204,26 @@ class SolverCache:
         while len(self._entries) > self.size:
             self._entries.popitem(last=False)
         return entry
+
+
+# [1] solvers this thread keeps for callers that pass no cache (TACIT_SOLVER_CACHE; 0: none)
+SHARED_CACHE_SIZE = 2
+_THREAD = threading.local()
+
+
+def shared_cache() -> SolverCache:
+    """This thread's solver cache, used when a caller passes none: a later problem of the same
+    structure in this process (the next reconstruction in a notebook or a test run, a batch's
+    next demo in one worker) takes the compiled solver instead of building it again. It keeps
+    ``TACIT_SOLVER_CACHE`` solvers (default :data:`SHARED_CACHE_SIZE`; each holds the compiled
+    derivatives, a few hundred MB for a long task); one per thread, since a solver's progress
+    hook is not shared safely."""
+    size = int(os.environ.get("TACIT_SOLVER_CACHE", SHARED_CACHE_SIZE))
+    cache = getattr(_THREAD, "cache", None)
+    if cache is None or cache.size != size:
+        cache = _THREAD.cache = SolverCache(size=max(size, 1))
+        cache.disabled = size <= 0
+    return cache
 
 
 @dataclass(frozen=True, eq=False)
@@ -496,7 +525,7 @@ def build_problem(
     signature, structure, options = structure_of(
         robot, ctx, cost.pulled, options, placement, collision, effort_key, warm_structure
     )
-    cache = cache if cache is not None else SolverCache(size=1)
+    cache = cache if cache is not None else shared_cache()
     misses = cache.misses
     solver, callback = cache.get(
         signature, lambda: compile_solver(x, p_all, cost.f, g_all, options)

@@ -62,6 +62,7 @@ from tacit.reconstruction.problem import (
     build_problem,
     joint_limits,
     knot_times,
+    shared_cache,
 )
 from tacit.reconstruction.reference import demo_in_spec_time, smoothed_reference
 from tacit.reconstruction.resume import applies, read_state
@@ -350,8 +351,9 @@ def _optimise(spec, robot, reference, cache, chosen, rows, q_init, previous, con
     the collision rows' figures, the effort rows' figures, the start used and notes."""
     options, judge = config.optimizer, config.judge
     warm_structure = None if previous is None else previous.structure
-    # one cache across the rounds: an effort round with fresh offsets only changes parameters
-    cache = cache if cache is not None else SolverCache(size=2)
+    # one cache across the rounds (an effort round with fresh offsets only changes parameters)
+    # and, without the caller's, across this thread's reconstructions of the same structure
+    cache = cache if cache is not None else shared_cache()
 
     last: dict[str, Any] = {"collision": rows, "effort": None}  # what the last build had
 

@@ -84,6 +84,7 @@ def test_an_effort_round_with_fresh_offsets_reuses_the_compiled_solver(robot, mo
         return out
 
     monkeypatch.setattr(rec, "enforce_efforts", spy)
+    rec.shared_cache().clear()  # not what an earlier test in this process built
     config = ReconstructionConfig(show_progress=False, replay_html=False, plots=False)
     rec.reconstruct(_still_spec(robot, duration=1.0), robot, config=config)
     assert cached == [False, True]

@@ -312,3 +312,20 @@ def test_a_relaxed_solution_that_misses_is_tried_hard_once_more(monkeypatch, thi
     assert (result.phases, result.solve_time, result.iterations) == (3, 3.0, 30)
     assert np.allclose(result.x, 0.7 if third_holds else 0.5)
     assert result.violations == ([] if third_holds else ["missed"])
+
+
+def test_a_second_problem_of_the_same_structure_takes_the_shared_solver(robot, monkeypatch):
+    """Without a cache of the caller's, problems of one structure in one thread share the
+    compiled solver (``shared_cache``); ``TACIT_SOLVER_CACHE=0`` builds every time."""
+    from tacit.reconstruction.problem import shared_cache
+
+    spec = TaskSpec.from_dict({
+        "format": "tacit.spec", "version": 1, "duration": 2.0,
+        "start": {"position": [0.45, -0.05, 0.25], "orientation": UP},
+        "goal": {"position": [0.45, 0.10, 0.25], "orientation": UP}, "constraints": [],
+    })  # fmt: skip
+    shared_cache().clear()
+    options = OptimizerOptions()
+    assert [build_problem(spec, robot, options).cached for _ in range(2)] == [False, True]
+    monkeypatch.setenv("TACIT_SOLVER_CACHE", "0")
+    assert [build_problem(spec, robot, options).cached for _ in range(2)] == [False, False]
