@@ -41,6 +41,7 @@ from tacit.core.pose import (
     quaternion_message,
     quaternion_norm_ok,
 )
+from tacit.core.signal import savgol_filter
 from tacit.core.table import read_table, read_text_file
 
 COLUMNS = ("t", "x", "y", "z", "qx", "qy", "qz", "qw")
@@ -297,14 +298,12 @@ class Kinematics:
 
     @classmethod
     def of(cls, traj: Trajectory, window: float = 0.3) -> Kinematics:
-        from scipy.signal import savgol_filter  # 0.7 s to import: only where derivatives are
-
         if len(traj) < 5:
             raise InputError("fewer than 5 samples: cannot estimate velocities", traj.source)
         dt = float(np.median(np.diff(traj.t)))
         n_win = max(5, int(round(window / dt)) | 1)
         n_win = min(n_win, len(traj) if len(traj) % 2 else len(traj) - 1)
-        sg = dict(window_length=n_win, polyorder=2, axis=0, mode="interp")
+        sg = dict(window_length=n_win, polyorder=2)
         position = savgol_filter(traj.position, deriv=0, **sg)
         velocity = savgol_filter(traj.position, deriv=1, delta=dt, **sg)
         acceleration = savgol_filter(traj.position, deriv=2, delta=dt, **sg)

@@ -12,9 +12,9 @@ oscillation), so this detector works on the uniformly resampled positions direct
    band-passed white noise (estimated ``sigma_p`` times the band's share of the spectrum);
    these regions are also "not at rest" for the halt detector (``band_activity``);
 3. per region, the principal axis of the band-passed motion (SVD); extrema of the projection are
-   ``scipy.signal.find_peaks`` peaks and troughs with a prominence of at least the smaller of
-   ``min_amplitude`` and half the region's typical swing, and ``PROMINENCE_SIGMAS`` above the
-   band-passed per-axis noise;
+   ``find_peaks`` (``core.signal``: SciPy's rule) peaks and troughs with a prominence of at
+   least the smaller of ``min_amplitude`` and half the region's typical swing, and
+   ``PROMINENCE_SIGMAS`` above the band-passed per-axis noise;
 4. an extremum is a reversal when the chords of the real 3D motion (not the band-passed one,
    which rings after a fast reach) over the quarter period before and after it turn by more
    than ``reversal_angle`` (a straight shake turns by 180 deg, a circular stir by 90 deg);
@@ -30,8 +30,8 @@ oscillation), so this detector works on the uniformly resampled positions direct
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import butter, find_peaks, sosfiltfilt
 
+from tacit.core.signal import butter_bandpass, find_peaks, sosfiltfilt
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.common import alternating_extrema, margin_score, moving_sum, runs
 from tacit.features.detectors.signals import Signals
@@ -60,8 +60,8 @@ def band_activity(
     hi = min(1.3 * sh.max_frequency, 0.9 * nyq)
     if hi <= lo or n < max(3 * int(s.rate / lo), PADLEN + 1):
         return None
-    sos = butter(2, [lo / nyq, hi / nyq], btype="band", output="sos")
-    r = sosfiltfilt(sos, pos - pos.mean(axis=0), axis=0)
+    sos = butter_bandpass(2, lo / nyq, hi / nyq)
+    r = sosfiltfilt(sos, pos - pos.mean(axis=0))
     half = max(1, int(0.5 * s.rate / sh.min_frequency))
     energy = moving_sum(np.sum(r**2, axis=1), half) / (2 * half + 1)
     noise_axis = s.sigma_p**2 * (hi - lo) / nyq
@@ -93,8 +93,8 @@ def _region(s: Signals, config: DetectionConfig, r: np.ndarray, a: int, b: int, 
     swing = 2.0 * np.sqrt(2.0) * np.std(x)  # peak to peak of a sinusoid with this rms
     prominence = max(min(sh.min_amplitude, 0.5 * swing), PROMINENCE_SIGMAS * np.sqrt(noise_axis))
     min_dist = max(1, int(0.8 * s.rate / (2.0 * sh.max_frequency * (1 + FREQ_SLACK))))
-    peaks, _ = find_peaks(x, prominence=prominence, distance=min_dist)
-    troughs, _ = find_peaks(-x, prominence=prominence, distance=min_dist)
+    peaks = find_peaks(x, prominence=prominence, distance=min_dist)
+    troughs = find_peaks(-x, prominence=prominence, distance=min_dist)
     ext, kind = alternating_extrema(peaks, troughs, x)
     if len(ext) < sh.min_reversals:
         return []

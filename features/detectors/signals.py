@@ -47,11 +47,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation
 
 from tacit.core.errors import InputError
 from tacit.core.pose import make_continuous, quat_conjugate, quat_multiply
+from tacit.core.signal import savgol_filter
 from tacit.core.trajectory import Trajectory
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.common import moving_sum
@@ -241,7 +241,7 @@ def _derivative_noise(white: float, slow: float, rate: float, m: int) -> float:
 def _savgol(x: np.ndarray, m: int, deriv: int, dt: float) -> np.ndarray:
     n = len(x)
     win = min(2 * m + 1, n if n % 2 else n - 1)
-    return savgol_filter(x, win, min(2, win - 1), deriv=deriv, delta=dt, axis=0, mode="interp")
+    return savgol_filter(x, win, min(2, win - 1), deriv=deriv, delta=dt)
 
 
 def prepare(

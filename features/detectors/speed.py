@@ -21,6 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from tacit.core.signal import find_peaks
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.common import (
     alternating_extrema,
@@ -78,15 +79,14 @@ def speed_extrema(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Significant extrema of a speed profile (N,): indices and kinds (+1 max, -1 min).
 
-    ``scipy.signal.find_peaks`` with ``prominence`` on ``v`` and ``-v`` finds the peaks and
-    valleys that stand out of the noise; of each run of equal kind only the most extreme is kept,
-    so maxima and minima alternate. The ends of the profile are added as the opposite kind of
-    their neighbour. With ``joinable``, shallow valleys are then removed (``movement_extrema``).
+    ``find_peaks`` (``core.signal``: SciPy's rule) with ``prominence`` on ``v`` and ``-v`` finds
+    the peaks and valleys that stand out of the noise; of each run of equal kind only the most
+    extreme is kept, so maxima and minima alternate. The ends of the profile are added as the
+    opposite kind of their neighbour. With ``joinable``, shallow valleys are then removed
+    (``movement_extrema``).
     """
-    from scipy.signal import find_peaks
-
-    peaks, _ = find_peaks(np.concatenate([[-np.inf], v, [-np.inf]]), prominence=prominence)
-    valleys, _ = find_peaks(np.concatenate([[-np.inf], -v, [-np.inf]]), prominence=prominence)
+    peaks = find_peaks(np.concatenate([[-np.inf], v, [-np.inf]]), prominence=prominence)
+    valleys = find_peaks(np.concatenate([[-np.inf], -v, [-np.inf]]), prominence=prominence)
     ext, kind = alternating_extrema(peaks - 1, valleys - 1, v)
     if joinable is None:
         return ext, kind
