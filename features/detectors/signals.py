@@ -207,9 +207,11 @@ def moving_noise(clean: Trajectory, s: Signals, v_rest: float) -> tuple[float, f
     window = np.add.outer(index, np.arange(-2, 3))  # (n, 5) sample indices
     times = clean.t[window]
     res_p = cubic_residuals(times, clean.position[window])
-    rot = Rotation.from_quat(clean.quat)
-    here = rot[index].inv()
-    local = np.stack([(here * rot[window[:, j]]).as_rotvec() for j in range(5)], axis=1)
+    # each window's orientations relative to its middle sample, conj(q_i) q_w (the product in
+    # NumPy: Rotation's composition is slow on long demos), as rotation vectors
+    here = quat_conjugate(clean.quat[index])[:, None, :]
+    relative = quat_multiply(here, clean.quat[window])  # (n, 5, 4)
+    local = Rotation.from_quat(relative.reshape(-1, 4)).as_rotvec().reshape(len(index), 5, 3)
     res_r = cubic_residuals(times, local)  # the sample itself is the origin of its own frame
     return _axis_rms_mad(res_p), _axis_rms_mad(res_r)
 
