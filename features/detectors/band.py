@@ -11,8 +11,10 @@ back) joins it, so one phase is one interval. (The ground truth, ``features.trut
 the longest interval first instead; the start refinement below recovers it when an earliest
 start only caught a ramp sample.) The scan for start points is vectorised (the criterion of
 every window of ``min_len`` samples is evaluated at once on index arrays, in growing chunks);
-extension costs ``O(log L)`` vectorised checks per interval, so the whole search is
-``O(N min_len)`` numpy work plus a Python step per interval, not per sample.
+extension costs ``O(log L)`` vectorised checks per interval (the later starts the refinement
+tries gallop and bisect in lockstep, ``last_ends``, when the criterion is given on arrays of
+intervals), so the whole search is ``O(N min_len)`` numpy work plus a Python step per interval,
+not per sample.
 
 The criteria themselves compare against the true motion's band widened by the noise the
 smoothed signal still carries (``slack``), so that noise alone does not break a true interval.
@@ -40,13 +42,16 @@ def greedy_intervals(
     check: Callable[[np.ndarray], np.ndarray],
     ok: Callable[[int, int], bool],
     can_start: np.ndarray,
+    ok_many: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> list[tuple[int, int]]:
     """Left-maximal inclusive intervals ``[i, j]`` (see the module docstring).
 
     ``check(windows)`` evaluates the criterion on an index array (k, min_len) of windows and
     returns (k,) bool; ``ok(i, j)`` evaluates it on one interval. Start windows are evaluated
     lazily, in growing blocks from the current position, so the windows inside found intervals
-    or where ``can_start`` is False are never evaluated.
+    or where ``can_start`` is False are never evaluated. ``ok_many(i, j)``, the same criterion
+    as ``ok`` on arrays of intervals ((k,) starts and ends -> (k,) bool), lets the refinement's
+    starts gallop and bisect in lockstep: the same probes and ends as one ``ok`` call each.
     """
     if n < min_len:
         return []
@@ -97,7 +102,10 @@ def greedy_intervals(
             if len(later):
                 pick = np.linspace(0, len(later) - 1, min(REFINE_STEPS, len(later))).astype(int)
                 picks = later[pick]
-                ends = np.array([extend(int(p)) for p in picks])
+                if ok_many is not None:
+                    ends = last_ends(picks, n - 1, ok_many, min_len)
+                else:
+                    ends = np.array([extend(int(p)) for p in picks])
                 gain = (ends - picks) - (j - i)
                 best = int(np.argmax(gain))
                 if gain[best] >= max(2, min_len // 4):
@@ -209,6 +217,16 @@ def last_ends(
         lo[act[good]] = mid[good]
         top[act[~good]] = mid[~good]
     return lo
+
+
+def interval_samples(i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of the inclusive intervals ``[i_k, j_k]`` one after the other (S,), and
+    where each interval's run begins in them (k,): per-interval reductions are ``reduceat``
+    over those offsets."""
+    lengths = np.asarray(j, np.int64) - np.asarray(i, np.int64) + 1
+    offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    owner = np.repeat(np.arange(len(lengths)), lengths)
+    return np.arange(int(lengths.sum())) - offsets[owner] + np.asarray(i, np.int64)[owner], offsets
 
 
 def chains(intervals: list[tuple[int, int]], max_gap: int = 1) -> list[list[int]]:

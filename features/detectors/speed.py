@@ -252,7 +252,7 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     more than ``K_HARD`` sigmas (slow motion, where the 15 % band is only a few noise sigmas
     wide, is not cut by single noise peaks). The search runs at most at ``BAND_RATE`` Hz.
     """
-    from tacit.features.detectors.band import decimation, greedy_intervals
+    from tacit.features.detectors.band import decimation, greedy_intervals, interval_samples
 
     cs = config.constant_speed
     v_rest = config.motion.v_rest
@@ -283,11 +283,29 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
             & ((excess > 0).sum(axis=1) <= OUTLIERS * block.shape[1])
         )
 
-    def ok(i: int, j: int) -> bool:
-        return bool(check(np.arange(i, j + 1)[None, :])[0])
+    def ok(i: int, j: int) -> bool:  # check on one interval, on its slice
+        a, b = i, j + 1
+        if bad[b] != bad[a]:
+            return False
+        m = (csum[b] - csum[a]) / (b - a)
+        seg = v[a:b]
+        excess = np.maximum(seg - ((1 + tol) * m + slack), ((1 - tol) * m - slack) - seg)
+        return bool(excess.max() <= hard and (excess > 0).sum() <= OUTLIERS * (b - a))
+
+    def ok_many(i: np.ndarray, j: np.ndarray) -> np.ndarray:  # ok of every [i_k, j_k]
+        a, b = i, j + 1
+        samples, offsets = interval_samples(i, j)
+        m = np.repeat((csum[b] - csum[a]) / (b - a), b - a)
+        seg = v[samples]
+        excess = np.maximum(seg - ((1 + tol) * m + slack), ((1 - tol) * m - slack) - seg)
+        return (
+            (bad[b] == bad[a])
+            & (np.maximum.reduceat(excess, offsets) <= hard)
+            & (np.add.reduceat((excess > 0).astype(np.int64), offsets) <= OUTLIERS * (b - a))
+        )
 
     out = []
-    for a, b in greedy_intervals(len(t), min_len, check, ok, moving):
+    for a, b in greedy_intervals(len(t), min_len, check, ok, moving, ok_many):
         duration = t[b] - t[a]
         if duration < cs.min_duration - 0.5 * dt:
             continue
