@@ -92,6 +92,26 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
     return out
 
 
+def quat_rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) [rad] of scalar-last quaternions (..., 4), not necessarily
+    unit: ``Rotation.from_quat(q).as_rotvec()`` computed the same way (normalised by division,
+    turned to ``w >= 0``, angle ``2 atan2(|v|, w)``, its series below 1e-3 rad), in NumPy.
+    SciPy's conversion loops over rotations at a fraction of a microsecond each, which a long
+    demo's hundreds of thousands of relative orientations notice."""
+    q = np.asarray(q, dtype=float)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    norm = np.sqrt(x * x + y * y + z * z + w * w)
+    sign = np.where(w < 0, -1.0, 1.0)
+    x, y, z, w = (x / norm) * sign, (y / norm) * sign, (z / norm) * sign, (w / norm) * sign
+    angle = 2.0 * np.arctan2(np.sqrt(x * x + y * y + z * z), w)
+    small = angle <= 1e-3
+    a2 = angle * angle
+    with np.errstate(divide="ignore", invalid="ignore"):
+        large = angle / np.sin(angle / 2.0)
+    scale = np.where(small, 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0, large)
+    return np.stack([scale * x, scale * y, scale * z], axis=-1)
+
+
 def make_continuous(quat: np.ndarray) -> np.ndarray:
     """Flip signs so that consecutive quaternions (N, 4) lie in the same hemisphere."""
     quat = np.array(quat, dtype=float, copy=True)

@@ -5,7 +5,14 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from tacit.core.pose import DualQuaternion, make_continuous, quat_multiply, rotation_angle_between
+from tacit.core.pose import (
+    DualQuaternion,
+    make_continuous,
+    quat_conjugate,
+    quat_multiply,
+    quat_rotvec,
+    rotation_angle_between,
+)
 
 N = 200
 
@@ -113,3 +120,29 @@ def test_helpers():
     ab = quat_multiply(q[:-1], q[1:])
     expected = (Rotation.from_quat(q[:-1]) * Rotation.from_quat(q[1:])).as_quat()
     assert same_quat(ab, expected, atol=1e-12)
+
+
+def test_quat_rotvec_is_scipys():
+    """Random, tiny, near-half-turn and relative orientations, any norm and either sign: what
+    Rotation.from_quat(q).as_rotvec() gives, to rounding (bit for bit where NumPy's sin and
+    arctan2 are the C library's)."""
+    rng = np.random.default_rng(5)
+    n = 20000
+    unit = Rotation.random(n, random_state=6).as_quat()
+    near = unit + rng.normal(size=unit.shape) * 1e-3
+    cases = [
+        rng.normal(size=(n, 4)) * rng.uniform(0.5, 2.0, size=(n, 1)),
+        np.column_stack(
+            [rng.normal(size=(n, 3)) * 10 ** rng.uniform(-12, -2, size=(n, 1)),
+             rng.choice([-1.0, 1.0], n)]
+        ),  # angles around the series' 1e-3 rad switch, and far below it
+        np.column_stack([rng.normal(size=(n, 3)), rng.normal(size=n) * 1e-7]),  # near pi
+        quat_multiply(quat_conjugate(unit), near / np.linalg.norm(near, axis=1, keepdims=True)),
+        np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, -2.0], [1.0, 0.0, 0.0, 0.0]]),
+    ]  # fmt: skip
+    for q in cases:
+        theirs = Rotation.from_quat(q).as_rotvec()
+        np.testing.assert_allclose(quat_rotvec(q), theirs, rtol=1e-14, atol=1e-15)
+    stacked = quat_rotvec(cases[0].reshape(100, 200, 4))
+    np.testing.assert_allclose(stacked.reshape(-1, 3), Rotation.from_quat(cases[0]).as_rotvec(),
+                               rtol=1e-14, atol=1e-15)  # fmt: skip

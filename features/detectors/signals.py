@@ -47,10 +47,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from tacit.core.errors import InputError
-from tacit.core.pose import make_continuous, quat_conjugate, quat_multiply
+from tacit.core.pose import make_continuous, quat_conjugate, quat_multiply, quat_rotvec
 from tacit.core.signal import savgol_filter
 from tacit.core.trajectory import Trajectory
 from tacit.features.config import DetectionConfig
@@ -207,11 +206,10 @@ def moving_noise(clean: Trajectory, s: Signals, v_rest: float) -> tuple[float, f
     window = np.add.outer(index, np.arange(-2, 3))  # (n, 5) sample indices
     times = clean.t[window]
     res_p = cubic_residuals(times, clean.position[window])
-    # each window's orientations relative to its middle sample, conj(q_i) q_w (the product in
-    # NumPy: Rotation's composition is slow on long demos), as rotation vectors
+    # each window's orientations relative to its middle sample, conj(q_i) q_w, as rotation
+    # vectors (what SciPy's Rotation computes, without its per-rotation loops)
     here = quat_conjugate(clean.quat[index])[:, None, :]
-    relative = quat_multiply(here, clean.quat[window])  # (n, 5, 4)
-    local = Rotation.from_quat(relative.reshape(-1, 4)).as_rotvec().reshape(len(index), 5, 3)
+    local = quat_rotvec(quat_multiply(here, clean.quat[window]))  # (n, 5, 3)
     res_r = cubic_residuals(times, local)  # the sample itself is the origin of its own frame
     return _axis_rms_mad(res_p), _axis_rms_mad(res_r)
 
