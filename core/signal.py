@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 BLOCK = 32  # [samples] per block of the IIR recursion (each block a row of one product)
+DENSE_PEAKS = 1 << 17  # [1] peaks x samples up to which prominences compare all at once
 
 
 # ----- Savitzky-Golay ----------------------------------------------------------------------
@@ -273,14 +274,27 @@ def _barrier(maxima: list[np.ndarray], peaks: np.ndarray, value: np.ndarray, sig
 def peak_prominences(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
     """(P,) ``scipy.signal.peak_prominences(x, peaks)[0]`` (no window): each peak's height above
     the higher of the lowest samples between it and the nearest higher sample on either side
-    (or the end of ``x``)."""
+    (or the end of ``x``; NaN counts as higher). Few peaks in a short signal compare every
+    sample with every peak at once; otherwise range-maximum and -minimum tables answer the
+    searches in ``log2(N)`` array steps."""
     x = np.asarray(x, dtype=float)
     peaks = np.asarray(peaks, dtype=np.int64)
     if not len(peaks):
         return np.zeros(0)
+    value = x[peaks]
+    if len(peaks) * len(x) <= DENSE_PEAKS:
+        index = np.arange(len(x))
+        higher = ~(x[None, :] <= value[:, None])  # (P, N)
+        before = index[None, :] < peaks[:, None]
+        left = np.where(higher & before, index, -1).max(axis=1) + 1
+        right = np.where(higher & (index[None, :] > peaks[:, None]), index, len(x)).min(axis=1) - 1
+        inside = (index[None, :] >= left[:, None]) & (index[None, :] <= right[:, None])
+        low = np.where(inside, x, np.inf)  # the samples between the two barriers
+        left_min = np.minimum(np.where(before, low, np.inf).min(axis=1), value)
+        right_min = np.where(before, np.inf, low).min(axis=1)  # from the peak on
+        return value - np.maximum(left_min, right_min)
     maxima = _sparse_table(x, np.maximum)
     minima = _sparse_table(x, np.minimum)
-    value = x[peaks]
     left = _barrier(maxima, peaks, value, -1) + 1
     right = _barrier(maxima, peaks, value, 1) - 1
     left_min = _range(minima, np.minimum, left, peaks)

@@ -106,10 +106,13 @@ def random_profiles(rng: np.random.Generator) -> list[np.ndarray]:
     return [smooth, -smooth, steps, ties, padded, nan, rng.normal(size=7), np.ones(50)]
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_find_peaks_finds_scipys_peaks(seed):
+@pytest.mark.parametrize("dense", [0, signal.DENSE_PEAKS, 1 << 40])
+@pytest.mark.parametrize("seed", range(4))
+def test_find_peaks_finds_scipys_peaks(seed, dense, monkeypatch):
     """Every combination the detectors use: prominence alone (speed_extrema) and prominence with
-    a distance (shaking), over a range of thresholds, and the prominences themselves."""
+    a distance (shaking), over a range of thresholds, and the prominences themselves; with the
+    prominences from the range tables, from comparing all at once, and as chosen by size."""
+    monkeypatch.setattr(signal, "DENSE_PEAKS", dense)
     rng = np.random.default_rng(seed)
     for x in random_profiles(rng):
         local = sp.find_peaks(x)[0]
