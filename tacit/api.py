@@ -134,6 +134,8 @@ def detect_with_signals(
     summaries). ``reader``: the reader options the demo was read with
     (``ReadOptions.to_parameters``), recorded as ``parameters.reader``; ``demo_ref``: the
     features file's ``demo`` field."""
+    from threadpoolctl import threadpool_limits
+
     from tacit.features.config import DetectionConfig
     from tacit.features.detect import detect_signals, parameters, surfaces_for
     from tacit.features.detectors.signals import prepare
@@ -147,10 +149,13 @@ def detect_with_signals(
     if tool_offset is not None:
         tool_offset = tuple(float(v) for v in tool_offset)
         traj = traj.with_tool_offset(tool_offset)
-    surfaces = _surfaces(scene)
-    signals = prepare(traj, config, rate)
-    surfaces = surfaces_for(signals, surfaces, config, infer_surfaces)  # facing the demo
-    found = detect_signals(signals, surfaces, config)
+    # the scene's planes and the detection multiply small matrices (a few columns, windows of
+    # at most a second): threaded BLAS only adds the cost of waking and spinning its threads
+    with threadpool_limits(limits=1, user_api="blas"):
+        surfaces = _surfaces(scene)
+        signals = prepare(traj, config, rate)
+        surfaces = surfaces_for(signals, surfaces, config, infer_surfaces)  # facing the demo
+        found = detect_signals(signals, surfaces, config)
     params = parameters(config, signals)
     if tool_offset is not None:
         params["tool_offset"] = tool_offset
