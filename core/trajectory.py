@@ -160,18 +160,27 @@ class Trajectory:
     ) -> Trajectory:
         """Drop isolated position jumps and orientation flips (``isolated_glitches``), twice:
         a removed glitch can unmask its neighbour."""
+        return self.reject_glitches_noise(jump_min, flip_min)[0]
+
+    def reject_glitches_noise(
+        self, jump_min: float = 0.02, flip_min: float = math.radians(15)
+    ) -> tuple[Trajectory, tuple[float, float]]:
+        """``reject_glitches`` and the ``noise()`` of the trajectory it returns. The glitch test
+        measures that noise on the same residuals, so when its last pass removes nothing (the
+        usual case) the noise is not computed again."""
         traj = self.continuous()
         for _ in range(2):
             if len(traj) < 7:
-                return traj
+                return traj, traj.noise()
             res_p, gain = _interp_residual(traj.t, traj.position)
             res_r, _ = _rotvec_residual(traj.t, traj.quat)
-            bad = isolated_glitches(res_p, gain, jump_min)
-            bad |= isolated_glitches(res_r, gain, flip_min)
+            sigma_p, sigma_r = _mad(res_p / gain), _mad(res_r / gain)
+            bad = isolated_glitches(res_p, gain, jump_min, sigma_p)
+            bad |= isolated_glitches(res_r, gain, flip_min, sigma_r)
             if not bad.any():
-                break
+                return traj, (sigma_p, sigma_r)
             traj = traj.select(~bad)
-        return traj
+        return traj, traj.noise()
 
     def resample(self, rate: float | None = None, max_gap: float = 0.25) -> Trajectory:
         """Uniform samples at ``rate`` [Hz] (default: the median rate); see the module docstring.
@@ -245,20 +254,23 @@ def _mad(x: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(x - np.median(x, axis=0))))
 
 
-def isolated_glitches(res: np.ndarray, gain: np.ndarray, floor: float) -> np.ndarray:
+def isolated_glitches(
+    res: np.ndarray, gain: np.ndarray, floor: float, sigma: float | None = None
+) -> np.ndarray:
     """(N,) bool: samples that jump away from both neighbours and back.
 
     ``res`` (N-2, k) are the inner samples' interpolation residuals. An isolated jump of size D
     has residual D and both neighbours about -D/2 (opposite direction, half the size); a fast
     oscillation has neighbours of the same sign (or much smaller ones past Nyquist/2), so a
     shake's peaks are not mistaken for glitches, as a running-median test at 30 Hz would.
-    Threshold: ``max(floor, GLITCH_SIGMAS sigma)``.
+    Threshold: ``max(floor, GLITCH_SIGMAS sigma)``, ``sigma`` the MAD of ``res / gain`` (given
+    when already known).
     """
     n = len(res) + 2
     out = np.zeros(n, dtype=bool)
     if len(res) < 3:
         return out
-    sigma = _mad(res / gain)
+    sigma = _mad(res / gain) if sigma is None else sigma
     mag = np.linalg.norm(res, axis=-1)
     big = mag > max(floor, GLITCH_SIGMAS * sigma * float(np.median(gain)))
     prev_dot = np.einsum("ij,ij->i", res[1:-1], res[:-2])

@@ -141,7 +141,9 @@ def choose_half_width(sigma: float, rate: float, target: float) -> int:
     return int(m[ok[0]]) if len(ok) else m_max
 
 
-def demo_noise(clean: Trajectory) -> tuple[float, float, float, float]:
+def demo_noise(
+    clean: Trajectory, white: tuple[float, float] | None = None
+) -> tuple[float, float, float, float]:
     """Noise of a demo at two time scales: ``(white_p [m], white_r [rad], slow_p, slow_r)``.
 
     ``white``: per-sample noise at the demo's own rate (``Trajectory.noise``). ``slow``: the
@@ -150,8 +152,9 @@ def demo_noise(clean: Trajectory) -> tuple[float, float, float, float]:
     8-12 Hz, a kinesthetic arm's vibration): a 1 kHz recording whose consecutive samples differ
     by micrometres can still tremble by a millimetre, which averaging neighbouring samples does
     not remove. Counted when it exceeds ``SLOW_MARGIN`` of the white noise (estimation spread).
+    Pass ``white`` when ``clean.noise()`` is already known (``Trajectory.reject_glitches_noise``).
     """
-    white_p, white_r = clean.noise()
+    white_p, white_r = clean.noise() if white is None else white
     step = int(round(clean.rate / NOISE_RATE)) if len(clean) > 1 else 1
     if step < 2 or len(clean) < 10 * step:
         return white_p, white_r, 0.0, 0.0
@@ -165,19 +168,28 @@ def demo_noise(clean: Trajectory) -> tuple[float, float, float, float]:
 MIN_MOVING = 50  # [samples] fewer moving samples than this: no noise-while-moving estimate
 
 
-def cubic_residuals(t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """The middle sample's residual (n, k) against the cubic through the other four, for
-    windows of five samples: times ``t`` (n, 5) [s] (any spacing) and values ``x`` (n, 5, k),
-    divided by its white-noise gain ``sqrt(1 + sum w^2)`` (``w`` the cubic's Lagrange weights
-    at the middle time). Exact for motion up to cubic in time: a moving object's curvature and
-    jerk leave no residual, only noise does."""
+def cubic_weights(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For windows of five sample times ``t`` (n, 5) [s] (any spacing): the Lagrange weights
+    (n, 4) of the cubic through the outer four samples at the middle time, and the white-noise
+    gain ``sqrt(1 + sum w^2)`` (n, 1) of the middle sample's residual against it."""
     t_near, t_mid = t[:, [0, 1, 3, 4]], t[:, 2]
     w = np.ones_like(t_near)
     for j in range(4):
         for k in range(4):
             if j != k:
                 w[:, j] *= (t_mid - t_near[:, k]) / (t_near[:, j] - t_near[:, k])
-    gain = np.sqrt(1.0 + np.sum(w**2, axis=1))[:, None]
+    return w, np.sqrt(1.0 + np.sum(w**2, axis=1))[:, None]
+
+
+def cubic_residuals(
+    t: np.ndarray, x: np.ndarray, weights: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
+    """The middle sample's residual (n, k) against the cubic through the other four, for
+    windows of five samples: times ``t`` (n, 5) [s] (any spacing) and values ``x`` (n, 5, k),
+    divided by its white-noise gain (``cubic_weights``, or ``weights`` as it returned them for
+    these times). Exact for motion up to cubic in time: a moving object's curvature and jerk
+    leave no residual, only noise does."""
+    w, gain = cubic_weights(t) if weights is None else weights
     return (x[:, 2] - np.einsum("ij,ijk->ik", w, x[:, [0, 1, 3, 4]])) / gain
 
 
@@ -205,12 +217,15 @@ def moving_noise(clean: Trajectory, s: Signals, v_rest: float) -> tuple[float, f
         return 0.0, 0.0
     window = np.add.outer(index, np.arange(-2, 3))  # (n, 5) sample indices
     times = clean.t[window]
-    res_p = cubic_residuals(times, clean.position[window])
-    # each window's orientations relative to its middle sample, conj(q_i) q_w, as rotation
-    # vectors (what SciPy's Rotation computes, without its per-rotation loops)
+    weights = cubic_weights(times)
+    res_p = cubic_residuals(times, clean.position[window], weights)
+    # the outer orientations of each window relative to its middle sample, conj(q_i) q_w, as
+    # rotation vectors (what SciPy's Rotation computes, without its per-rotation loops); the
+    # middle sample is the origin of its own frame
     here = quat_conjugate(clean.quat[index])[:, None, :]
-    local = quat_rotvec(quat_multiply(here, clean.quat[window]))  # (n, 5, 3)
-    res_r = cubic_residuals(times, local)  # the sample itself is the origin of its own frame
+    local = np.zeros((len(index), 5, 3))
+    local[:, [0, 1, 3, 4]] = quat_rotvec(quat_multiply(here, clean.quat[window[:, [0, 1, 3, 4]]]))
+    res_r = cubic_residuals(times, local, weights)
     return _axis_rms_mad(res_p), _axis_rms_mad(res_r)
 
 
@@ -254,7 +269,7 @@ def prepare(
     config = config or DetectionConfig()
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise InputError(f"expected a positive rate in Hz, got {rate!r}", "rate")
-    clean = traj.reject_glitches()
+    clean, white = traj.reject_glitches_noise()
     if len(clean) < 2:
         raise InputError("fewer than 2 valid frames", traj.source)
     uniform = clean.resample(rate, MAX_GAP)
@@ -262,7 +277,7 @@ def prepare(
         raise InputError(
             f"too short: {len(uniform)} samples after resampling, need at least 5", traj.source
         )
-    white_p, white_r, slow_p, slow_r = demo_noise(clean)
+    white_p, white_r, slow_p, slow_r = demo_noise(clean, white)
     s = _smooth(uniform, white_p, white_r, slow_p, slow_r, config)
     moving_p, moving_r = moving_noise(clean, s, config.motion.v_rest)
     more_p = _with_moving(white_p, moving_p) if white_p > NOISE_FREE else white_p
