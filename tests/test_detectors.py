@@ -79,6 +79,14 @@ def test_alternating_extrema_keep_the_most_extreme_of_a_run():
     assert ext.tolist() == [3, 5, 8] and kind.tolist() == [1, -1, 1]
 
 
+def test_median_is_numpys():
+    rng = np.random.default_rng(3)
+    for n in range(1, 120):
+        x = rng.normal(size=n)
+        for values in (x, np.round(x, 1), np.where(rng.random(n) < 0.1, np.nan, x)):
+            np.testing.assert_equal(common.median(values), np.median(values))
+
+
 def test_interval_iou():
     iou = common.interval_iou([[0, 2], [5, 6]], [[1, 3], [0, 2], [10, 11]])
     np.testing.assert_allclose(iou, [[1 / 3, 1.0, 0.0], [0.0, 0.0, 0.0]], atol=1e-12)

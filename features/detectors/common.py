@@ -95,6 +95,21 @@ def run_reduce(values: np.ndarray, start: np.ndarray, stop: np.ndarray, how: str
     return ufunc.reduceat(padded, idx, axis=0)[::2]
 
 
+def median(x: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-D float array (NaN when it holds one), without the generic
+    machinery that costs more than the partition on the short stretches detectors read. The
+    middle values are averaged as ``np.mean`` sums them (from 0.0, so -0.0 comes out 0.0)."""
+    n = len(x)
+    half = n // 2
+    if n % 2:
+        part = np.partition(x, [half, n - 1])
+        value = part[half] + 0.0
+    else:
+        part = np.partition(x, [half - 1, half, n - 1])
+        value = (part[half - 1] + (0.0 + part[half])) / 2.0
+    return float("nan") if np.isnan(part[-1]) else float(value)
+
+
 def moving_sum(values: np.ndarray, half: int) -> np.ndarray:
     """Centred moving sum over ``2 half + 1`` samples (truncated at the ends), (N, ...)."""
     values = np.asarray(values, dtype=float)

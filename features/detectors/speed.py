@@ -27,6 +27,7 @@ from tacit.features.detectors.common import (
     alternating_extrema,
     close_gaps,
     margin_score,
+    median,
     moving_mask,
     runs,
 )
@@ -221,8 +222,8 @@ def _ramp(
     # eps of the extreme) the level is the stretch's median
     ia = int(np.flatnonzero(seg <= lo + eps)[-1])
     ib = int(np.flatnonzero(seg >= hi - eps)[0])
-    lo_level = min(float(np.median(seg[: ia + 1])), lo + eps)
-    hi_level = max(float(np.median(seg[ib:])), hi - eps)
+    lo_level = min(median(seg[: ia + 1]), lo + eps)
+    hi_level = max(median(seg[ib:]), hi - eps)
     a = e0 + int(np.flatnonzero(seg <= lo_level + eps)[-1])
     b = e0 + int(np.flatnonzero(seg >= hi_level - eps)[0])
     if b <= a or bad[b + 1] - bad[a] > MAX_BAD * (b + 1 - a):
