@@ -26,7 +26,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-FIRST_CHUNK = 16  # windows evaluated in the first block of a start search (then x4 per block)
+FIRST_CHUNK = 32  # windows evaluated in the first block of a start search (then x2 per block:
+# the first passing window is often early in a block, and a larger growth evaluates more past it)
 MAX_CHUNK = 2048  # bounds memory to ~MAX_CHUNK * min_len * 4 floats
 REFINE_STEPS = 6  # [1] later starts tried by the start refinement
 
@@ -66,7 +67,7 @@ def greedy_intervals(
             if len(passing):
                 return k + int(passing[0])
             k += len(block)
-            size = min(4 * size, MAX_CHUNK)
+            size = min(2 * size, MAX_CHUNK)
         return -1
 
     def extend(i: int) -> int:
