@@ -95,9 +95,9 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
 def quat_rotvec(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (..., 3) [rad] of scalar-last quaternions (..., 4), not necessarily
     unit: ``Rotation.from_quat(q).as_rotvec()`` computed the same way (normalised by division,
-    turned to ``w >= 0``, angle ``2 atan2(|v|, w)``, its series below 1e-3 rad), in NumPy.
-    SciPy's conversion loops over rotations at a fraction of a microsecond each, which a long
-    demo's hundreds of thousands of relative orientations notice."""
+    turned to ``w >= 0``, angle ``2 atan2(|v|, w)``, its series below 1e-3 rad), in NumPy:
+    SciPy converts one rotation at a time, which the hundreds of thousands of relative
+    orientations of a long demo notice."""
     q = np.asarray(q, dtype=float)
     x, y, z, w = np.moveaxis(q, -1, 0)
     norm = np.sqrt(x * x + y * y + z * z + w * w)

@@ -1,8 +1,8 @@
 """The few ``scipy.signal`` operations the detection uses, in NumPy.
 
-``scipy.signal`` takes most of a second to import (its array-API decorators rewrite the
-docstring of every function in the package), more than a long demo's whole detection; the
-detection needs four of its functions, with the arguments below, and they are short in NumPy:
+Importing ``scipy.signal`` costs more than a long demo's whole detection (its array-API
+decorators rewrite the docstring of every function in the package); the detection needs four of
+its functions, with the arguments below, and they are short in NumPy:
 
 - ``savgol_filter``: Savitzky-Golay smoothing and differentiation along the first axis, with
   SciPy's default edge mode ``"interp"`` (the samples within half a window of either end take
