@@ -21,11 +21,13 @@ from collections.abc import Callable
 
 import numpy as np
 
+from tacit.core.signal import find_peaks
 from tacit.features.config import DetectionConfig
 from tacit.features.detectors.common import (
     alternating_extrema,
     close_gaps,
     margin_score,
+    median,
     moving_mask,
     runs,
 )
@@ -78,15 +80,14 @@ def speed_extrema(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Significant extrema of a speed profile (N,): indices and kinds (+1 max, -1 min).
 
-    ``scipy.signal.find_peaks`` with ``prominence`` on ``v`` and ``-v`` finds the peaks and
-    valleys that stand out of the noise; of each run of equal kind only the most extreme is kept,
-    so maxima and minima alternate. The ends of the profile are added as the opposite kind of
-    their neighbour. With ``joinable``, shallow valleys are then removed (``movement_extrema``).
+    ``find_peaks`` (``core.signal``: SciPy's rule) with ``prominence`` on ``v`` and ``-v`` finds
+    the peaks and valleys that stand out of the noise; of each run of equal kind only the most
+    extreme is kept, so maxima and minima alternate. The ends of the profile are added as the
+    opposite kind of their neighbour. With ``joinable``, shallow valleys are then removed
+    (``movement_extrema``).
     """
-    from scipy.signal import find_peaks
-
-    peaks, _ = find_peaks(np.concatenate([[-np.inf], v, [-np.inf]]), prominence=prominence)
-    valleys, _ = find_peaks(np.concatenate([[-np.inf], -v, [-np.inf]]), prominence=prominence)
+    peaks = find_peaks(np.concatenate([[-np.inf], v, [-np.inf]]), prominence=prominence)
+    valleys = find_peaks(np.concatenate([[-np.inf], -v, [-np.inf]]), prominence=prominence)
     ext, kind = alternating_extrema(peaks - 1, valleys - 1, v)
     if joinable is None:
         return ext, kind
@@ -221,8 +222,8 @@ def _ramp(
     # eps of the extreme) the level is the stretch's median
     ia = int(np.flatnonzero(seg <= lo + eps)[-1])
     ib = int(np.flatnonzero(seg >= hi - eps)[0])
-    lo_level = min(float(np.median(seg[: ia + 1])), lo + eps)
-    hi_level = max(float(np.median(seg[ib:])), hi - eps)
+    lo_level = min(median(seg[: ia + 1]), lo + eps)
+    hi_level = max(median(seg[ib:]), hi - eps)
     a = e0 + int(np.flatnonzero(seg <= lo_level + eps)[-1])
     b = e0 + int(np.flatnonzero(seg >= hi_level - eps)[0])
     if b <= a or bad[b + 1] - bad[a] > MAX_BAD * (b + 1 - a):
@@ -252,7 +253,7 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
     more than ``K_HARD`` sigmas (slow motion, where the 15 % band is only a few noise sigmas
     wide, is not cut by single noise peaks). The search runs at most at ``BAND_RATE`` Hz.
     """
-    from tacit.features.detectors.band import decimation, greedy_intervals
+    from tacit.features.detectors.band import decimation, greedy_intervals, interval_samples
 
     cs = config.constant_speed
     v_rest = config.motion.v_rest
@@ -283,11 +284,29 @@ def detect_constant_speed(s: Signals, config: DetectionConfig) -> list[Feature]:
             & ((excess > 0).sum(axis=1) <= OUTLIERS * block.shape[1])
         )
 
-    def ok(i: int, j: int) -> bool:
-        return bool(check(np.arange(i, j + 1)[None, :])[0])
+    def ok(i: int, j: int) -> bool:  # check on one interval, on its slice
+        a, b = i, j + 1
+        if bad[b] != bad[a]:
+            return False
+        m = (csum[b] - csum[a]) / (b - a)
+        seg = v[a:b]
+        excess = np.maximum(seg - ((1 + tol) * m + slack), ((1 - tol) * m - slack) - seg)
+        return bool(excess.max() <= hard and (excess > 0).sum() <= OUTLIERS * (b - a))
+
+    def ok_many(i: np.ndarray, j: np.ndarray) -> np.ndarray:  # ok of every [i_k, j_k]
+        a, b = i, j + 1
+        samples, offsets = interval_samples(i, j)
+        m = np.repeat((csum[b] - csum[a]) / (b - a), b - a)
+        seg = v[samples]
+        excess = np.maximum(seg - ((1 + tol) * m + slack), ((1 - tol) * m - slack) - seg)
+        return (
+            (bad[b] == bad[a])
+            & (np.maximum.reduceat(excess, offsets) <= hard)
+            & (np.add.reduceat((excess > 0).astype(np.int64), offsets) <= OUTLIERS * (b - a))
+        )
 
     out = []
-    for a, b in greedy_intervals(len(t), min_len, check, ok, moving):
+    for a, b in greedy_intervals(len(t), min_len, check, ok, moving, ok_many):
         duration = t[b] - t[a]
         if duration < cs.min_duration - 0.5 * dt:
             continue
