@@ -54,6 +54,11 @@ EFFORT_ROUNDS = 5  # [1] at most this many re-solves adding effort rows or updat
 # this from the spline's at the new one are solved again with fresh offsets (same knots: the
 # compiled solver is reused)
 EFFORT_GAP = 0.005
+# [1] an update moves the offsets of the knots that already had rows this share of the way to
+# the new solution's: taken whole, the offsets and the solution chase each other (each solve
+# answers the last offsets by moving the spline against them) and the gap grows again after a
+# few rounds; half way, it shrinks every round
+EFFORT_RELAXATION = 0.5
 EFFORT_SPREAD = 2  # [knots] rows also this many knots either side of an excess
 DENSE_RATE = 100.0  # [Hz] the spline is checked at this rate too (between the knots)
 
@@ -67,6 +72,18 @@ class EffortRows:
     knots: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+
+    def towards(self, fresh: EffortRows, share: float) -> EffortRows:
+        """``fresh``'s knots and offsets, where this already had a knot moved ``share`` of the
+        way from this one's offsets to ``fresh``'s."""
+        mine = {int(k): i for i, k in enumerate(self.knots)}
+        v, a = fresh.velocity.copy(), fresh.acceleration.copy()
+        for i, k in enumerate(fresh.knots):
+            j = mine.get(int(k))
+            if j is not None:
+                v[i] = share * v[i] + (1 - share) * self.velocity[j]
+                a[i] = share * a[i] + (1 - share) * self.acceleration[j]
+        return EffortRows(fresh.knots, v, a)
 
 
 def knot_states(qd: ca.MX, qdd: ca.MX, h: np.ndarray, ctx: KnotContext) -> tuple[ca.MX, ca.MX]:
@@ -210,7 +227,8 @@ def enforce_efforts(
         spread = spread[(spread >= 0) & (spread < problem.knots)]
         active = np.union1d(active, spread)
         previous = result
-        rows = spline_offsets(problem.t, problem.joint_positions(result.x), active)
+        fresh = spline_offsets(problem.t, problem.joint_positions(result.x), active)
+        rows = fresh if rows is None else rows.towards(fresh, EFFORT_RELAXATION)
         problem = build(rows)
         result = solve(problem, problem.joint_positions(result.x))
         result = replace(

@@ -88,3 +88,16 @@ def test_an_effort_round_with_fresh_offsets_reuses_the_compiled_solver(robot, mo
     config = ReconstructionConfig(show_progress=False, replay_html=False, plots=False)
     rec.reconstruct(_still_spec(robot, duration=1.0), robot, config=config)
     assert cached == [False, True]
+
+
+def test_offsets_move_half_way_where_a_knot_had_rows():
+    """An update of the effort rows keeps the new knots' offsets and moves the old knots'
+    ``share`` of the way (the damping that lets the offsets and the solution settle)."""
+    from tacit.reconstruction.effort import EffortRows
+
+    old = EffortRows(np.array([3, 4]), np.full((2, 2), 1.0), np.full((2, 2), 10.0))
+    fresh = EffortRows(np.array([2, 3, 4]), np.full((3, 2), 3.0), np.full((3, 2), 30.0))
+    moved = old.towards(fresh, 0.5)
+    assert moved.knots.tolist() == [2, 3, 4]
+    assert np.allclose(moved.velocity[:, 0], [3.0, 2.0, 2.0])
+    assert np.allclose(moved.acceleration[:, 1], [30.0, 20.0, 20.0])
