@@ -187,7 +187,8 @@ class Trajectory:
 
         Orientations are interpolated by normalised linear interpolation of neighbouring
         (sign-aligned) quaternions: between tracker frames the steps are small, nlerp lies on
-        the same geodesic as Slerp, and it is ten times faster on long demos.
+        the same geodesic as Slerp, and it needs no rotation objects (a long demo's worth of
+        them is slow to build).
         """
         if len(self) < 2:
             raise InputError("fewer than 2 valid frames", self.source)

@@ -258,8 +258,8 @@ def joint_trajectory_cdr(exported: Exported) -> bytes:
     """The ``trajectory_msgs/msg/JointTrajectory`` as ROS 2 serialises it (CDR, little endian):
     the header and names field by field, the points as one NumPy record array (every point has
     the same layout, so one stride fits all). Byte-identical to ``rosbags``' own
-    ``serialize_cdr`` (tested), which builds one object per point and is several times slower
-    at 1 kHz."""
+    ``serialize_cdr`` (tested), which builds one object per point: at 1 kHz, thousands of
+    them."""
     buffer = bytearray(b"\x00\x01\x00\x00")  # CDR_LE encapsulation
     buffer.extend(np.array([0, 0], "<u4").tobytes())  # header.stamp (sec, nanosec) = 0
     _cdr_string(buffer, "")  # header.frame_id
