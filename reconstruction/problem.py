@@ -120,6 +120,9 @@ class OptimizerOptions:
     start_tolerance: float = 0.01  # [m] start and goal position
     start_orientation_tolerance: float = math.radians(5.0)  # [rad] start and goal orientation
     ends: str = "full"  # the start and goal demand the full pose, or "position" (--ends)
+    # a refusal of the full pose at the ends is followed by a solve with their position only
+    # (--ends auto): a relaxed solution that misses only the ends is not solved hard again
+    ends_fallback: bool = False
     constant_speed_tolerance: float = 0.05  # [1] relative band aimed at (tighter spec bands win)
     shaking_tolerance: float = 0.1  # [1] path error about the sinusoid, fraction of amplitude
     joint_margin: float = 1e-3  # [rad | m] kept from the joint position limits

@@ -542,7 +542,8 @@ def reconstruct_spec(
     from tacit.reconstruction.feasibility import with_ends
 
     def once(mode: str) -> Reconstruction:
-        options = replace(config.optimizer, ends=mode)
+        fallback = ends == "auto" and mode == "full"
+        options = replace(config.optimizer, ends=mode, ends_fallback=fallback)
         return reconstruct(
             spec, arm, demo, replace(config, optimizer=options), surfaces=surfaces, world=world
         )

@@ -28,6 +28,7 @@ from tacit.features.constraints.base import Measure
 from tacit.reconstruction.problem import ConstraintVerdict, Problem
 
 SLACK_TOLERANCE = 1e-6  # [constraint unit] a slack above this means the constraint was relaxed
+ANCHOR_KINDS = frozenset({"start", "goal"})
 
 
 @dataclass(frozen=True)
@@ -158,9 +159,11 @@ def solve(
     freed up to ``problem.slack_max`` and the problem solved again from the same warm start.
     Where that relaxed solution still misses constraints, the hard problem is solved once more
     from it: a point that nearly holds every constraint is a better start than the inverse
-    kinematics was, and a hard solve that now converges holds them all (``phases`` 3). Where it
-    does not, the relaxed solution is the answer: the constraints whose errors exceed their
-    tolerances are the ones that cannot be held.
+    kinematics was, and a hard solve that now converges holds them all (``phases`` 3); not when
+    only the ends are missed and a solve with their position only follows
+    (``OptimizerOptions.ends_fallback``). Where it does not, the relaxed solution is the
+    answer: the constraints whose errors exceed their tolerances are the ones that cannot be
+    held.
     """
     x0 = problem.initial_guess(q_init) if start is None else np.asarray(start[0], float)
     lam = None if start is None else (start[1], start[2])
@@ -170,7 +173,8 @@ def solve(
     x_lb, x_ub = problem.relaxed_bounds()
     second = _run(problem, x0, x_lb, x_ub, show_progress, "diagnosing", lam)
     runs = [first, second]
-    if second.success and second.violations:
+    ends_only = {v.kind for v in second.violations} <= ANCHOR_KINDS
+    if second.success and second.violations and not (problem.options.ends_fallback and ends_only):
         third = _run(problem, second.x, problem.x_lb, problem.x_ub, show_progress, "retrying")
         runs.append(third)
         if third.success:

@@ -274,8 +274,10 @@ def test_a_cached_solver_holds_each_spec_at_its_own_tolerance(robot, order):
 def test_a_relaxed_solution_that_misses_is_tried_hard_once_more(monkeypatch, third_holds):
     """The phases of ``solve``: the hard solve fails, the relaxed one converges but misses a
     constraint, and the hard problem is solved again from the relaxed point; its answer is kept
-    only when it converges, with the time and iterations of all three runs."""
+    only when it converges, with the time and iterations of all three runs. When only the ends
+    are missed and a solve by their position follows (``ends_fallback``), there is no third."""
     from dataclasses import dataclass, field
+    from types import SimpleNamespace
 
     import tacit.reconstruction.solve as solving
 
@@ -290,6 +292,7 @@ def test_a_relaxed_solution_that_misses_is_tried_hard_once_more(monkeypatch, thi
 
     class Bounds:  # what solve asks of the problem
         x_lb, x_ub = np.zeros(2), np.ones(2)
+        options = OptimizerOptions()
 
         def initial_guess(self, q):
             return np.zeros(2)
@@ -297,21 +300,33 @@ def test_a_relaxed_solution_that_misses_is_tried_hard_once_more(monkeypatch, thi
         def relaxed_bounds(self):
             return np.zeros(2), np.full(2, 2.0)
 
-    runs = iter([Run(False, np.zeros(2)), Run(True, np.full(2, 0.5), ["missed"]),
-                 Run(third_holds, np.full(2, 0.7))])  # fmt: skip
-    starts = []
+    def scripted(missed):
+        runs = iter([Run(False, np.zeros(2)), Run(True, np.full(2, 0.5), [missed]),
+                     Run(third_holds, np.full(2, 0.7))])  # fmt: skip
+        starts = []
 
-    def scripted(problem, x0, x_lb, x_ub, show_progress, what, lam=None):
-        starts.append((what, x0.copy(), x_ub.copy()))
-        return next(runs)
+        def run(problem, x0, x_lb, x_ub, show_progress, what, lam=None):
+            starts.append((what, x0.copy(), x_ub.copy()))
+            return next(runs)
 
-    monkeypatch.setattr(solving, "_run", scripted)
+        monkeypatch.setattr(solving, "_run", run)
+        return starts
+
+    missed = SimpleNamespace(kind="waypoint")
+    starts = scripted(missed)
     result = solving.solve(Bounds(), np.zeros((2, 1)), show_progress=False)
     assert [w for w, _, _ in starts] == ["optimising", "diagnosing", "retrying"]
     assert np.allclose(starts[2][1], 0.5) and np.allclose(starts[2][2], 1.0)  # hard, relaxed x
     assert (result.phases, result.solve_time, result.iterations) == (3, 3.0, 30)
     assert np.allclose(result.x, 0.7 if third_holds else 0.5)
-    assert result.violations == ([] if third_holds else ["missed"])
+    assert result.violations == ([] if third_holds else [missed])
+
+    falls_back = Bounds()
+    falls_back.options = OptimizerOptions(ends_fallback=True)
+    starts = scripted(SimpleNamespace(kind="goal"))
+    result = solving.solve(falls_back, np.zeros((2, 1)), show_progress=False)
+    assert [w for w, _, _ in starts] == ["optimising", "diagnosing"]
+    assert result.phases == 2 and np.allclose(result.x, 0.5)
 
 
 def test_a_second_problem_of_the_same_structure_takes_the_shared_solver(robot, monkeypatch):
