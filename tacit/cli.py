@@ -112,6 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # one BLAS thread unless the user sets it: tacit's matrices are small, and a pool of them
+    # spins on every core for no gain (read when NumPy and IPOPT load: the verbs import them)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
