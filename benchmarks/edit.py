@@ -36,14 +36,13 @@ os.environ.setdefault("TACIT_QUIET", "1")
 from tacit.core.errors import InputError, SolverError  # noqa: E402
 from tacit.features.edit import Edit, edit_demo  # noqa: E402
 from tacit.features.moves import RigidMove  # noqa: E402
-from tacit.perception.synthetic import TABLE_TASKS, TASKS  # noqa: E402
+from tacit.perception.synthetic import TASKS  # noqa: E402
 from tacit.reconstruction.edit import edit_task  # noqa: E402
-from tacit.reconstruction.placement import PlacementConfig  # noqa: E402
 from tacit.reconstruction.reconstruct import ReconstructionConfig, reconstruct  # noqa: E402
 from tacit.robots.registry import load_robot  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
-from export import table, task_spec  # noqa: E402
+from export import add_base_argument, placement_for, table, task_spec  # noqa: E402
 
 
 def moved_surfaces(surfaces, move: RigidMove):
@@ -83,12 +82,7 @@ def main() -> int:
     parser.add_argument("--tasks", help="comma-separated built-in tasks (default all)")
     parser.add_argument("--yaw", type=float, default=20.0, help="[deg] turn about z")
     parser.add_argument("--shift", default="0.03,-0.02,0.01", help="[m] x,y,z")
-    parser.add_argument(
-        "--base", choices=("origin", "auto", "split"), default="origin",
-        help="origin: the world origin, where the generator lays every task out in front of the "
-        "arm (default); auto: --base auto for every task; split: auto for the tasks off the "
-        "table (TABLE_TASKS)",
-    )  # fmt: skip
+    add_base_argument(parser)
     args = parser.parse_args()
     tasks = args.tasks.split(",") if args.tasks else [t for t in TASKS if t != "mixed"]
     half = math.radians(args.yaw) / 2
@@ -100,8 +94,7 @@ def main() -> int:
     base = args.base
     for task in tasks:
         demo, spec, surfaces = task_spec(task)
-        auto = base == "auto" or (base == "split" and task not in TABLE_TASKS)
-        placement = PlacementConfig() if auto else None
+        placement = placement_for(task, base)
         cases = {
             "original": (spec, demo, surfaces),
             "moved": (edit_task(spec, Edit(transform=move)),

@@ -77,6 +77,22 @@ def nlp_vs_export(robot, t: np.ndarray, q: np.ndarray, payload: float) -> float:
     return float(np.max(np.abs(tau_nlp - tau_export) / export.effort_limits(robot)))
 
 
+def add_base_argument(parser: argparse.ArgumentParser) -> None:
+    """``--base``: where the replays' bases stand (this benchmark's and ``edit.py``'s)."""
+    parser.add_argument(
+        "--base", choices=("origin", "auto", "split"), default="origin",
+        help="origin: the world origin, where the generator lays every task out in front of the "
+        "arm (default); auto: --base auto for every task; split: auto for the tasks off the "
+        "table (TABLE_TASKS)",
+    )  # fmt: skip
+
+
+def placement_for(task: str, base: str) -> PlacementConfig | None:
+    """The placement ``--base`` gives ``task``: None (the world origin) or ``--base auto``."""
+    auto = base == "auto" or (base == "split" and task not in TABLE_TASKS)
+    return PlacementConfig() if auto else None
+
+
 def task_rows(tasks: list[str], payload: float, keep: Path, base: str) -> list[list[str]]:
     robot = load_robot("panda")
     rows = [["task", "held", "peak effort [share]", "over", "effort rows [knots]",
@@ -84,8 +100,7 @@ def task_rows(tasks: list[str], payload: float, keep: Path, base: str) -> list[l
              "wall [s]"]]  # fmt: skip
     for task in tasks:
         demo, spec, surfaces = task_spec(task)
-        auto = base == "auto" or (base == "split" and task not in TABLE_TASKS)
-        placement = PlacementConfig() if auto else None
+        placement = placement_for(task, base)
         config = ReconstructionConfig(
             optimizer=OptimizerOptions(payload=payload), replay_html=False, plots=False,
             baselines=(), placement=placement, show_progress=False,
@@ -147,12 +162,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", help="comma-separated built-in tasks (default all)")
     parser.add_argument("--payload", type=float, default=1.0, help="[kg] (default 1)")
-    parser.add_argument(
-        "--base", choices=("origin", "auto", "split"), default="origin",
-        help="origin: the world origin, where the generator lays every task out in front of the "
-        "arm (default); auto: --base auto for every task; split: auto for the tasks off the "
-        "table (TABLE_TASKS)",
-    )  # fmt: skip
+    add_base_argument(parser)
     args = parser.parse_args()
     tasks = args.tasks.split(",") if args.tasks else [t for t in TASKS if t != "mixed"]
     if "carry_glass" not in tasks:
