@@ -184,7 +184,6 @@ class SolverCache:
         self._entries: OrderedDict[tuple, tuple[ca.Function, IterationCallback]] = OrderedDict()
         self.hits = 0
         self.misses = 0
-        self.disabled = False  # builds afresh every time (TACIT_SOLVER_CACHE=0)
 
     def clear(self) -> None:
         self._entries.clear()
@@ -195,9 +194,6 @@ class SolverCache:
     def get(
         self, key: tuple, build: Callable[[], tuple[ca.Function, IterationCallback]]
     ) -> tuple[ca.Function, IterationCallback]:
-        if self.disabled:
-            self.misses += 1
-            return build()
         if key in self._entries:
             self.hits += 1
             self._entries.move_to_end(key)
@@ -220,12 +216,14 @@ def shared_cache() -> SolverCache:
     next demo in one worker) takes the compiled solver instead of building it again. It keeps
     ``TACIT_SOLVER_CACHE`` solvers (default :data:`SHARED_CACHE_SIZE`; each holds the compiled
     derivatives, a few hundred MB for a long task); one per thread, since a solver's progress
-    hook is not shared safely."""
+    hook is not shared safely. With ``0``, a fresh cache each call (one optimisation's rounds
+    still share theirs)."""
     size = int(os.environ.get("TACIT_SOLVER_CACHE", SHARED_CACHE_SIZE))
+    if size <= 0:
+        return SolverCache(size=2)
     cache = getattr(_THREAD, "cache", None)
     if cache is None or cache.size != size:
-        cache = _THREAD.cache = SolverCache(size=max(size, 1))
-        cache.disabled = size <= 0
+        cache = _THREAD.cache = SolverCache(size=size)
     return cache
 
 

@@ -172,9 +172,9 @@ def solve(
         return first
     x_lb, x_ub = problem.relaxed_bounds()
     second = _run(problem, x0, x_lb, x_ub, show_progress, "diagnosing", lam)
-    runs = [first, second]
-    ends_only = {v.kind for v in second.violations} <= ANCHOR_KINDS
-    if second.success and second.violations and not (problem.options.ends_fallback and ends_only):
+    runs, missed = [first, second], second.violations
+    ends_only = {v.kind for v in missed} <= ANCHOR_KINDS
+    if second.success and missed and not (problem.options.ends_fallback and ends_only):
         third = _run(problem, second.x, problem.x_lb, problem.x_ub, show_progress, "retrying")
         runs.append(third)
         if third.success:
