@@ -67,11 +67,14 @@ def ipopt_options(options: OptimizerOptions) -> dict:
     if options.warm_start:  # a previous solution and its multipliers, taken as they are
         ipopt.update(
             warm_start_init_point="yes",
-            warm_start_bound_push=1e-9,
-            warm_start_bound_frac=1e-9,
-            warm_start_slack_bound_push=1e-9,
-            warm_start_slack_bound_frac=1e-9,
-            warm_start_mult_bound_push=1e-9,
+            # 1e-6 inside the bounds: closer (1e-9) and the fraction-to-boundary rule cuts the
+            # first steps to 1e-5 of a full one (carry_glass, a waypoint moved 2 cm: 28
+            # iterations against 20)
+            warm_start_bound_push=1e-6,
+            warm_start_bound_frac=1e-6,
+            warm_start_slack_bound_push=1e-6,
+            warm_start_slack_bound_frac=1e-6,
+            warm_start_mult_bound_push=1e-6,
             mu_strategy="monotone",  # the adaptive rule forgets the small start
             mu_init=1e-5,
         )

@@ -138,6 +138,10 @@ class OptimizerOptions:
     # IPOPT started from a previous solution and its multipliers (``--warm-start``; the
     # solver then takes them as given, ``warm_start_init_point``): a solver of its own
     warm_start: bool = False
+    # the object's poses at the knots as decision variables of their own, equal to the
+    # kinematics by hard rows (``lifted``): the task's rows are then functions of the poses,
+    # and the Hessian IPOPT asks for is far cheaper to build; "none": the rows on the kinematics
+    poses: str = "lifted"
 
     def __post_init__(self) -> None:
         if self.knots is not None and self.knots < 3:
@@ -148,6 +152,8 @@ class OptimizerOptions:
             raise InputError(f"knot_growth must be above 1, got {self.knot_growth}", "knot_growth")
         if not 0 < self.margin <= 1:
             raise InputError(f"margin must be in (0, 1], got {self.margin}", "margin")
+        if self.poses not in ("lifted", "none"):
+            raise InputError(f"poses must be lifted or none, got {self.poses!r}", "poses")
 
 
 @dataclass(frozen=True)
@@ -232,7 +238,9 @@ class Problem:
     """A built transcription, ready to solve: everything ``solve`` needs, nothing solved yet.
 
     t: (K,) [s] knot times from 0 to the spec's duration. ``x_lb``/``x_ub`` bound the decision
-    vector ``[vec(q) (nq K, knot-major), slacks (one per owner), extras]``; ``g_lb``/``g_ub`` the
+    vector ``[vec(q) (nq K, knot-major), slacks (one per owner), extras, poses, base]`` (the
+    poses: the object's positions (3, K) and rotations (9, K), column-major, when
+    ``OptimizerOptions.poses`` lifts them; the base when it is chosen); ``g_lb``/``g_ub`` the
     rows; ``p`` the parameter values (``p_at_tolerance``: every aim at 1, the rows then being the
     judge's tolerances). ``owners`` lists the anchors and constraints in slack order.
     """
@@ -266,6 +274,7 @@ class Problem:
     # solution warm-starts this problem only if it was solved with the same
     structure: str = ""
     cached: bool = False  # the solver came from the cache (else it was built for this problem)
+    n_lifted: int = 0  # the lifted poses' entries in the decision vector (12 K, or 0)
 
     @property
     def knots(self) -> int:
@@ -288,16 +297,27 @@ class Problem:
             raise ValueError(f"q_init has shape {q_init.shape}, expected {(self.knots, self.nq)}")
         n_slack = len(self.owners)
         x0 = np.concatenate(
-            [q_init.reshape(-1), np.zeros(n_slack), np.zeros(self.n_extra), self.placement.guess]
-        )
+            [q_init.reshape(-1), np.zeros(n_slack), np.zeros(self.n_extra),
+             np.zeros(self.n_lifted), self.placement.guess]
+        )  # fmt: skip
         x0 = np.clip(x0, self.x_lb, self.x_ub)
-        if self.extras:
-            position = self.object_positions(x0)
-            start = self.knots * self.nq + n_slack
-            for extra, offset in self.extras:
-                n = extra.symbol.numel()
-                x0[start + offset : start + offset + n] = extra.guess(position)
-        return x0
+        return self._dependent(x0, None)
+
+    def _dependent(self, x: np.ndarray, extra: np.ndarray | None) -> np.ndarray:
+        """``x`` with its extras (``extra``, else their constraints' guesses) and its lifted
+        poses (the kinematics') set from its joint positions and base."""
+        start = self.knots * self.nq + len(self.owners)
+        if extra is not None:
+            x[start : start + self.n_extra] = np.asarray(extra, float)
+        if self.n_lifted or (self.extras and extra is None):
+            p, rv = (np.asarray(v, float) for v in self.pose_function(x, self.p))
+            if extra is None:
+                for e, offset in self.extras:
+                    x[start + offset : start + offset + e.symbol.numel()] = e.guess(p.T)
+            if self.n_lifted:
+                lifted = start + self.n_extra
+                x[lifted : lifted + self.n_lifted] = np.r_[p.ravel("F"), rv.ravel("F")]
+        return x
 
     def joint_positions(self, x: np.ndarray) -> np.ndarray:
         """Joint positions (K, nq) from a decision vector."""
@@ -310,16 +330,9 @@ class Problem:
         q = np.asarray(q, dtype=float)
         x = np.concatenate(
             [q.reshape(-1), np.zeros(len(self.owners)), np.zeros(self.n_extra),
-             self.placement.guess]
+             np.zeros(self.n_lifted), self.placement.guess]
         )  # fmt: skip
-        start = self.knots * self.nq + len(self.owners)
-        if extra is not None:
-            x[start : start + self.n_extra] = np.asarray(extra, float)
-        elif self.extras:
-            position = self.object_positions(x)
-            for e, offset in self.extras:
-                x[start + offset : start + offset + e.symbol.numel()] = e.guess(position)
-        return x
+        return self._dependent(x, extra)
 
     def base_pose(self, x: np.ndarray) -> pin.SE3:
         """base2world of a solution: the robot's own, or the one the optimiser chose."""
@@ -449,7 +462,7 @@ def structure_of(
         ctx.signature(),
         tuple(pulled),
         options.rest_at_ends,
-        (options.max_iter, options.tol, options.verbose),
+        (options.max_iter, options.tol, options.verbose, options.poses),
         placement.signature(),
         None if collision is None else collision.signature(),
         effort_key,
@@ -503,8 +516,8 @@ def build_problem(
     k_count = len(t)
     h = np.diff(t)  # (K-1,) [s] knot spacings
 
-    x_q, placement, ctx = knot_poses(robot, base, t, options, judge)
-    pos, rv = ctx.position, ctx.rotation
+    x_q, placement, ctx, kinematic = knot_poses(robot, base, t, options, judge)
+    pos, rv = kinematic  # the kinematics' poses (the context's, unless they are lifted)
 
     # --- the anchors and the constraints, each writing its own rows ---------------------------
     covered = task_rows(spec, ctx)
@@ -515,12 +528,16 @@ def build_problem(
     # joint efforts within effort_share of the URDF's limits (reconstruction.effort)
     effort_key = effort_rows(ctx, robot, x_q, qd, qdd, h, options, effort, base is not None)
 
-    knots = Knots(t, pos, rv, qd, qdd)
+    knots = Knots(t, ctx.position, ctx.rotation, qd, qdd)
     cost = objective(ctx, spec, options, judge, reference, knots, covered)
     owners = cost.owners
 
+    lifted = []
+    if ctx.position is not pos:  # the lifted poses equal the kinematics', hard
+        lifted = [ca.vec(ctx.position), ca.vec(ctx.rotation)]
+        ctx.between(ca.vertcat(lifted[0] - ca.vec(pos), lifted[1] - ca.vec(rv)), 0.0, 0.0)
     extras = ctx.extras
-    x = ca.vertcat(ca.vec(x_q), cost.slacks, *[e.symbol for e in extras], placement.symbol)
+    x = ca.vertcat(ca.vec(x_q), cost.slacks, *[e.symbol for e in extras], *lifted, placement.symbol)
     p_all = ctx.parameter_symbol()
     g_all = ca.vertcat(*ctx.rows)
     signature, structure, options = structure_of(
@@ -535,7 +552,8 @@ def build_problem(
     owner_rows, slack_index = row_owners(ctx, owners)
     n_extra = sum(e.symbol.numel() for e in extras)
     offsets = np.r_[0, np.cumsum([e.symbol.numel() for e in extras])][:-1]
-    x_lb, x_ub = decision_bounds(q_lo, q_hi, k_count, len(owners), n_extra, placement)
+    n_lifted = sum(v.numel() for v in lifted)
+    x_lb, x_ub = decision_bounds(q_lo, q_hi, k_count, len(owners), n_extra + n_lifted, placement)
     return Problem(
         spec=spec,
         solver=solver,
@@ -565,16 +583,22 @@ def build_problem(
         objective_function=ca.Function("objective", [x, p_all], [cost.f]),
         structure=structure,
         cached=cache.misses == misses,
+        n_lifted=n_lifted,
     )
 
 
 def knot_poses(
     robot: Robot, base: BasePlan | None, t: np.ndarray, options: OptimizerOptions, judge
-) -> tuple[ca.MX, BaseVariables, KnotContext]:
+) -> tuple[ca.MX, BaseVariables, KnotContext, tuple[ca.MX, ca.MX]]:
     """The joint knots ``q`` (nq, K), the base (a parameter, or decision variables when the
-    optimiser places the arm: ``reconstruction.placement``) and the knot context over the
-    object's poses at the knots. The grasp is part of the structure: its zeros make the
-    Hessian cheaper."""
+    optimiser places the arm: ``reconstruction.placement``), the knot context over the
+    object's poses at the knots, and the kinematics' poses (positions (3, K), rotations (9, K)).
+    The grasp is part of the structure: its zeros make the Hessian cheaper.
+
+    With ``options.poses`` ``lifted`` the context's poses are symbols of their own, which
+    ``build_problem`` ties to the kinematics' by hard rows: a row over neighbouring knots (a
+    speed, an angular velocity) is then a function of twelve numbers per knot rather than of
+    the kinematics of three knots, and the derivatives CasADi builds for IPOPT shrink with it."""
     k_count = len(t)
     x_q = ca.MX.sym("q", int(robot.nq), k_count)
     placement = BaseVariables(robot, base)
@@ -582,9 +606,14 @@ def knot_poses(
     pose = robot.kinematics.object_pose.map(k_count)
     pos, rot_h = pose(x_q, placement.position, placement.rotation, *grasp)
     rv = ca.reshape(rot_h, 9, k_count)  # column k = vec(R_k)
-    ctx = KnotContext(t, pos, rv, options, judge)
-    placement.attach(ctx, pos)
-    return x_q, placement, ctx
+    if options.poses == "lifted":
+        ctx = KnotContext(
+            t, ca.MX.sym("position", 3, k_count), ca.MX.sym("rotation", 9, k_count), options, judge
+        )
+    else:
+        ctx = KnotContext(t, pos, rv, options, judge)
+    placement.attach(ctx, ctx.position)
+    return x_q, placement, ctx, (pos, rv)
 
 
 def decision_bounds(

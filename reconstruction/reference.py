@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from tacit.core.signal import savgol_filter
 from tacit.core.trajectory import Trajectory
 
 MIN_REPLAY_RATE = 20.0  # [Hz] docs/formats.md: replays are written at least this densely
@@ -26,8 +27,6 @@ def smoothed_reference(demo: Trajectory, window: float = 0.5) -> Trajectory:
     n_win = min(n_win, len(uniform) if len(uniform) % 2 else len(uniform) - 1)
     quat = uniform.quat
     if n_win >= 5:
-        from scipy.signal import savgol_filter  # imported only where it filters
-
-        quat = savgol_filter(quat, n_win, min(2, n_win - 1), axis=0, mode="interp")
+        quat = savgol_filter(quat, n_win, min(2, n_win - 1))
     quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
     return Trajectory(uniform.t, kin.position, quat, uniform.valid, demo.source)

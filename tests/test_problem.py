@@ -131,6 +131,44 @@ def test_optimiser_checks_agree_with_pinocchio(solved, robot):
     )
 
 
+def test_lifted_poses_solve_the_same_task_as_the_kinematics(solved, robot):
+    """The object's poses as variables of their own, tied to the kinematics by hard rows, and
+    the rows written on the kinematics directly: one NLP, two transcriptions. Both hold every
+    constraint, the lifted poses equal the kinematics' at the solution, and the replays agree to
+    a fraction of the tolerances."""
+    spec, lifted, result = solved
+    assert lifted.options.poses == "lifted" and lifted.n_lifted == 12 * lifted.knots
+    from tacit.reconstruction.cloning import clone
+    from tacit.reconstruction.reference import smoothed_reference
+
+    reference = smoothed_reference(hand_demo())
+    plain = build_problem(spec, robot, OptimizerOptions(poses="none"), reference)
+    assert plain.n_lifted == 0 and len(plain.x_lb) == len(lifted.x_lb) - lifted.n_lifted
+    assert plain.structure != lifted.structure
+    warm = clone(robot, Trajectory(plain.t, *reference.sample(plain.t)))
+    other = solve(plain, warm.q, show_progress=False)
+    assert other.success and result.success
+    # the lifted poses at the solution are the kinematics' (hard rows, IPOPT's tolerance)
+    start = lifted.knots * lifted.nq + len(lifted.owners) + lifted.n_extra
+    poses = lifted.object_poses(result.x)
+    position = result.x[start : start + 3 * lifted.knots].reshape(3, -1, order="F").T
+    np.testing.assert_allclose(position, poses[:, :3, 3], atol=1e-7)
+    # the initial guess starts the lifted poses on the kinematics of the joint guess
+    x0 = lifted.initial_guess(warm.q)
+    np.testing.assert_allclose(
+        x0[start : start + 3 * lifted.knots].reshape(3, -1, order="F").T,
+        lifted.object_poses(x0)[:, :3, 3],
+        atol=1e-12,
+    )
+    a = Checker(robot, spec).evaluate(result.t, result.q)
+    b = Checker(robot, spec).evaluate(other.t, other.q)
+    assert a["all_held"] and b["all_held"]
+    gap = np.linalg.norm(
+        lifted.object_poses(result.x)[:, :3, 3] - plain.object_poses(other.x)[:, :3, 3], axis=1
+    )
+    assert gap.max() < 1e-4, gap.max()  # the same optimum (IPOPT's tol 1e-6 on either)
+
+
 def test_free_knots_are_outside_every_interval(solved):
     _, problem, _ = solved
     t = problem.t
