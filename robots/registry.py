@@ -228,6 +228,31 @@ class Robot:
             extra = f" (and {more} more mesh(es))" if more else ""
             raise InputError(self._missing_meshes[0] + extra, str(self.urdf))
 
+    def geometry_digest(self) -> str:
+        """A digest of what the geometry models are read from: the URDF as loaded (mesh paths
+        resolved), the joints locked in it, the tool frame, the reduced model's joints and
+        frames, and every mesh file it names (path, size, modification time). Equal digests:
+        the same geometry (what a cache of something computed from the meshes is keyed on)."""
+        import hashlib
+        import os
+
+        digest = hashlib.sha1(self._urdf_xml.encode())
+        joints = list(self.model.names)
+        frames = [f.name for f in self.model.frames]
+        digest.update(
+            repr((sorted(self._locked_in_xml.items()), self._tcp, joints, frames)).encode()
+        )
+        names = sorted(
+            {m.get("filename") for m in ET.fromstring(self._urdf_xml).iter("mesh")} - {None}
+        )
+        for name in names:
+            try:
+                stat = os.stat(name)
+                digest.update(f"{name}\0{stat.st_size}\0{stat.st_mtime_ns}\0".encode())
+            except OSError:
+                digest.update(f"{name}\0missing\0".encode())
+        return digest.hexdigest()
+
     def _reduced_geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
         """The URDF's geometry of ``kind`` on the reduced model (mesh paths resolved); each kind
         is loaded only when asked for (the visual meshes take a second, the collision checks
@@ -278,14 +303,18 @@ class Robot:
         """Placements (N, G, 4, 4) in the base frame (base2world not applied, no mesh scale) of
         every object of ``geometry`` (the visual or the collision model) along ``q`` (N, nq)."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        data, gdata = self.model.createData(), geometry.createData()
-        out = np.empty((len(q), geometry.ngeoms, 4, 4))
+        objects = list(geometry.geometryObjects)
+        joints = sorted({g.parentJoint for g in objects})  # each joint's placement once
+        data = self.model.createData()
+        placed = np.empty((len(q), len(joints), 4, 4))
         for i, qi in enumerate(q):  # Pinocchio evaluates one configuration at a time
             pin.forwardKinematics(self.model, data, qi)
-            pin.updateGeometryPlacements(self.model, data, geometry, gdata)
-            for g in range(geometry.ngeoms):
-                out[i, g] = gdata.oMg[g].homogeneous
-        return out
+            for k, j in enumerate(joints):
+                placed[i, k] = data.oMi[j].homogeneous
+        # oMg = oMi[parent] * placement, as pin.updateGeometryPlacements composes them
+        local = np.array([g.placement.homogeneous for g in objects]).reshape(-1, 4, 4)
+        parent = [joints.index(g.parentJoint) for g in objects]
+        return np.einsum("ngab,gbc->ngac", placed[:, parent], local)
 
     def within_limits(self, q: np.ndarray, tol: float = 0.0) -> np.ndarray:
         """Per sample: all joints inside their position limits (+ ``tol``), (N,) bool."""

@@ -59,3 +59,52 @@ def test_plot_reconstruction_writes_the_pngs_beside_metrics(robot, tmp_path):
     # no metrics, no error plot
     only = plots.plot_reconstruction(tmp_path / "b", robot, {"optimized": (t, q)})
     assert [p.name for p in only] == ["speed.png"]
+
+
+def test_plots_leave_matplotlib_as_the_caller_set_it(robot, tmp_path):
+    """No backend switched, no pyplot figure left open (a notebook's own plots unaffected)."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    before = matplotlib.get_backend()
+    matplotlib.use("svg")
+    try:
+        t = np.linspace(0.0, 1.0, 21)
+        q = robot.q_home + np.sin(t)[:, None] * np.array([0.3, 0.1, 0, 0.2, 0, 0, 0])
+        entry = [{"id": "w", "kind": "waypoint", "error": 0.01, "unit": "m", "held": True,
+                  "tolerance": 0.02}]  # fmt: skip
+        metrics = {"optimized": {"constraints": entry}}
+        plots.plot_reconstruction(tmp_path, robot, {"optimized": (t, q)}, metrics=metrics)
+        assert matplotlib.get_backend() == "svg"
+        assert plt.get_fignums() == []
+    finally:
+        matplotlib.use(before)
+
+
+def test_every_label_lies_inside_the_figure(robot, tmp_path, monkeypatch):
+    """The margins hold the labels also for tiny speeds (an offset text) and for nine measures
+    over twelve decades (rotated labels, long names)."""
+    figures = []
+    save = plots._save
+    monkeypatch.setattr(plots, "_save", lambda fig, path: (figures.append(fig), save(fig, path))[1])
+    t = np.linspace(0.0, 2.0, 41)
+    q = robot.q_home + 1e-5 * np.sin(np.pi * t)[:, None] * np.array([1.0, 0, 0, 0, 0, 0, 0])
+    entries = [
+        {"id": f"a_rather_long_constraint_name_{i}", "kind": "waypoint", "error": 10.0 ** (i - 6),
+         "unit": "m", "held": i % 2 == 0, "tolerance": 0.01}
+        for i in range(9)
+    ]  # fmt: skip
+    metrics = {"optimized": {"constraints": entries}, "cloned": {"constraints": entries}}
+    replays = {"optimized": (t, q), "cloned": (t, q[::-1])}
+    written = plots.plot_reconstruction(tmp_path, robot, replays, metrics=metrics)
+    assert [p.name for p in written] == ["speed.png", "errors.png"] and len(figures) == 2
+    for fig, path in zip(figures, written, strict=True):
+        box = fig.get_tightbbox(fig.canvas.get_renderer())  # [in], every artist drawn
+        width, height = fig.get_size_inches()
+        assert box.x0 >= 0 and box.y0 >= 0, (path.name, box)
+        assert box.x1 <= width and box.y1 <= height, (path.name, box, width, height)
+        # and the labels do not leave more than the layout's padding free either
+        assert box.x0 < 0.3 and box.y0 < 0.3 and box.y1 > height - 0.3, (path.name, box)
+    errors = figures[1].axes[0]
+    labels = [x.get_text() for x in errors.get_yticklabels()]
+    assert "10\u207b\u2076" in labels and "10\u2070" in labels, labels

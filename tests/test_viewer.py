@@ -84,10 +84,38 @@ def task(robot, t, q_opt):
 
 
 def unpack_page(html: str) -> list[dict]:
-    """The meshcat messages inlined in a page, decoded."""
+    """The meshcat messages inlined in a page, decoded, each shared array (``tacitShared``) put
+    back where the page's script puts it."""
     found = re.search(r"var tacitCommands = (\[.*?\]);\n", html, re.S)
     assert found, "the page holds no inlined scene"
-    return [umsgpack.unpackb(base64.b64decode(m)) for m in json.loads(found.group(1))]
+    table = re.search(r"var tacitShared = (\[.*?\]);\n", html, re.S)
+    assert table, "the page holds no table of shared arrays"
+    shared = [umsgpack.Ext(k, base64.b64decode(data)) for k, data in json.loads(table.group(1))]
+
+    def resolve(value):
+        if isinstance(value, dict):
+            if set(value) == {"tacit_shared"}:
+                return shared[value["tacit_shared"]]
+            return {k: resolve(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [resolve(v) for v in value]
+        return value
+
+    return [resolve(umsgpack.unpackb(base64.b64decode(m))) for m in json.loads(found.group(1))]
+
+
+def plain_values(value):
+    """A decoded message with its arrays as (extension type, bytes) and no uuids (each build
+    draws its own), for comparing messages."""
+    if isinstance(value, dict):
+        return {k: plain_values(v) for k, v in value.items() if k != "uuid"}
+    if isinstance(value, list):
+        return [plain_values(v) for v in value]
+    if isinstance(value, umsgpack.Ext):
+        return (value.type, value.data)
+    if isinstance(value, str) and re.fullmatch(r"[0-9a-f-]{36}", value):
+        return "uuid"
+    return value
 
 
 def objects(scene) -> dict[str, dict]:
@@ -327,6 +355,14 @@ def test_page_is_self_contained_and_leaves_no_server(robot, tmp_path):
     messages = unpack_page(html)
     scene = viewer.build_replay_scene(robot, replays, spec=spec, demo=demo, surfaces=surfaces)
     assert len(messages) == len(scene.recorder.packed())
+    # the arrays the page holds once are the recorded ones: every message as it was sent
+    sent = [umsgpack.unpackb(m) for m in scene.recorder.packed()]
+    assert [plain_values(m) for m in messages] == [plain_values(m) for m in sent]
+    table = re.search(r"var tacitShared = (\[.*?\]);\n", html, re.S).group(1)
+    inlined = re.search(r"var tacitCommands = (\[.*?\]);\n", html, re.S).group(1)
+    assert len(json.loads(table)) >= 2  # each arm's key times at least
+    plain = json.dumps([base64.b64encode(m).decode("ascii") for m in scene.recorder.packed()])
+    assert len(inlined) + len(table) < 0.97 * len(plain), (len(inlined), len(table), len(plain))
     kinds = [m["type"] for m in messages]
     assert kinds.count("set_animation") == 1
     meshes = [m for m in messages if m["type"] == "set_object" and "optimized/visuals" in m["path"]]

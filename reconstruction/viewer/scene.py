@@ -52,7 +52,7 @@ from tacit.features.constraints import KINDS
 from tacit.features.constraints.base import Drawing
 from tacit.features.spec import drawable
 from tacit.reconstruction.methods import DEMO_COLOR, Replay, style
-from tacit.reconstruction.viewer.meshes import link_mesh
+from tacit.reconstruction.viewer.meshes import link_mesh, visual_geometry
 from tacit.reconstruction.viewer.obstacles import add_obstacles
 from tacit.reconstruction.viewer.shapes import (
     _draw_cone,
@@ -205,9 +205,12 @@ class _SolidVisualizer(MeshcatVisualizer):
     (``viewer.meshes``), in its URDF colour, instead of its file verbatim."""
 
     cell = 0.006  # [m] set per instance from ``ViewerConfig.solid_mesh_cell``
+    meshes: dict = {}  # object name -> its decimated mesh, when known (``visual_geometry``)
 
     def loadMeshFromFile(self, geometry_object):  # noqa: N802 - pinocchio's name
-        mesh = link_mesh(geometry_object, self.cell)
+        mesh = self.meshes.get(geometry_object.name)
+        if mesh is None:
+            mesh = link_mesh(geometry_object, self.cell)
         return mesh if mesh is not None else super().loadMeshFromFile(geometry_object)
 
 
@@ -217,11 +220,14 @@ class _GhostVisualizer(MeshcatVisualizer):
     file's materials, which ignore colour overrides)."""
 
     cell = 0.01  # [m] set per instance from ``ViewerConfig.ghost_mesh_cell``
+    meshes: dict = {}  # object name -> its decimated mesh, when known (``visual_geometry``)
 
     def loadMeshFromFile(self, geometry_object):  # noqa: N802 - pinocchio's name
         from pathlib import Path
 
-        mesh = link_mesh(geometry_object, self.cell) if self.cell > 0 else None
+        mesh = self.meshes.get(geometry_object.name)
+        if mesh is None and self.cell > 0:
+            mesh = link_mesh(geometry_object, self.cell)
         if mesh is not None:
             return mesh
         if Path(geometry_object.meshPath).suffix.lower() == ".dae":
@@ -261,15 +267,20 @@ def _add_arm(
     """Load one arm under ``/meshcat/<name>`` and animate it (``color``: translucent in it, else
     solid with the meshes' own materials); returns object2world (N, 4, 4)."""
     ghost = color is not None
-    geom = robot.visual_model
+    cell = config.ghost_mesh_cell if ghost else config.solid_mesh_cell
+    meshes: dict = {}
     if ghost and config.ghost_meshes == "collision" and robot.collision_model is not None:
         geom = robot.collision_model
+    elif cell > 0:  # the decimated visual meshes, read once per machine (``visual_geometry``)
+        geom, meshes = visual_geometry(robot, cell)
+    else:
+        geom = robot.visual_model
     if ghost:
         cls = _GhostVisualizer
     else:
         cls = _SolidVisualizer if config.solid_mesh_cell > 0 else MeshcatVisualizer
     viz = cls(robot.model, None, geom)
-    viz.cell = config.ghost_mesh_cell if ghost else config.solid_mesh_cell
+    viz.cell, viz.meshes = cell, meshes
     viz.initViewer(viewer=vis)
     viz.loadViewerModel(
         rootNodeName=name, visual_color=[*color, config.ghost_opacity] if ghost else None
@@ -525,8 +536,6 @@ def build_replay_scene(
     path. obstacles, collisions: the world and each method's collisions (:func:`add_obstacles`).
     """
     config = config or ViewerConfig()
-    if robot.visual_model is None:
-        raise InputError(f"robot {robot.name} has no visual model to draw", "robot")
     if not replays:
         raise InputError("expected at least one replay to draw", "replays")
     arms = {name: _check_replay(robot, name, Replay.of(r)) for name, r in replays.items()}
