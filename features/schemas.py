@@ -61,9 +61,9 @@ def shipped_schema(name: str) -> dict[str, Any]:
 def _validator(name: str):
     from jsonschema import Draft202012Validator
 
-    schema = load_schema(name)
-    Draft202012Validator.check_schema(schema)
-    return Draft202012Validator(schema)
+    # the schemas ship with the package and tests check them against the metaschema
+    # (tests/test_schemas.py); checking them again in every process costs 0.1 s per command
+    return Draft202012Validator(load_schema(name))
 
 
 def validate_features(doc: Any, where: str = "features") -> None:
