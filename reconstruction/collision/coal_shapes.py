@@ -41,17 +41,40 @@ def obstacle_shape(obstacle: Obstacle):
     return coal.Convex.convexHull(points, False, "Qt"), obstacle.pose
 
 
-def _transform(matrix: np.ndarray):
-    import coal
+class DistanceQuery:
+    """coal's signed distances [m] between shapes at world poses, one request and result
+    reused (making them is most of a small query's cost), the poses' transforms made once per
+    ``key`` (a sample and a part, say) when one is given."""
 
-    return coal.Transform3s(
-        np.ascontiguousarray(matrix[:3, :3]), np.ascontiguousarray(matrix[:3, 3])
-    )
+    def __init__(self):
+        import coal
+
+        self._coal = coal
+        self._request, self._result = coal.DistanceRequest(), coal.DistanceResult()
+        self._transforms: dict = {}
+
+    def transform(self, matrix: np.ndarray, key=None):
+        """coal's transform of a pose (4, 4), kept under ``key`` (None: not kept)."""
+        if key is not None and key in self._transforms:
+            return self._transforms[key]
+        out = self._coal.Transform3s(
+            np.ascontiguousarray(matrix[:3, :3]), np.ascontiguousarray(matrix[:3, 3])
+        )
+        if key is not None:
+            self._transforms[key] = out
+        return out
+
+    def distance(self, a, pose_a: np.ndarray, b, pose_b: np.ndarray, key_a=None, key_b=None):
+        """The signed distance [m] of shape ``a`` at ``pose_a`` to ``b`` at ``pose_b``."""
+        self._result.clear()  # a result keeps the nearest it has seen
+        return float(
+            self._coal.distance(
+                a, self.transform(pose_a, key_a), b, self.transform(pose_b, key_b),
+                self._request, self._result,
+            )
+        )  # fmt: skip
 
 
 def pair_distance(a, pose_a: np.ndarray, b, pose_b: np.ndarray) -> float:
     """coal's signed distance [m] between two shapes at world poses (4, 4)."""
-    import coal
-
-    request, result = coal.DistanceRequest(), coal.DistanceResult()
-    return float(coal.distance(a, _transform(pose_a), b, _transform(pose_b), request, result))
+    return DistanceQuery().distance(a, pose_a, b, pose_b)

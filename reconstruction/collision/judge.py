@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tacit.reconstruction.collision.arm import Part, arm_parts, joint_placements, self_pairs
-from tacit.reconstruction.collision.coal_shapes import hull_shape, obstacle_shape, pair_distance
+from tacit.reconstruction.collision.coal_shapes import DistanceQuery, hull_shape, obstacle_shape
 
 if TYPE_CHECKING:
     from tacit.features.spec import TaskSpec
@@ -109,6 +109,7 @@ class CollisionJudge:
         if not len(bounds):
             return _entry(None, 0, n_samples, self.rate, None, [])
         order = np.argsort(bounds, kind="stable")
+        query = DistanceQuery()  # keys: (sample, part) for a part's pose, an obstacle's index
         best = np.inf
         worst = None
         colliding = np.zeros(n_samples, bool)
@@ -117,12 +118,12 @@ class CollisionJudge:
             if bound >= max(BROAD, best) and bound >= 0.0:
                 break  # every later bound is larger: nothing nearer, nothing in collision
             if selfs[k]:
-                d = pair_distance(self._part_shapes[i], poses[n, i], self._part_shapes[j],
-                                  poses[n, j])  # fmt: skip
+                d = query.distance(self._part_shapes[i], poses[n, i], self._part_shapes[j],
+                                   poses[n, j], (n, i), (n, j))  # fmt: skip
                 other = f"self:{self.parts[j].link}"
             else:
                 shape, pose = self._obstacle_shapes[j]
-                d = pair_distance(self._part_shapes[i], poses[n, i], shape, pose)
+                d = query.distance(self._part_shapes[i], poses[n, i], shape, pose, (n, i), j)
                 other = self.world.obstacles[j].id
             if d < -TOLERANCE:
                 colliding[n] = True
