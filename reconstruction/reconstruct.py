@@ -293,8 +293,9 @@ def reconstruct(
         guide = reference if reference is not None else anchor_path(spec, knot_times(spec, options))
         with watch.part("base search"):
             plan = plan_base(
-                spec, robot, guide, surfaces, options, judge, config.placement, config.ik_seed
-            )
+                spec, robot, guide, surfaces, options, judge, config.placement, config.ik_seed,
+                world=world, collisions=config.collisions, carried=config.carried,
+            )  # fmt: skip
         robot = robot.placed(base=plan.pose)
     else:
         raise_failures(reach_failures(spec, robot, options, judge), hint=PLACE_HINT)

@@ -273,6 +273,22 @@ class HoldIK:
             q = np.clip(pin.integrate(self.model, q, total), self.lo, self.hi)
         return q if self._error(key, q, jacobian=False)[1] else None
 
+    def shortfall(self, key: Any, q: np.ndarray) -> float:
+        """How far ``q`` misses ``key``, as the largest share of its tolerance [1] over what
+        counts (the position; the orientation or the axis where they count): 0 reached exactly,
+        1 at the edge of being reached."""
+        e, _, _, _, _ = self._error(key, q, jacobian=False)
+        out = float(np.linalg.norm(e[:3])) / self.position_tolerance
+        if key.hold == "pose":
+            angle = float(np.linalg.norm(e[3:])) / self.axis_weight
+            out = max(out, angle / min(key.angle, self.orientation_tolerance))
+        elif key.hold == "axis":
+            a = self.data.oMf[self.frame].rotation @ key.axis
+            d = self.world2base[:3, :3] @ key.direction
+            angle = math.acos(float(np.clip(a @ d, -1.0, 1.0)))
+            out = max(out, angle / (0.5 * key.angle))
+        return out
+
     def seeds(self, count: int) -> list[np.ndarray]:
         return [self.robot.q_home] + [self.rng.uniform(self.lo, self.hi) for _ in range(count)]
 

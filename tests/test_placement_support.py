@@ -1,7 +1,8 @@
 """What a chosen base (``--base auto``) stands on when the scene is unknown, or tilted.
 
 Without a scene or a surface contact, the base stands level with the demonstration's lowest
-point, where the object rests on or passes over what it touches, never below it: a base at the
+point, where the object rests on or passes over what it touches, or lower where the arm holding
+the task reaches below it (the fingers around a glass's top reach below its tag): a base at the
 shoulder-level guess stood inside the table the glass rests on. On a tilted table the base
 stands no lower than the table lies under the task. The command says where the base stands and
 on what, in one line.
@@ -54,8 +55,11 @@ def test_the_moved_glass_without_a_scene_stands_on_the_table_level(robot, elsewh
     plan = plan_base(spec, robot, reference, None, OptimizerOptions(), JudgeConfig())
     table = next(s for s in surfaces if s["id"] == "table")["point"][2]  # [m] the glass's table
     lowest = float(np.nanmin(reference.position[:, 2]))
-    assert plan.guess[2] == pytest.approx(lowest, abs=0.01)  # the glass's lowest point ...
-    assert table - 1e-9 <= plan.guess[2] <= table + 0.15  # ... over the table, not inside it
+    # at most the glass's lowest point (its tag, on top of it), lowered under the fingers that
+    # hold the glass below the tag (a few cm), and over the table, not inside it
+    assert lowest - 0.05 <= plan.guess[2] <= lowest + 1e-9
+    assert table - 1e-9 <= plan.guess[2] <= table + 0.15
+    assert plan.trial_clearance.clear  # the trial's arm at least its margin above that level
     line = plan.summary()
     assert line.startswith("base at x ") and "the demonstration's lowest point" in line
     assert f"z {plan.guess[2]:.3f} m" in line

@@ -32,20 +32,24 @@ def test_a_pouring_demo_from_a_sawyer_is_held_on_a_panda_with_the_base_chosen(tm
                  "--no-html", "--no-plots", "--out", str(out)])  # fmt: skip
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["optimized"]["all_held"], metrics["optimized"]["missed"]
-    # the base stands on the level of the demo's lowest point, and the coal judge checks the
-    # arm against that support: a replay that goes through it exits 3, one that clears it 0
+    # the base stands on a level under the arm as the IK trial held the task, and the coal
+    # judge checks the arm against that support: the replay clears it (exit 0)
     collisions = metrics["optimized"]["collisions"]
-    assert code == (3 if collisions["samples"] else 0), collisions
+    assert code == 0 and collisions["samples"] == 0, collisions
+    assert collisions["min_clearance"] >= 0.005  # [m] every link above the plane
+    assert metrics["placement"]["trial_clear"]
     assert metrics["optimized"]["held"] == metrics["optimized"]["total"] >= 2
     assert metrics["placement"]["base"] == "auto" and metrics["placement"]["grasp"] == "ee"
     np.testing.assert_allclose(metrics["grasp"], [0, 0, 0, 0, 0, 0, 1], atol=1e-12)
     base = np.asarray(metrics["base"])
     np.testing.assert_allclose(base[3:5], 0.0, atol=1e-9)  # upright: a turn about z only
     traj = Trajectory.read(demo)
-    # level with the lowest point the command knows (the spec's: no --demo here), which the
-    # raw demonstration undercuts by its noise only; the table (z = -0.2 m) is below both
+    # no surface known: at most level with the lowest point the command knows (the spec's: no
+    # --demo here, which the raw demonstration undercuts by its noise only), lowered under the
+    # arm: the Panda holds the glass's start with its hand level and its wrist (link 7, 4.4 cm
+    # below the hand's axis however joint 7 turns) and forearm below it
     lowest = traj.position[:, 2].min()
-    assert lowest - 1e-6 <= base[2] <= lowest + 0.005
-    assert base[2] > -0.2
+    assert lowest - 0.15 <= base[2] <= lowest - 0.045
+    assert "below the demonstration's lowest point" in metrics["placement"]["stands_on"]
     horizontal = np.linalg.norm(traj.position[:, :2] - base[:2], axis=1)
     assert horizontal.min() >= 0.15 - 1e-3  # [m] clear of the demonstrated path

@@ -13,7 +13,9 @@ Rule (``PlacementConfig``; docs/formats.md, "Base placement")
   lowest of those at the task; the base's origin on that plane (its height follows a tilted
   plane), never lower than the plane lies under the task (``Support.floor``). Without one:
   level with the demonstration's lowest point (the object rests on or passes over whatever it
-  touches there, and a base lower would stand inside that table).
+  touches there), or lower where the arm, holding the task as the IK trial does, reaches below
+  that level (the table the demonstration was on lay under the hand that held the object too:
+  a hand held level at a glass resting on the table has its wrist below the glass's middle).
 - **The whole task reachable with margin**: every place the task holds the object to (start,
   goal, waypoints, surface paths; ``Constraint.demands``) within ``reach_margin`` of the arm's
   reach from its shoulder (``robots.reach``), and so is the replay at every knot.
@@ -33,9 +35,18 @@ How
    (:func:`_trial`) along the task's keys (:func:`keys_of`: every place, and the demonstrated
    path between them at ``trial_rate``), holding what the spec holds there (the pose; under an
    axis hold the position and the axis, the rotation the spec leaves free turned toward
-   :func:`attitude_reference`), from up to ``branches`` start configurations. The first
-   candidate that follows every key (1 cm, 5 deg) without a joint jumping faster than its
-   velocity limit between keys is the base; its configurations seed the warm start
+   :func:`attitude_reference`), from up to ``branches`` start configurations (the clearest of
+   the world at the first key first). The trial is judged as the optimiser will judge its warm
+   start (``clearance``): the arm's collision spheres along the path against the plane the
+   candidate stands on and the scene's obstacles, with the collision rows' margins and
+   exemptions, and every place reached within the share of its tolerance the optimiser aims at
+   (``OptimizerOptions.margin``; a place reached only at the edge, a joint pressed on its
+   limit, is one the optimiser cannot reach inside either). The first candidate that follows
+   every key (1 cm, 5 deg) without a joint jumping faster than its velocity limit between keys,
+   clear of the world and inside the aim at every place, is the base; without one, the best
+   by that order (the shallowest in the world). On a guessed level (no surface known) a trial
+   that passes through the plane is tried again from the base lowered by that depth
+   (``lower_rounds``). The trial's configurations seed the warm start
    (:meth:`BasePlan.joint_path`).
 3. With ``optimise`` (off by default), the base's x, y, z and yaw are decision variables of the
    same NLP (:class:`BaseVariables`): the reach and clearance rows at every knot, the support
@@ -50,7 +61,8 @@ decision variables and their rows for a chosen one.
 Modules: ``plan`` (the settings and what the search decided), ``supports`` (the places, the
 path and the plane the base stands on), ``attitude`` (the keys the IK trial follows and their
 attitude references, Wahba's problem), ``trial`` (the IK trial along the keys, by
-``robots.ik.HoldIK``), ``search`` (steps 1 and 2), ``variables`` (step 3, the NLP side).
+``robots.ik.HoldIK``), ``clearance`` (the trial's path against the world, by the arm's
+spheres), ``search`` (steps 1 and 2), ``variables`` (step 3, the NLP side).
 """
 
 from tacit.reconstruction.placement.attitude import attitude_reference, keys_of

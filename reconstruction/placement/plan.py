@@ -36,6 +36,8 @@ class PlacementConfig:
     ik_position: float = 0.01  # [m] the IK trial reaches each pose this closely ...
     ik_orientation: float = math.radians(5.0)  # [rad] ... and this closely where it counts
     key_jump: float = 0.1  # [rad] a joint may change between keys beyond its velocity limit's
+    lower_rounds: int = 3  # [1] times a guessed level is lowered under the trial's arm
+    lower_step: float = 0.005  # [m] lowered this much more than the arm passed below it
     optimise: bool = False  # base x, y, z, yaw decision variables of the NLP (else the guess)
     optimise_yaw: bool = True  # with ``optimise``: the yaw too (else the search's)
 
@@ -45,12 +47,15 @@ class Support:
     """The plane the base stands on: unit ``normal`` (3,), a ``point`` (3,) [m] on it, and
     ``what`` it is (for metrics.json and messages); ``floor`` [m]: the lowest the base may
     stand, the plane's lowest height under the task (a tilted table falls away from the task,
-    and a base there would stand below the surface the task touches)."""
+    and a base there would stand below the surface the task touches). ``guessed``: no surface
+    is known, the plane is a level guessed from the task (``supports.support_of``), which the
+    search may lower under the arm (``trial.try_by_ik``)."""
 
     normal: np.ndarray
     point: np.ndarray
     what: str
     floor: float = -math.inf
+    guessed: bool = False  # no surface known: a level guessed from the task, lowered as needed
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The base's z [m] at world (x, y): the plane's (its normal is near z: never vertical),
@@ -89,6 +94,9 @@ class BasePlan:
     # (times (M,) [s], object2world rotations (M, 3, 3)) along the path the trial followed
     followed: tuple[np.ndarray, np.ndarray] | None = None
     followed_q: np.ndarray | None = None  # (M, nq) [rad] the configurations it followed it with
+    # how the trial's path sat against the world (placement.clearance.Clearance; None: unknown)
+    trial_clearance: Any = None
+    trial_edge: float | None = None  # [1] the largest share of a place's tolerance it missed by
 
     def joint_path(self, t: np.ndarray) -> np.ndarray | None:
         """The configurations the trial followed the path with, at times ``t`` (K,) [s]
@@ -139,6 +147,24 @@ class BasePlan:
             f"standing on {on}"
         )
 
+    def _trial_entries(self) -> dict[str, Any]:
+        """Of the path the IK trial followed (none when it did not): ``trial_clear`` (the arm's
+        spheres within no margin of the plane or the scene), ``trial_deepest`` (when not clear:
+        the entry deepest inside its margin) and ``trial_edge`` [1] (the largest share of a
+        place's tolerance the trial missed it by)."""
+        c = self.trial_clearance
+        out: dict[str, Any] = {}
+        if self.followed is None:
+            return out
+        if c is not None and math.isfinite(c.depth):
+            out["trial_clear"] = bool(c.clear)
+            if not c.clear:
+                out["trial_deepest"] = {"link": c.link, "obstacle": c.obstacle,
+                                        "t": c.t, "depth": float(c.depth)}  # fmt: skip
+        if self.trial_edge is not None:
+            out["trial_edge"] = float(self.trial_edge)
+        return out
+
     def describe(self) -> dict[str, Any]:
         """The rule as applied, for ``metrics.json`` (``placement``)."""
         return {
@@ -152,5 +178,6 @@ class BasePlan:
             "optimised": self.optimise,
             "candidates_tried": self.tried,
             "follows_the_path": self.followed is not None,
+            **self._trial_entries(),
             "search_time": self.search_time,
         }  # fmt: skip

@@ -11,14 +11,22 @@ import numpy as np
 from tacit.core.errors import InputError
 from tacit.features.constraints.base import JudgeConfig
 from tacit.reconstruction.placement.attitude import keys_of
-from tacit.reconstruction.placement.plan import BasePlan, PlacementConfig, Support
-from tacit.reconstruction.placement.supports import Places, path_points, places_of, support_of
+from tacit.reconstruction.placement.plan import BasePlan, PlacementConfig, Support, base_pose
+from tacit.reconstruction.placement.supports import (
+    Places,
+    lowered,
+    path_points,
+    places_of,
+    support_of,
+)
 from tacit.reconstruction.placement.trial import rotations_followed, try_by_ik
 
 if TYPE_CHECKING:
     from tacit.core.trajectory import Trajectory
     from tacit.features.constraints.knots import Aims
     from tacit.features.spec import TaskSpec
+    from tacit.perception.world import World
+    from tacit.reconstruction.collision.rows import CollisionSettings
     from tacit.robots.reach import Reach
     from tacit.robots.registry import Robot
 
@@ -104,13 +112,20 @@ def plan_base(
     judge: JudgeConfig,
     config: PlacementConfig | None = None,
     ik_seed: int = 0,
+    world: World | None = None,
+    collisions: CollisionSettings | None = None,
+    carried: tuple[str, np.ndarray] | None = None,
 ) -> BasePlan:
     """Choose the base for ``spec`` on ``robot`` (see the module rule and steps 1-2).
 
     guide: the demonstrated path (the smoothed demonstration in spec time, or the spec's anchor
     path); surfaces: the scene's (``surfaces.json`` entries or ``perception.surfaces.Surface``),
-    or None. Raises ``InputError`` when no base can serve the task, naming the constraint that
-    limits it."""
+    or None; world: the scene's obstacles (None: none), which the IK trial keeps the arm's
+    spheres clear of as the collision rows will (``collisions``' margins; ``carried``: the
+    ``--object``), together with the plane each candidate stands on. Raises ``InputError`` when
+    no base can serve the task, naming the constraint that limits it."""
+    from tacit.reconstruction.collision.rows import CollisionSettings
+    from tacit.reconstruction.placement.clearance import TrialWorld
     from tacit.robots.reach import reach_of
 
     config = config or PlacementConfig()
@@ -146,7 +161,21 @@ def plan_base(
         )
     candidates = _spread(candidates, config.spacing)
     keys = keys_of(spec, robot, guide, aims, judge, config)
-    guess, trial, tried, failed = try_by_ik(robot, keys, candidates, config, ik_seed)
+    trial_world = TrialWorld.of(robot, spec, world, collisions or CollisionSettings(), carried)
+
+    def lower(candidate: np.ndarray, by: float) -> np.ndarray | None:
+        """The candidate ``by`` [m] lower on the guessed level, None where a place would be
+        out of reach from there or the rule's range ends."""
+        out = np.array(candidate, float)
+        out[2] -= by
+        shoulder = reach.shoulder_in_world(base_pose(*out).homogeneous)
+        d = np.linalg.norm(places.points - shoulder, axis=1) - places.tolerance
+        return out if out[2] >= z_range[0] and d.max() <= limit else None
+
+    guess, trial, tried, failed = try_by_ik(
+        robot, keys, candidates, config, ik_seed, trial_world,
+        lower if support is not None and support.guessed else None, aims.margin,
+    )  # fmt: skip
     if guess is None:
         kinds = {**places.kinds}
         owner = max(failed, key=lambda o: failed[o])
@@ -159,6 +188,8 @@ def plan_base(
             f"(first out of reach from {failed[owner]} of them){also}",
             "<spec>",
         )
+    if support is not None and support.guessed and guess[2] < support.point[2] - 1e-9:
+        support = lowered(support, float(guess[2]))
     return BasePlan(
         guess=guess,
         support=support,
@@ -175,6 +206,8 @@ def plan_base(
         followed=rotations_followed(robot, guess, keys, trial),
         followed_q=trial.q_path,
         optimise_yaw=config.optimise_yaw,
+        trial_clearance=trial.clearance,
+        trial_edge=trial.edge if trial.follows else None,
     )
 
 

@@ -70,7 +70,8 @@ def support_of(
     """The lowest support surface known below ``points`` (M, 3) [m] (see the package rule),
     never lower than that surface lies under the task (``Support.floor``). Without one: with
     ``level``, the level of the lowest point (the object rests on or passes over whatever it
-    touches there, so a base lower would stand inside that table), else None."""
+    touches there), else None. That level is a guess (``Support.guessed``): the search lowers
+    it where the arm holding the object there reaches below it (:func:`lowered`)."""
     lowest = float(points[:, 2].min())
     centre = points.mean(axis=0)
     best = None
@@ -92,6 +93,19 @@ def support_of(
         np.array([float(centre[0]), float(centre[1]), lowest]),
         f"the level of the demonstration's lowest point (z = {lowest:.3g} m; no surface "
         "known, --scene gives the table itself)",
+        guessed=True,
+    )
+
+
+def lowered(support: Support, z: float) -> Support:
+    """The guessed level ``support`` lowered to ``z`` [m], saying so."""
+    lowest = float(support.point[2])
+    return replace(
+        support,
+        point=np.array([support.point[0], support.point[1], z]),
+        what=f"a level {lowest - z:.3g} m below the demonstration's lowest point (z = "
+        f"{lowest:.3g} m), under the arm as the IK trial held the task (no surface known, "
+        "--scene gives the table itself)",
     )
 
 
