@@ -71,18 +71,17 @@ def _trial(
     prior: np.ndarray | None = None,
 ) -> _Trial:
     """IK along the keys in time order from this robot's base. The first key from home and
-    random seeds: up to ``branches`` distinct solutions, the one clearest of ``world`` first
-    (where the wrist hangs about the object's first pose decides much of what the arm passes
-    through), then the farthest from the joint limits; ``prior`` (nq,): a configuration the
-    first key is solved from before those, its solution (when near it) tried first (the start
-    of a trial from a base nearby, which this one improves on);
-    from each, every next key warm-started from the last. The first branch that follows the
-    whole path smoothly, clear of ``world`` (the arm's spheres, ``TrialWorld.measure``) and
-    reaching every place within ``aim`` [1] of its tolerance (the optimiser's aim: where the
-    trial reaches a place only near the edge, a joint at its limit, the optimiser cannot reach
-    inside it either) wins; else the best of those that follow (:attr:`_Trial.rank`). If none
-    follows, each place is tried on its own (from home and random seeds): reachable places, the
-    path not followed."""
+    random seeds (``prior`` (nq,) before them: the start of a trial from a base nearby, which
+    this one improves on; its solution is tried first): up to ``branches`` distinct solutions,
+    then the one clearest of ``world`` (where the wrist hangs about the object's first pose
+    decides much of what the arm passes through), then the farthest from the joint limits. From
+    each, every next key warm-started from the last. The first branch that follows the whole
+    path smoothly, clear of ``world`` (the arm's spheres, ``TrialWorld.measure``) and reaching
+    every place within ``aim`` [1] of its tolerance (the optimiser's aim: where the trial
+    reaches a place only near the edge, a joint at its limit, the optimiser cannot reach inside
+    it either) wins; else the best of those that follow (:attr:`_Trial.rank`). If none follows,
+    each place is tried on its own (from home and random seeds): reachable places, the path not
+    followed."""
     reacher = HoldIK(robot, config.ik_position, config.ik_orientation, rng)
     times = np.array([k.t for k in keys])
     first = []
