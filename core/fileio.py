@@ -114,3 +114,12 @@ def read_yaml(path: str | os.PathLike) -> Any:
     """Read a YAML file; a missing, unreadable or malformed file is an ``InputError`` naming it
     (with line and column for a syntax error)."""
     return parse_yaml(read_text(path), str(path))
+
+
+def cache_folder(name: str) -> Path | None:
+    """``$XDG_CACHE_HOME/tacit/NAME`` (``~/.cache`` without it), where what is costly to make
+    once per machine is kept (sphere sets, decimated meshes); None when ``TACIT_CACHE=off``."""
+    if os.environ.get("TACIT_CACHE", "").lower() == "off":
+        return None
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "tacit" / name

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from tacit.core.fileio import cache_folder
 from tacit.reconstruction.collision.arm import Part
 
 VERSION = 1
@@ -94,10 +95,8 @@ def fit_spheres(hull: np.ndarray, settings: SphereSettings | None = None) -> np.
 
 
 def cache_dir() -> Path | None:
-    if os.environ.get("TACIT_CACHE", "").lower() == "off":
-        return None
-    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(root) / "tacit" / "spheres"
+    """Where the sphere sets are kept; None when ``TACIT_CACHE=off``."""
+    return cache_folder("spheres")
 
 
 def part_spheres(parts: list[Part], settings: SphereSettings | None = None) -> list[np.ndarray]:

@@ -32,6 +32,8 @@ import numpy as np
 import pinocchio as pin
 import umsgpack
 
+from tacit.core.fileio import cache_folder
+
 if TYPE_CHECKING:
     from tacit.robots.registry import Robot
 
@@ -167,10 +169,7 @@ def link_mesh(geometry_object: Any, cell: float) -> MeshGeometry | None:
 
 def cache_dir() -> Path | None:
     """Where the decimated visual meshes are kept; None when ``TACIT_CACHE=off``."""
-    if os.environ.get("TACIT_CACHE", "").lower() == "off":
-        return None
-    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(root) / "tacit" / "meshes"
+    return cache_folder("meshes")
 
 
 def _material(obj: Any) -> dict | None:
