@@ -481,7 +481,7 @@ def test_tacit_view_serves_the_scene_until_interrupted(folder):
     finally:
         proc.send_signal(signal.SIGINT)
         try:
-            rc = proc.wait(timeout=15)
+            rc = proc.wait(timeout=60)  # on a loaded machine the exit took over 15 s
         except subprocess.TimeoutExpired:
             proc.kill()
             raise

@@ -306,7 +306,7 @@ def test_live_viewer_shows_the_scene_in_chromium(chromium, tmp_path):
         log_file.close()
         view.send_signal(signal.SIGINT)
         try:
-            assert view.wait(timeout=15) == 0
+            assert view.wait(timeout=60) == 0  # on a loaded machine the exit took over 15 s
         except subprocess.TimeoutExpired:
             view.kill()
             raise
