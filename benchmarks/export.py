@@ -40,12 +40,12 @@ import numpy as np
 
 os.environ.setdefault("TACIT_QUIET", "1")
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from tasks import approved_spec  # noqa: E402
 
 from tacit.core.errors import InputError, SolverError  # noqa: E402
-from tacit.features.compile import compile_features  # noqa: E402
-from tacit.features.config import DetectionConfig  # noqa: E402
-from tacit.features.truth import label, labels_document  # noqa: E402
-from tacit.perception.synthetic import RELEVANT, TABLE_TASKS, TASKS, simulate  # noqa: E402
+from tacit.perception.synthetic import TABLE_TASKS, TASKS  # noqa: E402
 from tacit.reconstruction import export  # noqa: E402
 from tacit.reconstruction.effort import knot_differences  # noqa: E402
 from tacit.reconstruction.interpolation import KnotSpline  # noqa: E402
@@ -58,13 +58,7 @@ from tacit.robots.registry import load_robot  # noqa: E402
 
 def task_spec(task: str, seed: int = 0):
     """The demonstration and the spec compiled from the approved ground truth."""
-    sim = simulate(task, seed=seed, rate=60.0, noise="default")
-    config = DetectionConfig()
-    labels = label(sim.clean, sim.surfaces, sim.segments, config)
-    for f in labels:
-        f["approved"] = f["kind"] in RELEVANT[task]
-    spec, _ = compile_features(labels_document(labels, sim.surfaces, config), sim.demo)
-    return sim.demo, spec, sim.surfaces
+    return approved_spec(task, seed)
 
 
 def nlp_vs_export(robot, t: np.ndarray, q: np.ndarray, payload: float) -> float:

@@ -17,13 +17,10 @@ import math
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from tasks import approved_spec
 from test_problem import hand_spec
 
-from tacit.features.compile import compile_features
-from tacit.features.config import DetectionConfig
 from tacit.features.constraints.base import JudgeConfig
-from tacit.features.truth import label, labels_document
-from tacit.perception.synthetic import RELEVANT, simulate
 from tacit.reconstruction.collision.rows import CollisionSettings
 from tacit.reconstruction.placement import PlacementConfig, base_pose, keys_of
 from tacit.reconstruction.placement.attitude import Key
@@ -111,13 +108,7 @@ def test_the_shortfall_of_a_pose_is_its_share_of_the_tolerance(robot):
 
 
 def _task(task: str):
-    sim = simulate(task, seed=0, rate=60.0, noise="default")
-    config = DetectionConfig()
-    labels = label(sim.clean, sim.surfaces, sim.segments, config)
-    for f in labels:
-        f["approved"] = f["kind"] in RELEVANT[task]
-    spec, _ = compile_features(labels_document(labels, sim.surfaces, config), sim.demo)
-    return sim.demo, spec, sim.surfaces
+    return approved_spec(task)
 
 
 @pytest.mark.parametrize("task", ["turn_knob", "wipe_tilted"])
