@@ -75,6 +75,7 @@ from tacit.features.constraints.base import (
 from tacit.features.constraints.knots import Extra, KnotContext
 from tacit.features.spec import TaskSpec
 from tacit.reconstruction.anchors import anchors_of
+from tacit.reconstruction.derivatives import LiftedRows, derivative_functions
 from tacit.reconstruction.effort import EffortRows, effort_rows
 from tacit.reconstruction.ipopt import IterationCallback, ipopt_options
 from tacit.reconstruction.layout import knot_times
@@ -475,13 +476,23 @@ def structure_of(
 
 
 def compile_solver(
-    x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, options: OptimizerOptions
+    x: ca.MX,
+    p: ca.MX,
+    f: ca.MX,
+    g: ca.MX,
+    options: OptimizerOptions,
+    pose_rows: LiftedRows | None = None,
 ) -> tuple[ca.Function, IterationCallback]:
-    """IPOPT on the NLP, with the iteration hook that shows progress."""
+    """IPOPT on the NLP, with the iteration hook that shows progress. With lifted poses
+    (``pose_rows``) the pose rows' derivatives are built knot by knot
+    (``reconstruction.derivatives``), the rest by CasADi."""
     callback = IterationCallback(x.numel(), g.numel(), p.numel())
     solver_options = ipopt_options(options)
     solver_options["iteration_callback"] = callback
     nlp = {"x": x, "p": p, "f": f, "g": g}
+    if pose_rows is not None:
+        nlp, functions = derivative_functions(x, p, f, g, pose_rows)
+        solver_options.update(functions, expand=False)
     return ca.nlpsol("reconstruction", "ipopt", nlp, solver_options), callback
 
 
@@ -532,11 +543,26 @@ def build_problem(
     cost = objective(ctx, spec, options, judge, reference, knots, covered)
     owners = cost.owners
 
-    lifted = []
+    lifted, pose_rows = [], None
+    extras = ctx.extras
+    n_extra = sum(e.symbol.numel() for e in extras)
     if ctx.position is not pos:  # the lifted poses equal the kinematics', hard
         lifted = [ca.vec(ctx.position), ca.vec(ctx.rotation)]
+        first_row = sum(int(r.numel()) for r in ctx.rows)
         ctx.between(ca.vertcat(lifted[0] - ca.vec(pos), lifted[1] - ca.vec(rv)), 0.0, 0.0)
-    extras = ctx.extras
+        first_lifted = int(x_q.numel()) + int(cost.slacks.numel()) + n_extra
+        pose_rows = LiftedRows(
+            row=first_row,
+            lifted=first_lifted,
+            base=first_lifted + 12 * k_count,
+            nq=int(robot.nq),
+            knots=k_count,
+            pose=robot.kinematics.object_pose,
+            base_symbol=placement.symbol,
+            base_position=placement.position,
+            base_rotation=placement.rotation,
+            grasp=(robot.grasp.translation, robot.grasp.rotation),
+        )
     x = ca.vertcat(ca.vec(x_q), cost.slacks, *[e.symbol for e in extras], *lifted, placement.symbol)
     p_all = ctx.parameter_symbol()
     g_all = ca.vertcat(*ctx.rows)
@@ -546,11 +572,10 @@ def build_problem(
     cache = cache if cache is not None else shared_cache()
     misses = cache.misses
     solver, callback = cache.get(
-        signature, lambda: compile_solver(x, p_all, cost.f, g_all, options)
+        signature, lambda: compile_solver(x, p_all, cost.f, g_all, options, pose_rows)
     )
 
     owner_rows, slack_index = row_owners(ctx, owners)
-    n_extra = sum(e.symbol.numel() for e in extras)
     offsets = np.r_[0, np.cumsum([e.symbol.numel() for e in extras])][:-1]
     n_lifted = sum(v.numel() for v in lifted)
     x_lb, x_ub = decision_bounds(q_lo, q_hi, k_count, len(owners), n_extra + n_lifted, placement)

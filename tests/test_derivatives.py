@@ -1,0 +1,87 @@
+"""The derivatives IPOPT is handed, the lifted pose rows' part built knot by knot
+(``reconstruction.derivatives``), equal CasADi's own derivatives of the same NLP: for a fixed
+base and a grasp off the hand's axis, and for a base the optimiser places (its variables
+enter every knot's kinematics)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+from test_problem import hand_demo, hand_spec
+
+from tacit.features.constraints.base import JudgeConfig
+from tacit.reconstruction.placement import plan_base
+from tacit.reconstruction.problem import OptimizerOptions, build_problem
+from tacit.reconstruction.reference import smoothed_reference
+
+
+def exact_derivatives(problem):
+    """CasADi's Jacobian of the rows and upper-triangular Hessian of the Lagrangian of the
+    problem's own objective and rows (its MX functions, expanded)."""
+    nx, n_p = len(problem.x_lb), len(problem.p)
+    x, p = ca.SX.sym("x", nx), ca.SX.sym("p", n_p)
+    f = problem.objective_function.expand()(x, p)
+    g = problem.rows_function.expand()(x, p)
+    sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", g.numel())
+    jac = ca.Function("J", [x, p], [ca.jacobian(g, x)])
+    hess = ca.Function(
+        "H", [x, p, sigma, lam], [ca.triu(ca.hessian(sigma * f + ca.dot(lam, g), x)[0])]
+    )
+    return jac, hess
+
+
+def compare(problem, seed=0):
+    rng = np.random.default_rng(seed)
+    x = problem.initial_guess(
+        np.zeros((problem.knots, problem.nq)) + rng.normal(0, 0.3, problem.nq)
+    )
+    x = x + rng.normal(0, 0.01, x.shape)  # off the kinematics: the pose rows not at zero
+    lam = rng.normal(0, 1.0, len(problem.g_lb))
+    jac_g = problem.solver.get_function("nlp_jac_g")
+    hess_lag = problem.solver.get_function("nlp_hess_l")
+    jac, hess = exact_derivatives(problem)
+    ours_j = np.asarray(ca.densify(jac_g(x, problem.p)[1]))
+    exact_j = np.asarray(ca.densify(jac(x, problem.p)))
+    ours_h = np.asarray(ca.densify(hess_lag(x, problem.p, 0.7, lam)))
+    exact_h = np.asarray(ca.densify(hess(x, problem.p, 0.7, lam)))
+    assert ours_j.shape == exact_j.shape and ours_h.shape == exact_h.shape
+    np.testing.assert_allclose(ours_j, exact_j, rtol=0, atol=1e-9 * np.abs(exact_j).max())
+    np.testing.assert_allclose(ours_h, exact_h, rtol=0, atol=1e-9 * np.abs(exact_h).max())
+    return exact_h
+
+
+def test_fixed_base_and_an_offset_grasp(robot):
+    base = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, 0.4), np.array([0.1, -0.2, 0.05]))
+    grasp = robot.grasp * pin.SE3(
+        pin.utils.rpyToMatrix(0.2, -0.1, 0.3), np.array([0.02, 0.0, 0.05])
+    )
+    placed = robot.placed(base=base, grasp=grasp)
+    problem = build_problem(
+        hand_spec(), placed, OptimizerOptions(), smoothed_reference(hand_demo())
+    )
+    assert problem.n_lifted == 12 * problem.knots
+    hess = compare(problem)
+    # the kinematics' part is there (joint-joint entries of the knots), not only the objective's
+    q = slice(0, problem.knots * problem.nq)
+    assert np.count_nonzero(hess[q, q]) > 20 * problem.knots
+
+
+def test_a_base_the_optimiser_places(robot):
+    spec, reference = hand_spec(), smoothed_reference(hand_demo())
+    plan = plan_base(spec, robot, reference, None, OptimizerOptions(), JudgeConfig())
+    problem = build_problem(spec, robot, OptimizerOptions(), reference, base=plan)
+    nb = problem.placement.size
+    assert nb == 4
+    hess = compare(problem, seed=1)
+    base = slice(len(problem.x_lb) - nb, len(problem.x_lb))
+    assert np.count_nonzero(hess[: problem.knots * problem.nq, base]) > 0  # joints x base
+    assert np.count_nonzero(hess[base, base]) > 0  # summed over the knots
+
+
+def test_without_lifted_poses_casadi_builds_them_all(robot):
+    problem = build_problem(
+        hand_spec(), robot, OptimizerOptions(poses="none"), smoothed_reference(hand_demo())
+    )
+    assert problem.n_lifted == 0
+    compare(problem, seed=2)
