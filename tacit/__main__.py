@@ -1,6 +1,6 @@
 """``python -m tacit``: the console script."""
 
-from tacit.cli import main
+from tacit.cli import console
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    console()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import sys
 import textwrap
@@ -144,5 +145,24 @@ def main(argv: list[str] | None = None) -> int:
     return int(result or 0)
 
 
+def console() -> None:
+    """The ``tacit`` console script (and ``python -m tacit``): :func:`main`, then the process
+    ends at once. Its objects are not freed one by one on the way out: the graphs of a built
+    solver took 0.45 s to free after a reconstruction (carry_glass), for nothing. Output is
+    flushed and logging shut down first; every file a verb writes is closed by then. Under a
+    profiler or a tracer (cProfile, coverage) the interpreter ends as usual, so that they
+    write what they measured."""
+    code = main()
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        raise SystemExit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (BrokenPipeError, OSError, ValueError):
+            pass  # the reader is gone or the stream closed: nothing more can be shown
+    logging.shutdown()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    console()

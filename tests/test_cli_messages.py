@@ -189,3 +189,25 @@ def test_demo_shows_what_the_optimiser_keeps_and_the_clone_does_not(task, tmp_pa
     cloned = {c["id"]: c["held"] for c in metrics["cloned"]["constraints"]}
     assert all(optimized.values()), optimized
     assert not all(cloned.values()), f"the clone holds everything the demo approved: {cloned}"
+
+
+# ----- the console script's exit ---------------------------------------------------------------
+def test_the_console_script_ends_at_once_and_says_everything(sim, tmp_path):
+    """``python -m tacit`` ends with ``os._exit`` after the verb (no teardown of its objects):
+    its output is all there, its exit code the verb's; under cProfile it ends as usual, so that
+    the profile is written."""
+    done = _run("compile", str(sim / "features.json"), "--out", str(tmp_path / "s.json"))
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() and (tmp_path / "s.json").exists()
+    bad = _run("compile", str(tmp_path / "missing.json"), "--out", str(tmp_path / "t.json"))
+    assert bad.returncode == 2
+    assert bad.stderr.strip().startswith("tacit compile: error:") and "missing.json" in bad.stderr
+    profile = tmp_path / "run.prof"
+    env = {**os.environ, "TACIT_QUIET": "1"}
+    profiled = subprocess.run(
+        [sys.executable, "-m", "cProfile", "-o", str(profile), "-m", "tacit", "compile",
+         str(tmp_path / "missing.json"), "--out", str(tmp_path / "t.json")],
+        capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    # (cProfile itself swallows the exit code: its runner catches SystemExit)
+    assert "tacit compile: error:" in profiled.stderr and profile.stat().st_size > 0
