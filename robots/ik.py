@@ -26,6 +26,30 @@ import pinocchio as pin
 
 from tacit.robots.registry import Robot
 
+try:  # NumPy's own inverse without its Python-level checks: the same LAPACK call, the same
+    # numbers, a third of the time; the IK inverts 3x3 to 6x6 matrices tens of thousands of
+    # times in a base search (cairo pouring: 95,000)
+    from numpy.linalg import _umath_linalg
+
+    def _inv(a: np.ndarray) -> np.ndarray:
+        return _umath_linalg.inv(a, signature="d->d")
+
+except (ImportError, AttributeError):  # pragma: no cover - another NumPy's layout
+    _inv = np.linalg.inv
+
+_EYE = {n: np.eye(n) for n in range(1, 13)}  # identities, made once (read only)
+for _unit in _EYE.values():
+    _unit.flags.writeable = False
+
+
+def _eye(n: int) -> np.ndarray:
+    return _EYE[n] if n in _EYE else np.eye(n)
+
+
+def _norm(v: np.ndarray) -> float:
+    """``np.linalg.norm`` of a vector, as it computes it (the square root of ``v . v``)."""
+    return math.sqrt(float(v.dot(v)))
+
 
 @dataclass(frozen=True)
 class IKConfig:
@@ -65,15 +89,15 @@ class DLSSolver:
         for it in range(iterations):
             err, target2ee = self.error(q, target2base)
             werr = self.weight * err
-            if np.linalg.norm(werr) < cfg.tolerance:
+            if _norm(werr) < cfg.tolerance:
                 return q, it
             jac = pin.computeFrameJacobian(self.model, self.data, q, self.frame, pin.LOCAL)
             jac = self.weight[:, None] * (pin.Jlog6(target2ee) @ jac)
-            gram_inv = np.linalg.inv(jac @ jac.T + cfg.damping * np.eye(6))
+            gram_inv = _inv(jac @ jac.T + cfg.damping * _eye(6))
             pinv = jac.T @ gram_inv
             dq = -pinv @ werr
             pull = cfg.null_space_gain * (self.mid - q) / (0.5 * self.span) ** 2
-            dq += (np.eye(nv) - pinv @ jac) @ pull
+            dq += (_eye(nv) - pinv @ jac) @ pull
             peak = np.max(np.abs(dq))
             if peak > cfg.max_step:
                 dq *= cfg.max_step / peak
@@ -194,13 +218,11 @@ class HoldIK:
         ee = self.data.oMf[self.frame]
         target = self.world2base @ key.ee2world
         e = [target[:3, 3] - ee.translation]
-        ok = np.linalg.norm(e[0]) <= self.position_tolerance
+        ok = _norm(e[0]) <= self.position_tolerance
         rot = self.axis_weight * pin.log3(target[:3, :3] @ ee.rotation.T)  # world-aligned
         if key.hold == "pose":
             e.append(rot)
-            ok &= np.linalg.norm(rot) <= self.axis_weight * min(
-                key.angle, self.orientation_tolerance
-            )
+            ok &= _norm(rot) <= self.axis_weight * min(key.angle, self.orientation_tolerance)
         elif key.hold == "axis":
             a = ee.rotation @ key.axis
             d = self.world2base[:3, :3] @ key.direction
@@ -220,7 +242,7 @@ class HoldIK:
 
     def _pinv(self, jac: np.ndarray, damping: float | None = None) -> np.ndarray:
         damping = self.damping if damping is None else damping
-        return jac.T @ np.linalg.inv(jac @ jac.T + damping * np.eye(len(jac)))
+        return jac.T @ _inv(jac @ jac.T + damping * _eye(len(jac)))
 
     def solve(self, key: Any, q: np.ndarray, iterations: int) -> np.ndarray | None:
         """Joint positions reaching ``key`` from ``q`` within the trial's tolerances, or None:
@@ -239,8 +261,11 @@ class HoldIK:
         limit, into another configuration)."""
         free = np.ones(len(q), bool)
         for _ in range(len(q)):
-            hold = np.diag(free.astype(float))
-            jac_free = jac @ hold
+            if free.all():  # the usual case: nothing held, the products with I skipped
+                hold, jac_free = _eye(len(q)), jac
+            else:
+                hold = np.diag(free.astype(float))
+                jac_free = jac @ hold
             pinv = self._pinv(jac_free)
             dq = pinv @ e
             null = hold - pinv @ jac_free
@@ -248,7 +273,7 @@ class HoldIK:
                 j2n = j2 @ null
                 pinv2 = self._pinv(j2n, self.turn_damping)
                 dq = dq + null @ (pinv2 @ (e2 - j2 @ dq))
-                null = null @ (np.eye(len(q)) - pinv2 @ j2n)
+                null = null @ (_eye(len(q)) - pinv2 @ j2n)
             pull = self.null_space_gain * (self.mid - q) / (0.5 * self.span) ** 2
             total = dq + null @ pull
             scale = min(1.0, self.max_step / max(np.max(np.abs(total)), 1e-12))
@@ -264,7 +289,7 @@ class HoldIK:
         for it in range(iterations):
             e, ok, jac, e2, j2 = self._error(key, q, jacobian=True)
             dq, total = self._step(q, e, jac, e2 if turn else None, j2)
-            if ok and np.linalg.norm(e) < 1e-4:
+            if ok and _norm(e) < 1e-4:
                 if np.max(np.abs(dq)) < self.settled or it >= self.turn_iterations:
                     return q  # the next key goes on turning from here
             peak = np.max(np.abs(total))
