@@ -1,19 +1,22 @@
-"""The derivatives IPOPT asks for, built knot by knot where the problem repeats itself.
+"""The derivatives IPOPT asks for, built on one knot where the problem repeats itself.
 
 With lifted poses (``OptimizerOptions.poses`` ``lifted``) the NLP holds, for every knot ``k``,
 twelve hard rows ``pose_k - kin(q_k, base)``: the object's lifted pose against the arm's
 kinematics at that knot. They are the same function at every knot, and they are most of what
 CasADi differentiates: the Jacobian of the rows and the Hessian of the Lagrangian it generates
-over the whole expanded graph spend most of the solver's build on these rows
-(carry_glass: about 1.5 s of 2.6 s).
+over the whole expanded graph spent most of the solver's build on these rows (carry_glass:
+about 1.5 s of 2.6 s). The joint-effort rows (``reconstruction.effort``) are another such
+function: one knot's inverse dynamics of its joints and of its velocities and accelerations,
+which are affine in the joints of its neighbours (:class:`MappedRows`).
 
-Here the kinematics' part is differentiated once, on one knot: its Jacobian (12 x (nq + nb))
-and the Hessian of ``lam_k . kin(q, b)`` in ``(q, b)``, ``nb`` the base's decision variables
-(none for a fixed base). That function is inlined at every knot and its entries scattered into
-the NLP's Jacobian and Hessian (the base's block summed over the knots); CasADi's own
-differentiation is left the rest of the problem (the task's rows, collisions, efforts, the
-objective). What IPOPT evaluates is one SX graph, as before, and equals CasADi's own
-derivatives to rounding (``tests/test_derivatives.py``).
+Here each such function is differentiated once, on one knot: the pose rows' Jacobian (12 x (nq
++ nb)) and the Hessian of ``lam_k . kin(q, b)`` in ``(q, b)``, ``nb`` the base's decision
+variables (none for a fixed base); a mapped row's in its arguments, carried to the decision
+variables by the chain rule through their affine map. That function is inlined at every knot
+and its entries scattered into the NLP's Jacobian and Hessian (the base's block summed over the
+knots); CasADi's own differentiation is left the rest of the problem (the task's rows,
+collisions, the objective). What IPOPT evaluates is one SX graph, as before, and equals
+CasADi's own derivatives to rounding (``tests/test_derivatives.py``).
 """
 
 from __future__ import annotations
@@ -48,43 +51,72 @@ class LiftedRows:
     grasp: tuple[np.ndarray, np.ndarray]
 
 
+@dataclass(frozen=True)
+class MappedRows:
+    """Rows that are one function of a few affine arguments at each of ``n`` knots:
+    ``g[row : row + m n] = vec(function.map(n)(arguments, parameters))`` (knot by knot, ``m``
+    rows each). ``arguments`` (nw, n): MX expressions affine in the decision variables (their
+    coefficients may be parameters), e.g. a knot's joints and its finite-difference velocities
+    and accelerations; ``parameters`` (np, 1): MX of the parameters alone, the same at every
+    knot; ``function``: ``(w (nw,), parameters (np,)) -> (m,)``. The joint-effort rows
+    (``reconstruction.effort``) are such rows."""
+
+    row: int
+    function: ca.Function
+    arguments: ca.MX
+    parameters: ca.MX
+
+    @property
+    def size(self) -> int:
+        return int(self.function.size1_out(0)) * int(self.arguments.shape[1])
+
+
 def derivative_functions(
-    x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, lifted: LiftedRows
+    x: ca.MX,
+    p: ca.MX,
+    f: ca.MX,
+    g: ca.MX,
+    lifted: LiftedRows | None,
+    mapped: tuple[MappedRows, ...] = (),
 ) -> tuple[dict, dict]:
     """The NLP as one SX graph (``{"x", "p", "f", "g"}`` for ``nlpsol``) and the options that
     hand IPOPT its constraint Jacobian (``jac_g``) and the upper triangle of the Lagrangian's
-    Hessian (``hess_lag``), the pose rows' part built knot by knot."""
-    nq, k_count = lifted.nq, lifted.knots
+    Hessian (``hess_lag``): the pose rows' part and each :class:`MappedRows`' built on one
+    knot and inlined at every knot, the rest by CasADi."""
     nx, ng, n_p = int(x.numel()), int(g.numel()), int(p.numel())
-    n_rows = 12 * k_count
-    r0, r1 = lifted.row, lifted.row + n_rows
-    nb = int(lifted.base_symbol.numel())
-
-    expanded = ca.Function("nlp", [x, p], [f, g]).expand()
+    extra = [m.arguments for m in mapped] + [m.parameters for m in mapped]
+    expanded = ca.Function("nlp", [x, p], [f, g, *extra]).expand()
     xs, ps = ca.SX.sym("x", nx), ca.SX.sym("p", n_p)
-    fs, gs = expanded(xs, ps)
+    fs, gs, *extra_sx = expanded(xs, ps)
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", ng)
 
-    rest = np.r_[0:r0, r1:ng]  # every row but the pose rows
+    blocks: list[tuple[int, ca.SX, ca.SX]] = []  # (first row, Jacobian rows, Hessian part)
+    if lifted is not None:
+        blocks.append((lifted.row, *_pose_derivatives(lifted, p, xs, ps, lam_g, nx)))
+    for i, rows in enumerate(mapped):
+        w, par = extra_sx[i], extra_sx[len(mapped) + i]
+        blocks.append((rows.row, *_mapped_derivatives(rows, w, par, xs, lam_g)))
+    blocks.sort(key=lambda b: b[0])
+
+    taken = np.zeros(ng, bool)
+    for first, jac_rows, _ in blocks:
+        taken[first : first + jac_rows.shape[0]] = True
+    rest = np.flatnonzero(~taken)  # every row the blocks do not own
     g_rest = gs[rest.tolist()]
     jac_rest = ca.jacobian(g_rest, xs)
     lagrangian = lam_f * fs + ca.dot(lam_g[rest.tolist()], g_rest)
-    hess_rest = ca.triu(ca.hessian(lagrangian, xs)[0])
+    hess = ca.triu(ca.hessian(lagrangian, xs)[0])
 
-    knot, jac_sp, hess_sp, used = _knot_function(lifted, p)
-    q = ca.reshape(xs[: nq * k_count], nq, k_count)
-    b = xs[lifted.base : lifted.base + nb]
-    lam = ca.vertcat(
-        ca.reshape(lam_g[r0 : r0 + 3 * k_count], 3, k_count),
-        ca.reshape(lam_g[r0 + 3 * k_count : r1], 9, k_count),
-    )
-    jac_values, hess_values = knot.map(k_count)(q, b, ps[used], lam)
-
-    jac_pose = _pose_jacobian(lifted, jac_sp, jac_values, nx)
-    jac = ca.vertcat(jac_rest[:r0, :], jac_pose, jac_rest[r0:, :])
-    hess_pose = _pose_hessian(lifted, hess_sp, hess_values, nx)
-    union = hess_pose.sparsity() + hess_rest.sparsity()
-    hess = ca.project(hess_pose, union) + ca.project(hess_rest, union)
+    pieces, done, at = [], 0, 0  # the Jacobian's rows in order: the rest's between the blocks
+    for first, jac_rows, hess_part in blocks:
+        pieces.append(jac_rest[at : at + first - done, :])
+        at += first - done
+        pieces.append(jac_rows)
+        done = first + jac_rows.shape[0]
+        union = hess.sparsity() + hess_part.sparsity()
+        hess = ca.project(hess, union) + ca.project(hess_part, union)
+    pieces.append(jac_rest[at:, :])
+    jac = ca.vertcat(*pieces)
 
     nlp = {"x": xs, "p": ps, "f": fs, "g": gs}
     options = {
@@ -98,6 +130,53 @@ def derivative_functions(
         ),
     }
     return nlp, options
+
+
+def _pose_derivatives(
+    lifted: LiftedRows, p: ca.MX, xs: ca.SX, ps: ca.SX, lam_g: ca.SX, nx: int
+) -> tuple[ca.SX, ca.SX]:
+    """The pose rows' Jacobian (12 K x nx) and their part of the Hessian (upper triangle)."""
+    nq, k_count = lifted.nq, lifted.knots
+    r0, r1 = lifted.row, lifted.row + 12 * k_count
+    nb = int(lifted.base_symbol.numel())
+    knot, jac_sp, hess_sp, used = _knot_function(lifted, p)
+    q = ca.reshape(xs[: nq * k_count], nq, k_count)
+    b = xs[lifted.base : lifted.base + nb]
+    lam = ca.vertcat(
+        ca.reshape(lam_g[r0 : r0 + 3 * k_count], 3, k_count),
+        ca.reshape(lam_g[r0 + 3 * k_count : r1], 9, k_count),
+    )
+    jac_values, hess_values = knot.map(k_count)(q, b, ps[used], lam)
+    return (
+        _pose_jacobian(lifted, jac_sp, jac_values, nx),
+        _pose_hessian(lifted, hess_sp, hess_values, nx),
+    )
+
+
+def _mapped_derivatives(
+    rows: MappedRows, w: ca.SX, par: ca.SX, xs: ca.SX, lam_g: ca.SX
+) -> tuple[ca.SX, ca.SX]:
+    """Jacobian rows (m n x nx) and Hessian part (upper triangle) of :class:`MappedRows`, by
+    the chain rule through the affine arguments: ``J = blockdiag(J_w) A`` and ``H = A^T
+    blockdiag(H_w) A``, where ``A`` is the arguments' Jacobian in the decision variables
+    (constant in them; its entries may be parameters) and ``J_w``, ``H_w`` one knot's
+    derivatives in its arguments, inlined at every knot."""
+    fn = rows.function
+    nw, n = w.shape
+    m = int(fn.size1_out(0))
+    w1, p1, mu = ca.SX.sym("w", nw), ca.SX.sym("p", par.numel()), ca.SX.sym("mu", m)
+    out = fn(w1, p1)
+    jac_w = ca.jacobian(out, w1)
+    hess_w = ca.hessian(ca.dot(mu, out), w1)[0]  # whole: the chain rule needs both triangles
+    knot = ca.Function("mapped_knot", [w1, p1, mu], [jac_w.nz[:], hess_w.nz[:]])
+    mus = ca.reshape(lam_g[rows.row : rows.row + m * n], m, n)
+    jac_values, hess_values = knot.map(n)(w, par, mus)
+    a = ca.jacobian(ca.vec(w), xs)  # (nw n, nx): affine arguments, so free of x
+    if ca.depends_on(a, xs):
+        raise ValueError("mapped rows: an argument is not affine in the decision variables")
+    jac_blocks = ca.diagcat(*[ca.SX(jac_w.sparsity(), jac_values[:, k]) for k in range(n)])
+    hess_blocks = ca.diagcat(*[ca.SX(hess_w.sparsity(), hess_values[:, k]) for k in range(n)])
+    return ca.mtimes(jac_blocks, a), ca.triu(ca.mtimes(a.T, ca.mtimes(hess_blocks, a)))
 
 
 def _knot_function(

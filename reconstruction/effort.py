@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from tacit.core.errors import InputError
+from tacit.reconstruction.derivatives import MappedRows
 from tacit.robots.dynamics import GRAVITY, base_gravity, dynamics_of, model_key, payload_site
 
 if TYPE_CHECKING:
@@ -130,11 +131,15 @@ def effort_rows(
     options: OptimizerOptions,
     effort: EffortRows | None = None,
     upright: bool = False,
+    mapped: list[MappedRows] | None = None,
 ) -> str:
     """Add ``|tau_k| <= effort_share * limit`` for every joint with a limit at the knots of
     ``effort`` (None: as ``options.effort_rows`` says, "all" every knot with no offsets,
     otherwise none); return the key of what the rows put in the graph. ``upright``: the base
-    is chosen by the optimiser (upright, gravity along the world's -z in its frame)."""
+    is chosen by the optimiser (upright, gravity along the world's -z in its frame).
+    ``mapped``: gets the rows as :class:`reconstruction.derivatives.MappedRows` (one knot's
+    inverse dynamics of its joints, velocities and accelerations), whose derivatives are then
+    built on one knot."""
     share, payload = options.effort_share, options.payload
     if not 0 < share <= 1:
         raise InputError(f"effort_share must be in (0, 1], got {share}", "effort_share")
@@ -158,19 +163,32 @@ def effort_rows(
     x_q = x_q[:, index]
     _, point = payload_site(robot)
     g = np.asarray(GRAVITY, float) if upright else base_gravity(robot.base)
-    tau = dyn.rnea.map(k_count)(
-        x_q, v, a,
-        ca.repmat(ctx.global_param("gravity", g), 1, k_count),
+    parameters = ca.vertcat(
+        ctx.global_param("gravity", g),
         ctx.global_param("payload_mass", float(payload)),
         ctx.global_param("payload_point", point),
-    )  # fmt: skip
+    )
     limited = np.flatnonzero(np.isfinite(dyn.effort_limit))
     if len(limited):
         bound = share * dyn.effort_limit[limited]
-        rows = tau[limited.tolist(), :]
+        efforts = limited_efforts(dyn.rnea, robot.nq, [int(j) for j in limited])
+        arguments = ca.vertcat(x_q, v, a)
+        if mapped is not None:
+            mapped.append(
+                MappedRows(sum(int(r.numel()) for r in ctx.rows), efforts, arguments, parameters)
+            )
+        rows = efforts.map(k_count)(arguments, parameters)
         ctx.between(rows, -np.repeat(bound[:, None], k_count, 1),
                     np.repeat(bound[:, None], k_count, 1))  # fmt: skip
     return f"effort:{model_key(robot)}:{tuple(int(j) for j in limited)}:{tuple(index)}"
+
+
+def limited_efforts(rnea: ca.Function, nq: int, limited: list[int]) -> ca.Function:
+    """``(w = (q, v, a) (3 nq,), (g (3,), m, c (3,))) -> tau[limited]``: one knot's efforts of
+    the joints with a limit, from its state and the payload."""
+    w, par = ca.SX.sym("w", 3 * nq), ca.SX.sym("payload", 7)
+    tau = rnea(w[:nq], w[nq : 2 * nq], w[2 * nq :], par[:3], par[3], par[4:7])
+    return ca.Function("limited_efforts", [w, par], [tau[limited]])
 
 
 def knots_over(problem: Problem, x: np.ndarray, robot: Robot) -> np.ndarray:

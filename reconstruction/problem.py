@@ -75,7 +75,7 @@ from tacit.features.constraints.base import (
 from tacit.features.constraints.knots import Extra, KnotContext
 from tacit.features.spec import TaskSpec
 from tacit.reconstruction.anchors import anchors_of
-from tacit.reconstruction.derivatives import LiftedRows, derivative_functions
+from tacit.reconstruction.derivatives import LiftedRows, MappedRows, derivative_functions
 from tacit.reconstruction.effort import EffortRows, effort_rows
 from tacit.reconstruction.ipopt import IterationCallback, ipopt_options
 from tacit.reconstruction.layout import knot_times
@@ -482,16 +482,17 @@ def compile_solver(
     g: ca.MX,
     options: OptimizerOptions,
     pose_rows: LiftedRows | None = None,
+    mapped: list[MappedRows] | tuple = (),
 ) -> tuple[ca.Function, IterationCallback]:
     """IPOPT on the NLP, with the iteration hook that shows progress. With lifted poses
-    (``pose_rows``) the pose rows' derivatives are built knot by knot
-    (``reconstruction.derivatives``), the rest by CasADi."""
+    (``pose_rows``) and rows that repeat at knots (``mapped``: the efforts) their derivatives
+    are built on one knot (``reconstruction.derivatives``), the rest by CasADi."""
     callback = IterationCallback(x.numel(), g.numel(), p.numel())
     solver_options = ipopt_options(options)
     solver_options["iteration_callback"] = callback
     nlp = {"x": x, "p": p, "f": f, "g": g}
-    if pose_rows is not None:
-        nlp, functions = derivative_functions(x, p, f, g, pose_rows)
+    if pose_rows is not None or mapped:
+        nlp, functions = derivative_functions(x, p, f, g, pose_rows, tuple(mapped))
         solver_options.update(functions, expand=False)
     return ca.nlpsol("reconstruction", "ipopt", nlp, solver_options), callback
 
@@ -537,7 +538,8 @@ def build_problem(
 
     q_lo, q_hi, qd, qdd = joint_rows(ctx, robot, x_q, t, options)
     # joint efforts within effort_share of the URDF's limits (reconstruction.effort)
-    effort_key = effort_rows(ctx, robot, x_q, qd, qdd, h, options, effort, base is not None)
+    mapped: list[MappedRows] = []  # rows whose derivatives are built on one knot
+    effort_key = effort_rows(ctx, robot, x_q, qd, qdd, h, options, effort, base is not None, mapped)
 
     knots = Knots(t, ctx.position, ctx.rotation, qd, qdd)
     cost = objective(ctx, spec, options, judge, reference, knots, covered)
@@ -572,7 +574,7 @@ def build_problem(
     cache = cache if cache is not None else shared_cache()
     misses = cache.misses
     solver, callback = cache.get(
-        signature, lambda: compile_solver(x, p_all, cost.f, g_all, options, pose_rows)
+        signature, lambda: compile_solver(x, p_all, cost.f, g_all, options, pose_rows, mapped)
     )
 
     owner_rows, slack_index = row_owners(ctx, owners)

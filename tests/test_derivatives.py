@@ -8,6 +8,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pinocchio as pin
+import pytest
 from test_problem import hand_demo, hand_spec
 
 from tacit.features.constraints.base import JudgeConfig
@@ -85,3 +86,15 @@ def test_without_lifted_poses_casadi_builds_them_all(robot):
     )
     assert problem.n_lifted == 0
     compare(problem, seed=2)
+
+
+@pytest.mark.parametrize("poses", ["lifted", "none"])
+def test_effort_rows_at_every_knot(robot, poses):
+    """The joint-effort rows (one knot's inverse dynamics of its joints and finite-difference
+    velocities and accelerations) differentiated on one knot, with or without the pose rows."""
+    options = OptimizerOptions(effort_rows="all", poses=poses, payload=0.5)
+    problem = build_problem(hand_spec(), robot, options, smoothed_reference(hand_demo()))
+    hess = compare(problem, seed=3)
+    # the inverse dynamics couple each knot's joints with its neighbours' (the differences)
+    nq = problem.nq
+    assert np.count_nonzero(hess[nq * 5 : nq * 6, nq * 6 : nq * 7]) > 0
