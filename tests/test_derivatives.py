@@ -13,7 +13,7 @@ from test_problem import hand_demo, hand_spec
 
 from tacit.features.constraints.base import JudgeConfig
 from tacit.reconstruction.placement import plan_base
-from tacit.reconstruction.problem import OptimizerOptions, build_problem
+from tacit.reconstruction.problem import OptimizerOptions, build_problem, knot_times
 from tacit.reconstruction.reference import smoothed_reference
 
 
@@ -89,12 +89,21 @@ def test_without_lifted_poses_casadi_builds_them_all(robot):
 
 
 @pytest.mark.parametrize("poses", ["lifted", "none"])
-def test_effort_rows_at_every_knot(robot, poses):
+def test_effort_rows(robot, poses):
     """The joint-effort rows (one knot's inverse dynamics of its joints and finite-difference
-    velocities and accelerations) differentiated on one knot, with or without the pose rows."""
-    options = OptimizerOptions(effort_rows="all", poses=poses, payload=0.5)
-    problem = build_problem(hand_spec(), robot, options, smoothed_reference(hand_demo()))
+    velocities and accelerations, with their offsets) differentiated on one knot, with or
+    without the pose rows; at a few knots, the first and the last among them."""
+    from tacit.reconstruction.effort import EffortRows
+
+    rng = np.random.default_rng(4)
+    knots = np.array([0, 1, 30, 31, 32, 60])
+    knots[-1] = len(knot_times(hand_spec(), OptimizerOptions())) - 1
+    rows = EffortRows(knots, rng.normal(0, 0.1, (6, 7)), rng.normal(0, 0.5, (6, 7)))
+    options = OptimizerOptions(poses=poses, payload=0.5)
+    problem = build_problem(
+        hand_spec(), robot, options, smoothed_reference(hand_demo()), effort=rows
+    )
     hess = compare(problem, seed=3)
-    # the inverse dynamics couple each knot's joints with its neighbours' (the differences)
+    # the inverse dynamics couple a knot's joints with its neighbours' (the differences)
     nq = problem.nq
-    assert np.count_nonzero(hess[nq * 5 : nq * 6, nq * 6 : nq * 7]) > 0
+    assert np.count_nonzero(hess[nq * 30 : nq * 31, nq * 31 : nq * 32]) > 0
