@@ -326,18 +326,46 @@ def test_rows_beyond_the_budget_are_the_nearest(robot):
     assert max(gap[list(kept)]) <= min(gap[list(left)]) + 1e-9
 
 
-def test_a_warm_start_deep_in_an_obstacle_is_over_the_budget(robot):
-    """A floor through the arm: more entries inside their margin than the budget; the stage
-    then lays out no rows, and a note says so."""
+def test_a_warm_start_deep_in_an_obstacle_lays_out_its_deepest_entries(robot):
+    """A floor through the arm: more entries inside their margin than the budget of 12; the
+    12 deepest are laid out (none shallower than one left out, by the floor's own distance),
+    the stage keeps them and its note says how many were inside, and constraint generation
+    still adds the entries a solution lacks."""
     from tacit.features.spec import TaskSpec
     from tacit.reconstruction.collision.rows import CollisionSettings
     from tacit.reconstruction.collision.stage import laid_out_rows
     from tacit.reconstruction.reconstruct import ReconstructionConfig
 
-    rows, q = _rows_at_home(robot, 0.4, 12)
-    assert rows.over_budget and rows.count > 12
+    floor_z, clearance = 0.4, CollisionSettings().clearance
+    rows, q = _rows_at_home(robot, floor_z, 12)
+    everything, _ = _rows_at_home(robot, floor_z, 10**6)
+    assert rows.over_budget and rows.count == 12
+    assert not everything.over_budget and everything.count > 12
+    inside, kept = rows.deep
+    assert kept == 12 and inside > 12
+    assert rows.trimmed[0][1] == 12
+    # the gap [m] to its margin of every sphere (held still: the same at every knot)
+    centres = rows.spheres.world_centres(robot, q[:1])[0]
+    gap = centres[:, 2] - floor_z - rows.spheres.radius - clearance
+    laid = [gap[s] for (s, _), ks in rows.obstacle_rows.items() for _ in ks]
+    assert len(laid) == 12 and not rows.self_rows
+    assert max(laid) < -0.05  # deep inside, not merely near
+    # every entry inside its margin at home that is left out is no deeper than one laid out
+    left = [gap[s] for (s, o), ks in everything.obstacle_rows.items()
+            for k in ks if k not in rows.obstacle_rows.get((s, o), ()) and gap[s] < 0]  # fmt: skip
+    assert len(left) >= inside - 12
+    assert max(laid) <= min(left) + 1e-9
+    assert min(laid) <= float(gap.min()) + 1e-9  # the deepest sphere of all is among them
+
     config = ReconstructionConfig(collisions=CollisionSettings(max_rows=12))
-    t, notes = rows.t, []
+    notes: list[str] = []
     spec = TaskSpec.from_dict(_spec())
-    assert laid_out_rows(spec, robot, rows.world, t, q, config, notes) is None
-    assert len(notes) == 1 and "over the budget of 12 rows" in notes[0]
+    staged = laid_out_rows(spec, robot, rows.world, rows.t, q, config, notes)
+    assert staged is not None and staged.count == 12 and staged.deep == rows.deep
+    assert notes == [
+        f"note: {inside} collision entries are inside their margin at the warm start, over "
+        "the budget of 12 rows: the 12 deepest laid out (more are added where the solution "
+        "still collides; the judge checks every sample)"
+    ]
+    # a solution as deep as the warm start: generation adds the entries it lacks (unbudgeted)
+    assert staged.missing(q) > 0 and staged.count > 12

@@ -18,7 +18,9 @@ out only the (sphere, obstacle, knot) and (sphere, sphere, knot) entries within 
 contact at a motion (the warm start), ``broad`` grown per knot by how far the sphere travels to
 its neighbouring knots (a thin obstacle cannot slip between two knots unseen at that motion),
 and of each part's spheres only those within ``band`` of the part's nearest one to that
-obstacle at that knot (the spheres behind them cannot touch first by much).
+obstacle at that knot (the spheres behind them cannot touch first by much). Beyond the budget
+``max_rows``, the nearest; when more entries than that are inside their margin already (a warm
+start deep in collision), the ``max_rows`` deepest of them.
 After a solve, :meth:`CollisionRows.missing` finds the entries that the solution brings within
 their margin without a row; ``reconstruction.reconstruct`` adds them and solves again from that
 solution (constraint generation), at most ``rounds`` times.
@@ -112,6 +114,9 @@ class CollisionRows:
     self_rows: dict[tuple[int, int], set[int]] = field(default_factory=dict)  # (s1, s2) -> k
     # (entries near, entries laid out) of every layout the budget cut (CollisionSettings.max_rows)
     trimmed: list[tuple[int, int]] = field(default_factory=list)
+    # (entries inside their margin, the deepest laid out) when the warm start had more entries
+    # inside their margin than max_rows (:attr:`over_budget`)
+    deep: tuple[int, int] | None = None
 
     kind = "collision"
 
@@ -133,11 +138,16 @@ class CollisionRows:
         return out
 
     def _near(
-        self, q: np.ndarray, slack: np.ndarray | float, band: float | None = None
+        self,
+        q: np.ndarray,
+        slack: np.ndarray | float,
+        band: float | None = None,
+        gaps: dict | None = None,
     ) -> tuple[dict, dict]:
         """Entries within ``slack`` (broadcast (S, K) or a number) [m] of their margin at ``q``;
         with ``band`` [m], of a part's spheres only those within ``band`` of its nearest to the
-        obstacle at that knot (the others are behind them)."""
+        obstacle at that knot (the others are behind them). ``gaps``: filled with every
+        entry's gap [m] to its margin, keyed ``(0, (s, o), k)`` and ``(1, (s1, s2), k)``."""
         centres = self.spheres.world_centres(self.robot, q)  # (K, S, 3)
         radius = self.spheres.radius
         margins = self.margins()
@@ -153,6 +163,8 @@ class CollisionRows:
                     near[mine] &= gap[mine] <= lowest[None] + band
             for s, k in zip(*np.nonzero(near), strict=True):
                 obstacles.setdefault((int(s), o), set()).add(int(k))
+                if gaps is not None:
+                    gaps[(0, (int(s), o), int(k))] = float(gap[s, k])
         selves: dict[tuple[int, int], set[int]] = {}
         members = {i: np.flatnonzero(self.spheres.part == i) for i in np.unique(self.spheres.part)}
         bounds = {i: _bound(centres[:, m], radius[m]) for i, m in members.items()}
@@ -174,17 +186,22 @@ class CollisionRows:
                 slack[si][:, ks].T[:, :, None], slack[sj][:, ks].T[:, None, :])  # fmt: skip
             for k, a, b in zip(*np.nonzero(gap < slack_here), strict=True):
                 selves.setdefault((int(si[a]), int(sj[b])), set()).add(int(ks[k]))
+                if gaps is not None:
+                    gaps[(1, (int(si[a]), int(sj[b])), int(ks[k]))] = float(gap[k, a, b])
         return obstacles, selves
 
     def select(self, q: np.ndarray) -> None:
         """Lay out the entries within ``broad`` (plus each sphere's travel) of contact at ``q``;
         beyond ``max_rows`` of them, the nearest (a smaller share of that slack, found by
         bisection), and :attr:`trimmed` says how many were near. When more than ``max_rows``
-        are inside their margin already, all of those (:attr:`over_budget`)."""
+        are inside their margin already, the ``max_rows`` deepest of them (:attr:`deep` says
+        how many were inside, :attr:`over_budget`); constraint generation (:meth:`missing`)
+        adds what a solution still lacks."""
         centres = self.spheres.world_centres(self.robot, q)  # (K, S, 3)
         step = np.linalg.norm(np.diff(centres, axis=0), axis=-1)  # (K-1, S)
         travel = np.maximum(np.r_[step[:1], step], np.r_[step, step[-1:]]).T  # (S, K)
-        self._merge(*self._budgeted(q, self.settings.broad + travel, self.settings.max_rows))
+        slack = self.settings.broad + travel
+        self._merge(*self._budgeted(q, slack, self.settings.max_rows, deepest=True))
 
     def missing(self, q: np.ndarray) -> int:
         """Add the entries ``q`` brings inside their margin that have no row, and the entries
@@ -202,11 +219,18 @@ class CollisionRows:
         return added
 
     def _budgeted(
-        self, q: np.ndarray, slack: np.ndarray | float, budget: int, count_new: bool = False
+        self,
+        q: np.ndarray,
+        slack: np.ndarray | float,
+        budget: int,
+        count_new: bool = False,
+        deepest: bool = False,
     ) -> tuple[dict, dict]:
         """:meth:`_near` at ``slack``, or at the largest share of it whose entries (``count_new``:
         those without a row yet) fit in ``budget``; entries already within their margin always
-        come. Records the entries near at the whole slack in :attr:`trimmed` when cut."""
+        come, unless more of them than ``budget`` and ``deepest``: then the ``budget`` deepest
+        (:attr:`deep`). Records the entries near at the whole slack in :attr:`trimmed` when
+        cut."""
         band = self.settings.band
 
         def size(found: tuple[dict, dict]) -> int:
@@ -221,8 +245,13 @@ class CollisionRows:
         near = size(found)
         if near <= budget:
             return found
-        lo, best = 0.0, self._near(q, 0.0, band)
+        gaps: dict = {}
+        lo, best = 0.0, self._near(q, 0.0, band, gaps)
         if size(best) > budget:  # more entries already inside their margin than the budget
+            inside = size(best)
+            if deepest:
+                best = self._deepest(gaps, budget, count_new)
+                self.deep = (inside, size(best))
             self.trimmed.append((near, size(best)))
             return best
         hi = 1.0
@@ -236,6 +265,20 @@ class CollisionRows:
         self.trimmed.append((near, size(best)))
         return best
 
+    def _deepest(self, gaps: dict, budget: int, count_new: bool) -> tuple[dict, dict]:
+        """The ``budget`` entries of ``gaps`` (:meth:`_near`'s) deepest inside their margin,
+        the most negative gap first (``count_new``: of those without a row yet)."""
+        rows = (self.obstacle_rows, self.self_rows)
+        ranked = sorted(
+            (gap, entry)
+            for entry, gap in gaps.items()
+            if not (count_new and entry[2] in rows[entry[0]].get(entry[1], ()))
+        )
+        found: tuple[dict, dict] = ({}, {})
+        for _, (kind, key, k) in ranked[:budget]:
+            found[kind].setdefault(key, set()).add(k)
+        return found
+
     def _merge(self, obstacles: dict, selves: dict) -> None:
         for key, ks in obstacles.items():
             self.obstacle_rows.setdefault(key, set()).update(ks)
@@ -244,8 +287,9 @@ class CollisionRows:
 
     @property
     def over_budget(self) -> bool:
-        """More rows than ``max_rows`` laid out: the motion is deep in collision there."""
-        return self.count > self.settings.max_rows
+        """More entries than ``max_rows`` inside their margin at the warm start: the motion is
+        deep in collision there, and only the deepest ``max_rows`` of them were laid out."""
+        return self.deep is not None
 
     @property
     def count(self) -> int:

@@ -44,9 +44,10 @@ def checked_world(spec, robot, world, chosen_base: bool):
 
 
 def laid_out_rows(spec, robot, world, t, q_init, config: ReconstructionConfig, notes=None):
-    """The collision rows laid out at the warm start, or None (``--no-collisions``, an arm
-    without collision meshes, or more entries inside their margin there than
-    ``CollisionSettings.max_rows``). More entries near the warm start than that: the nearest.
+    """The collision rows laid out at the warm start, or None (``--no-collisions`` or an arm
+    without collision meshes). More entries near the warm start than
+    ``CollisionSettings.max_rows``: the nearest; more inside their margin there already: the
+    deepest ``max_rows`` of them (constraint generation adds what the solution still lacks).
     A line in ``notes`` says when the budget decided."""
     if not config.collisions.rows or robot._missing_meshes or not robot.collision_model.ngeoms:
         return None
@@ -56,16 +57,16 @@ def laid_out_rows(spec, robot, world, t, q_init, config: ReconstructionConfig, n
     exemptions = Exemptions.of(spec, world, robot.base.translation)
     rows = collision_rows(robot, world, exemptions, config.collisions, t, q_init, config.carried)
     limit = config.collisions.max_rows
-    if rows.over_budget:  # the warm start deep in collision: rows would cost minutes
-        if notes is not None:
-            notes.append(
-                f"note: {rows.count} collision entries are inside their margin at the warm "
-                f"start, over the budget of {limit} rows: solved without collision rows (the "
-                "judge still checks every method; --no-collisions says the same without this "
-                "note)"
-            )
-        return None
-    if rows.trimmed and notes is not None:
+    if notes is None:
+        return rows
+    if rows.over_budget:  # the warm start deep in collision: every row would cost minutes
+        inside, kept = rows.deep
+        notes.append(
+            f"note: {inside} collision entries are inside their margin at the warm start, over "
+            f"the budget of {limit} rows: the {kept} deepest laid out (more are added where "
+            "the solution still collides; the judge checks every sample)"
+        )
+    elif rows.trimmed:
         near, kept = rows.trimmed[0]
         notes.append(
             f"note: {near} collision entries near the warm start exceed the budget of "
