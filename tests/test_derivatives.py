@@ -16,6 +16,8 @@ from tacit.reconstruction.placement import plan_base
 from tacit.reconstruction.problem import OptimizerOptions, build_problem, knot_times
 from tacit.reconstruction.reference import smoothed_reference
 
+KNOTS = 50  # [1] a coarse layout of the 6 s task: the exact derivatives are what the tests cost
+
 
 def exact_derivatives(problem):
     """CasADi's Jacobian of the rows and upper-triangular Hessian of the Lagrangian of the
@@ -70,8 +72,9 @@ def test_fixed_base_and_an_offset_grasp(robot):
 
 def test_a_base_the_optimiser_places(robot):
     spec, reference = hand_spec(), smoothed_reference(hand_demo())
-    plan = plan_base(spec, robot, reference, None, OptimizerOptions(), JudgeConfig())
-    problem = build_problem(spec, robot, OptimizerOptions(), reference, base=plan)
+    options = OptimizerOptions(knots=KNOTS)
+    plan = plan_base(spec, robot, reference, None, options, JudgeConfig())
+    problem = build_problem(spec, robot, options, reference, base=plan)
     nb = problem.placement.size
     assert nb == 4
     hess = compare(problem, seed=1)
@@ -82,7 +85,10 @@ def test_a_base_the_optimiser_places(robot):
 
 def test_without_lifted_poses_casadi_builds_them_all(robot):
     problem = build_problem(
-        hand_spec(), robot, OptimizerOptions(poses="none"), smoothed_reference(hand_demo())
+        hand_spec(),
+        robot,
+        OptimizerOptions(poses="none", knots=KNOTS),
+        smoothed_reference(hand_demo()),
     )
     assert problem.n_lifted == 0
     compare(problem, seed=2)
@@ -96,10 +102,9 @@ def test_effort_rows(robot, poses):
     from tacit.reconstruction.effort import EffortRows
 
     rng = np.random.default_rng(4)
-    knots = np.array([0, 1, 30, 31, 32, 60])
-    knots[-1] = len(knot_times(hand_spec(), OptimizerOptions())) - 1
+    options = OptimizerOptions(poses=poses, payload=0.5, knots=KNOTS)
+    knots = np.array([0, 1, 30, 31, 32, len(knot_times(hand_spec(), options)) - 1])
     rows = EffortRows(knots, rng.normal(0, 0.1, (6, 7)), rng.normal(0, 0.5, (6, 7)))
-    options = OptimizerOptions(poses=poses, payload=0.5)
     problem = build_problem(
         hand_spec(), robot, options, smoothed_reference(hand_demo()), effort=rows
     )
