@@ -25,10 +25,11 @@ $(STAMP): pyproject.toml setup.py
 	@$(PY) -c "import open3d" || { echo "tacit: open3d still cannot load (see above)"; exit 1; }
 	@touch $(STAMP)
 
-# the tests run on every core (pytest-xdist; -n auto), each test module's fixtures once per worker
+# the tests run on every core (pytest-xdist; -n auto), each test module's fixtures once per worker;
+# worksteal: a worker that runs out of tests takes some of another's (the long ones come last)
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(VENV)/bin/pytest -q -n auto
+	$(VENV)/bin/pytest -q -n auto --dist worksteal
 	@$(NAMESPACE)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
 
