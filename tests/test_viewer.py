@@ -12,6 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from processes import ctrl_c_stops
 
 from tacit.core.errors import InputError
 from tacit.core.trajectory import Trajectory
@@ -452,7 +453,9 @@ def test_tacit_view_serves_the_scene_until_interrupted(folder):
 
     expected = len(viewer.scene_from_folder(folder).recorder.packed())
     cmd = [sys.executable, "-m", "tacit", "view", str(folder)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ctrl_c_stops
+    )
     try:
         url = None
         for _ in range(5):

@@ -19,6 +19,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from processes import ctrl_c_stops
 
 from tacit.reconstruction import viewer
 from tacit.reconstruction.viewer.meshes import link_mesh
@@ -238,6 +239,7 @@ def test_live_viewer_shows_the_scene_in_chromium(chromium, tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=ctrl_c_stops,
     )
     browser, log = None, tmp_path / "chromium.log"
     log_file = log.open("w")
