@@ -66,10 +66,6 @@ class MappedRows:
     arguments: ca.MX
     parameters: ca.MX
 
-    @property
-    def size(self) -> int:
-        return int(self.function.size1_out(0)) * int(self.arguments.shape[1])
-
 
 def derivative_functions(
     x: ca.MX,

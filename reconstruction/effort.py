@@ -174,9 +174,7 @@ def effort_rows(
         efforts = limited_efforts(dyn.rnea, robot.nq, [int(j) for j in limited])
         arguments = ca.vertcat(x_q, v, a)
         if mapped is not None:
-            mapped.append(
-                MappedRows(sum(int(r.numel()) for r in ctx.rows), efforts, arguments, parameters)
-            )
+            mapped.append(MappedRows(ctx.row_count, efforts, arguments, parameters))
         rows = efforts.map(k_count)(arguments, parameters)
         ctx.between(rows, -np.repeat(bound[:, None], k_count, 1),
                     np.repeat(bound[:, None], k_count, 1))  # fmt: skip

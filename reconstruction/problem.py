@@ -550,7 +550,7 @@ def build_problem(
     n_extra = sum(e.symbol.numel() for e in extras)
     if ctx.position is not pos:  # the lifted poses equal the kinematics', hard
         lifted = [ca.vec(ctx.position), ca.vec(ctx.rotation)]
-        first_row = sum(int(r.numel()) for r in ctx.rows)
+        first_row = ctx.row_count
         ctx.between(ca.vertcat(lifted[0] - ca.vec(pos), lifted[1] - ca.vec(rv)), 0.0, 0.0)
         first_lifted = int(x_q.numel()) + int(cost.slacks.numel()) + n_extra
         pose_rows = LiftedRows(

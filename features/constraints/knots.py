@@ -147,6 +147,11 @@ class KnotContext:
         self.where = "spec"
 
     @property
+    def row_count(self) -> int:
+        """How many rows are written so far: the index in ``g`` of the next row."""
+        return sum(int(r.numel()) for r in self.rows)
+
+    @property
     def owner(self) -> _Owner:
         if self._current is None:
             raise RuntimeError("KnotContext: no constraint begun")
